@@ -1,0 +1,154 @@
+"""The ``collabviz`` command.
+
+Each subcommand imports what it needs when it runs, so ``collabviz --help``
+and the light commands start fast. User errors (bad files, bad values) are
+one line each on stderr and exit 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pipeline import params as params_mod
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """An error the user can fix; printed as lines without a traceback."""
+
+    def __init__(self, *lines: str):
+        self.lines = lines
+        super().__init__("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return args.handler(args) or 0
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place errors become messages
+        if args.debug:
+            raise
+        for line in _user_lines(exc):
+            print(f"collabviz: {line}", file=sys.stderr)
+        return EXIT_USAGE if _is_user_error(exc) else 1
+
+
+def _is_user_error(exc: Exception) -> bool:
+    from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
+    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError))
+
+
+def _user_lines(exc: Exception) -> list[str]:
+    from pipeline import DetectionsError
+    if isinstance(exc, DetectionsError):
+        return exc.problems
+    if isinstance(exc, UserError):
+        return list(exc.lines)
+    if _is_user_error(exc):
+        return [str(exc)]
+    return [f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="collabviz", description="Interactive visual debugging for collaborative "
+        "manipulation-action pipelines (detections → pairs → sentences → trees → commands).")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run the pipeline on a clip and print sentences, trees, commands")
+    p.add_argument("clip", help="a detections JSON file or a clip directory holding detections.json")
+    p.add_argument("--params", metavar="P.toml", help="parameter file (see `collabviz params`)")
+    p.add_argument("--json", metavar="OUT.json", help="also write the full result (collabviz.result v1)")
+    p.add_argument("--actions-table", metavar="TABLE.json", help="action table instead of the shipped one")
+    params_mod.add_arguments(p)
+    p.set_defaults(handler=cmd_run)
+
+    p = sub.add_parser("parse", help="parse one visual sentence and print its tree and commands")
+    p.add_argument("tokens", nargs="+", metavar="TOKEN")
+    p.add_argument("--grammar", choices=("collab", "yang"), default="collab")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(handler=cmd_parse)
+
+    p = sub.add_parser("params", help="print the default parameters as TOML (a starting file)")
+    params_mod.add_arguments(p)
+    p.add_argument("--params", metavar="P.toml", help="start from this file instead of the defaults")
+    p.set_defaults(handler=cmd_params)
+
+    p = sub.add_parser("bench", help="time every stage on synthetic clips")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
+    p.set_defaults(handler=cmd_bench)
+
+    for extra in _extensions():
+        extra(sub)
+    return parser
+
+
+def _extensions():
+    """Subcommands that live in their own modules."""
+    from . import language_cli
+    return [language_cli.add_commands]
+
+
+def detections_path(clip: str) -> Path:
+    path = Path(clip)
+    if path.is_dir():
+        path = path / "detections.json"
+    if not path.exists():
+        raise UserError(f"{clip}: no such file (expected a detections JSON or a clip directory)")
+    return path
+
+
+def load_action_model(path: str | None):
+    from pipeline import ActionModel
+    return ActionModel.load(path) if path else ActionModel.default()
+
+
+def cmd_run(args) -> int:
+    import pipeline
+    from .report import print_result
+    det = pipeline.load_detections(detections_path(args.clip))
+    params = params_mod.from_arguments(args)
+    result = pipeline.run(det, params, load_action_model(args.actions_table))
+    print_result(result)
+    if args.json:
+        result.save_json(args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def cmd_parse(args) -> int:
+    from pipeline.grammar import parse, uniform_lexicon
+    from .report import print_parse
+    result = parse(args.tokens, args.grammar, uniform_lexicon(args.tokens, args.grammar))
+    if args.json:
+        print(json.dumps({"tokens": args.tokens, "grammar": result.grammar, "tree": result.bracketed,
+                          "log_prob": result.log_prob, "commands": list(result.commands)}))
+    else:
+        print_parse(result)
+    return 0
+
+
+def cmd_params(args) -> int:
+    print(params_mod.from_arguments(args).to_toml(), end="")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+    return run_bench(as_json=args.json, quick=args.quick)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""Alg. 2, detection half: which hands interact through which objects, when.
+
+This module finds the *interactions* — Holding and Handover candidates
+between two persons, a person's two-hand actions, one hand's tool actions —
+vectorised over frames. ``sentences.py`` turns them into visual sentences;
+``reference.py`` finds the same interactions with literal per-frame loops.
+
+Interpretation (docs/pipeline.md): an interaction is a maximal run of frames
+in which the two hands hold the *same* pair of object tracks and those
+objects interact (the same object, or one manipulates the other in the kept
+round-2 pairs); runs shorter than q1 (two persons) or q2 (one person) do not
+count. All qualifying runs of the same hands and objects make one
+interaction, spanning first run start to last run end. A one-hand action
+counts only the frames in which no hand holds the acted-on object (paper
+item 4), in runs of at least K2 frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from .detections import Detections
+from .pairing import NONE, Pairing, run_lengths
+from .params import Params
+from .types import SentenceKind
+
+
+@dataclass(frozen=True, order=True)
+class Interaction:
+    """One interaction between hand slots through object slots.
+
+    HOLDING / TWO_HANDS: ``hands = (a, b)``, ``objects = (obj of a, obj of b)``,
+    ``a_on_b``/``b_on_a`` count the frames in which each object was seen
+    acting on the other. HANDOVER: ``hands = (from, to)``, both objects the
+    same. ONE_HAND: ``hands = (h,)``, ``objects = (tool, target)``.
+    """
+
+    kind_order: int
+    hands: tuple[int, ...]
+    objects: tuple[int, ...]
+    start: int
+    end: int
+    frames: int
+    a_on_b: int = 0
+    b_on_a: int = 0
+
+    @property
+    def kind(self) -> SentenceKind:
+        return _KINDS[self.kind_order]
+
+
+_KINDS = (SentenceKind.HOLDING, SentenceKind.HANDOVER, SentenceKind.TWO_HANDS, SentenceKind.ONE_HAND)
+KIND_ORDER = {k: i for i, k in enumerate(_KINDS)}
+
+
+def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:
+    out: list[Interaction] = []
+    slots_by_person: dict[int, list[int]] = {}
+    for i, hand in enumerate(det.hands):
+        slots_by_person.setdefault(hand.person, []).append(i)
+    persons = sorted(slots_by_person)
+    for pa, pb in combinations(persons, 2):  # lines 16-32, every pair of persons
+        for ha in slots_by_person[pa]:
+            for hb in slots_by_person[pb]:
+                out += _between(pairing, ha, hb, params.q1, two_persons=True)
+    for p in persons:  # lines 34-43
+        hands = slots_by_person[p]
+        if len(hands) == 2:
+            out += _between(pairing, hands[0], hands[1], params.q2, two_persons=False)
+    out += _one_hand(pairing, params.k2)  # lines 45-51
+    return sorted(out)
+
+
+def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> list[Interaction]:
+    oa, ob = pairing.kept_object[:, ha], pairing.kept_object[:, hb]
+    ta, tb = pairing.kept_target[:, ha], pairing.kept_target[:, hb]
+    both = (oa != NONE) & (ob != NONE)
+    same = both & (oa == ob)
+    a_on_b = both & ~same & (ta == ob)
+    b_on_a = both & ~same & (tb == oa)
+    if not two_persons:
+        same = np.zeros_like(same)  # one person's two hands on one object is no sentence
+    active = same | a_on_b | b_on_a
+    T = pairing.belief.shape[0]
+    key = np.where(active, oa * max(T, 1) + ob, NONE)
+    lengths = run_lengths(key[:, None])[:, 0]
+    qualifying = (key != NONE) & (lengths >= q)
+    out = []
+    for k in np.unique(key[qualifying]):
+        frames = np.flatnonzero(qualifying & (key == k))
+        o1, o2 = int(oa[frames[0]]), int(ob[frames[0]])
+        if o1 == o2:
+            order = handover_order(pairing.kept_object, ha, hb, o1)
+            if order is None:
+                continue
+            out.append(Interaction(KIND_ORDER[SentenceKind.HANDOVER], order, (o1, o1),
+                                   int(frames[0]), int(frames[-1]), len(frames)))
+        else:
+            kind = SentenceKind.HOLDING if two_persons else SentenceKind.TWO_HANDS
+            out.append(Interaction(KIND_ORDER[kind], (ha, hb), (o1, o2), int(frames[0]),
+                                   int(frames[-1]), len(frames),
+                                   int(a_on_b[frames].sum()), int(b_on_a[frames].sum())))
+    return out
+
+
+def handover_order(kept_object: np.ndarray, ha: int, hb: int, obj: int) -> tuple[int, int] | None:
+    """IsHandover (lines 6-12) for two hands of different persons.
+
+    The start owner is whichever hand held ``obj`` first, the end owner
+    whichever held it last; a tie at either end is broken by the other end.
+    Returns (from, to), or None when ownership does not change hands.
+    """
+    holds = {h: np.flatnonzero(kept_object[:, h] == obj) for h in (ha, hb)}
+    first = {h: int(v[0]) for h, v in holds.items()}
+    last = {h: int(v[-1]) for h, v in holds.items()}
+    start = ha if first[ha] < first[hb] else hb if first[hb] < first[ha] else None
+    end = ha if last[ha] > last[hb] else hb if last[hb] > last[ha] else None
+    if start is None and end is None:
+        return None
+    if start is None:
+        start = hb if end == ha else ha
+    if end is None:
+        end = hb if start == ha else ha
+    return (start, end) if start != end else None
+
+
+def _one_hand(pairing: Pairing, min_frames: int) -> list[Interaction]:
+    """A hand's kept (tool, target) pairs while no hand holds the target
+    (paper item 4), in runs of at least ``min_frames`` (K2)."""
+    F, H = pairing.kept_object.shape
+    T = pairing.belief.shape[0]
+    if T == 0:
+        return []
+    held = np.zeros((F, T + 1), dtype=bool)
+    held[np.arange(F)[:, None], pairing.kept_object + 1] = True
+    held = held[:, 1:]
+    tool, target = pairing.kept_object, pairing.kept_target
+    free = (target != NONE) & ~np.take_along_axis(held, np.maximum(target, 0), axis=1)
+    code = np.where(free, tool * max(T, 1) + target, NONE)
+    qualifying = (code != NONE) & (run_lengths(code) >= min_frames)
+    out = []
+    for h in range(H):
+        for c in np.unique(code[qualifying[:, h], h]):
+            fr = np.flatnonzero(qualifying[:, h] & (code[:, h] == c))
+            out.append(Interaction(KIND_ORDER[SentenceKind.ONE_HAND], (h,),
+                                   (int(tool[fr[0], h]), int(target[fr[0], h])),
+                                   int(fr[0]), int(fr[-1]), len(fr)))
+    return out

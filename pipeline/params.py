@@ -1,0 +1,179 @@
+"""Every knob of the pipeline, once.
+
+CLI flags, TOML files and the tuning panel's controls are all generated from
+the field metadata below, so a new knob is added here and nowhere else.
+
+Distances are fractions of the frame diagonal, so one parameter file works on
+clips of any resolution (0.02 is ~29 px on 1280×720).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+def knob(default, *, help: str, unit: str = "", min=None, max=None, step=None,
+         choices: tuple[str, ...] | None = None):
+    return field(default=default, metadata={
+        "help": help, "unit": unit, "min": min, "max": max, "step": step, "choices": choices})
+
+
+class ParamsError(ValueError):
+    pass
+
+
+@dataclass(frozen=True)
+class Params:
+    hand_object_threshold: float = knob(
+        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
+        help="round 1: a hand pairs with its nearest object only if closer than this")
+    tool_object_threshold: float = knob(
+        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
+        help="round 2: a held tool pairs with its nearest other object only if closer than this")
+    distance: str = knob(
+        "gap", choices=("gap", "centre"),
+        help="gap: shortest distance between the boxes (0 when they overlap); "
+             "centre: distance between box centres")
+    k1: int = knob(5, unit="frames", min=1, max=300, step=1,
+                   help="round 1 pairs are kept only inside runs of at least K1 frames")
+    k2: int = knob(5, unit="frames", min=1, max=300, step=1,
+                   help="round 2 (tool, object) pairs are kept only inside runs of at least K2 frames")
+    q1: int = knob(10, unit="frames", min=1, max=600, step=1,
+                   help="Holding and Handover need the two persons' interaction for q1 consecutive frames")
+    q2: int = knob(10, unit="frames", min=1, max=600, step=1,
+                   help="a two-hand action needs both hands' interaction for q2 consecutive frames")
+    min_hand_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
+                                 help="hands scored below this are ignored")
+    min_object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
+                                   help="objects scored below this are ignored")
+    grammar: str = knob(
+        "auto", choices=("auto", "collab"),
+        help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
+             "carry grasp types, the collaborative grammar otherwise; collab: always the latter")
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            check_value(f, getattr(self, f.name))
+
+    def replace(self, **changes) -> "Params":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "parameters") -> "Params":
+        known = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            raise ParamsError(f"{source}: unknown parameter(s) {', '.join(unknown)}; "
+                              f"known: {', '.join(known)}")
+        coerced = {}
+        for name, value in values.items():
+            try:
+                coerced[name] = coerce(known[name], value)
+            except ParamsError as exc:
+                raise ParamsError(f"{source}: {exc}") from None
+        try:
+            return cls(**coerced)
+        except ParamsError as exc:
+            raise ParamsError(f"{source}: {exc}") from None
+
+    @classmethod
+    def load_toml(cls, path: str | Path) -> "Params":
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParamsError(f"{path}: not TOML: {exc}") from None
+        return cls.from_dict(doc.get("params", doc), source=str(path))
+
+    def to_toml(self) -> str:
+        lines = ["# collabviz parameters (pipeline.Params)", "[params]"]
+        for f in dataclasses.fields(self):
+            meta = f.metadata
+            note = f"  # {meta['unit']}" if meta["unit"] else ""
+            value = getattr(self, f.name)
+            text = f'"{value}"' if isinstance(value, str) else repr(value)
+            lines.append(f"{f.name} = {text}{note}")
+        return "\n".join(lines) + "\n"
+
+    def save_toml(self, path: str | Path) -> None:
+        from .atomic import write_text_atomic
+        write_text_atomic(Path(path), self.to_toml())
+
+
+def fields() -> tuple[dataclasses.Field, ...]:
+    return dataclasses.fields(Params)
+
+
+def coerce(f: dataclasses.Field, value: Any) -> Any:
+    """Turn a TOML/CLI/GUI value into the field's type, or raise ParamsError."""
+    kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str}[f.type]
+    if kind is int:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, str):
+            try:
+                value = int(value)
+            except ValueError:
+                pass
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ParamsError(f"{f.name}: expected an integer, got {value!r}")
+    elif kind is float:
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ParamsError(f"{f.name}: expected a number, got {value!r}")
+        value = float(value)
+    elif not isinstance(value, str):
+        raise ParamsError(f"{f.name}: expected a string, got {value!r}")
+    return value
+
+
+def check_value(f: dataclasses.Field, value: Any) -> None:
+    meta = f.metadata
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParamsError(f"{f.name}: must be finite, got {value!r}")
+    if meta["choices"] is not None and value not in meta["choices"]:
+        raise ParamsError(f"{f.name}: must be one of {', '.join(meta['choices'])}; got {value!r}")
+    if meta["min"] is not None and value < meta["min"]:
+        raise ParamsError(f"{f.name}: must be >= {meta['min']}, got {value!r}")
+    if meta["max"] is not None and value > meta["max"]:
+        raise ParamsError(f"{f.name}: must be <= {meta['max']}, got {value!r}")
+
+
+def flag(f: dataclasses.Field) -> str:
+    return "--" + f.name.replace("_", "-")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """One flag per field; defaults stay None so a TOML file can sit beneath."""
+    group = parser.add_argument_group("pipeline parameters (override --params)")
+    for f in fields():
+        meta = f.metadata
+        unit = f" [{meta['unit']}]" if meta["unit"] else ""
+        group.add_argument(flag(f), dest=f"param_{f.name}", default=None, metavar=f.name.upper(),
+                           choices=meta["choices"],
+                           help=f"{meta['help']}{unit} (default {f.default})")
+
+
+def from_arguments(args: argparse.Namespace, base: Params | None = None) -> Params:
+    """Params from a TOML file (``args.params``) overlaid with explicit flags."""
+    base = base or (Params.load_toml(args.params) if getattr(args, "params", None) else Params())
+    changes = {f.name: getattr(args, f"param_{f.name}") for f in fields()
+               if getattr(args, f"param_{f.name}", None) is not None}
+    if not changes:
+        return base
+    return Params.from_dict({**base.to_dict(), **changes}, source="command line")

@@ -1,0 +1,214 @@
+"""Alg. 1 and Alg. 2 as literal per-frame loops — the reference.
+
+Written to read like the pseudocode, line by line, in plain Python, with the
+same interpretation as the vectorised stages (docs/pipeline.md). The tests
+check that both give identical pairs, interactions and sentences on random
+detections, and ``collabviz bench`` times both.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .detections import Detections
+from .interactions import KIND_ORDER, Interaction
+from .pairing import NONE, Pairing, normalise_beliefs
+from .params import Params
+from .types import SentenceKind
+
+
+def _box(arr, f, i):
+    return [float(v) for v in arr[f, i]]
+
+
+def _distance(a, b, measure: str) -> float:
+    if measure == "gap":
+        dx = max(0.0, max(a[0], b[0]) - min(a[2], b[2]))
+        dy = max(0.0, max(a[1], b[1]) - min(a[3], b[3]))
+        return math.sqrt(dx * dx + dy * dy)
+    return _centre(a, b)
+
+
+def _centre(a, b) -> float:
+    dx = (a[0] + a[2]) / 2 - (b[0] + b[2]) / 2
+    dy = (a[1] + a[3]) / 2 - (b[1] + b[3]) / 2
+    return math.sqrt(dx * dx + dy * dy)
+
+
+def _closest(anchor, candidates, measure: str, threshold: float):
+    """Closest (distance, centre distance, index) candidate, or None beyond threshold."""
+    best = None
+    for index, box in candidates:
+        key = (_distance(anchor, box, measure), _centre(anchor, box), index)
+        if best is None or key < best:
+            best = key
+    if best is None:
+        return None, math.nan
+    return (best[2] if best[0] <= threshold else None), best[0]
+
+
+def _filter_runs(paired: list[list], min_length: int) -> list[list]:
+    """Alg. 1 lines 11-16 / 30-35: remove a hand's pair at f unless f lies in
+    a run of at least ``min_length`` consecutive frames with the same pair."""
+    F = len(paired)
+    H = len(paired[0]) if F else 0
+    kept = [[None] * H for _ in range(F)]
+    for h in range(H):
+        f = 0
+        while f < F:
+            value = paired[f][h]
+            g = f
+            while g + 1 < F and paired[g + 1][h] == value:
+                g += 1
+            if value is not None and g - f + 1 >= min_length:
+                for k in range(f, g + 1):
+                    kept[k][h] = value
+            f = g + 1
+    return kept
+
+
+def pair(det: Detections, params: Params) -> Pairing:
+    F, H, T = det.num_frames, len(det.hands), len(det.tracks)
+    diag = math.hypot(det.clip.width, det.clip.height)
+    hand_ok = [[not math.isnan(det.hand_score[f, h]) and det.hand_score[f, h] >= params.min_hand_score
+                for h in range(H)] for f in range(F)]
+    obj_ok = [[not math.isnan(det.object_score[f, t]) and det.object_score[f, t] >= params.min_object_score
+               for t in range(T)] for f in range(F)]
+
+    HO = []  # lines 2-9
+    hand_distance = np.full((F, H), np.nan)
+    for f in range(F):
+        ho = [None] * H
+        for h in range(H):
+            if not hand_ok[f][h]:
+                continue
+            candidates = [(t, _box(det.object_box, f, t)) for t in range(T) if obj_ok[f][t]]
+            o, d = _closest(_box(det.hand_box, f, h), candidates, params.distance,
+                            params.hand_object_threshold * diag)
+            ho[h] = o
+            hand_distance[f, h] = d
+        HO.append(ho)
+    HO_kept = _filter_runs(HO, params.k1)  # lines 11-16
+
+    HOO = []  # lines 17-28
+    tool_distance = np.full((F, H), np.nan)
+    for f in range(F):
+        hoo = [None] * H
+        for h in range(H):
+            tool = HO_kept[f][h]
+            if tool is None:
+                continue
+            candidates = [(t, _box(det.object_box, f, t)) for t in range(T) if obj_ok[f][t] and t != tool]
+            o, d = _closest(_box(det.object_box, f, tool), candidates, params.distance,
+                            params.tool_object_threshold * diag)
+            hoo[h] = None if o is None else (tool, o)
+            tool_distance[f, h] = d
+        HOO.append(hoo)
+    HOO_kept = _filter_runs(HOO, params.k2)  # lines 30-35
+
+    as_array = lambda rows, pick: np.array(  # noqa: E731
+        [[NONE if v is None else pick(v) for v in row] for row in rows], dtype=int).reshape(F, H)
+    raw_object, kept_object = as_array(HO, int), as_array(HO_kept, int)
+    raw_target = as_array(HOO, lambda v: v[1])
+    kept_target = as_array(HOO_kept, lambda v: v[1])
+    belief, paired_track = normalise_beliefs(det, kept_object, kept_target)  # lines 36-39
+    return Pairing(raw_object, kept_object, raw_target, kept_target, hand_distance,
+                   tool_distance, belief, paired_track)
+
+
+def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:
+    F = det.num_frames
+    HO = [[None if v == NONE else int(v) for v in row] for row in pairing.kept_object.tolist()]
+    HOO = [[None if t == NONE else (int(o), int(t)) for o, t in zip(orow, trow)]
+           for orow, trow in zip(pairing.kept_object.tolist(), pairing.kept_target.tolist())]
+
+    def manipulates(f, h, o1, o2):
+        return HOO[f][h] == (o1, o2)
+
+    def interacting(f, ha, hb, allow_same):
+        o1, o2 = HO[f][ha], HO[f][hb]
+        if o1 is None or o2 is None:
+            return None
+        if o1 == o2:
+            return (o1, o2) if allow_same else None
+        if manipulates(f, ha, o1, o2) or manipulates(f, hb, o2, o1):
+            return (o1, o2)
+        return None
+
+    def scan(ha, hb, q, two_persons):
+        runs: dict[tuple, list[tuple[int, int]]] = {}
+        f = 0
+        while f < F:
+            key = interacting(f, ha, hb, two_persons)
+            g = f
+            while g + 1 < F and interacting(g + 1, ha, hb, two_persons) == key:
+                g += 1
+            if key is not None and g - f + 1 >= q:  # "for consecutive q frames"
+                runs.setdefault(key, []).append((f, g))
+            f = g + 1
+        out = []
+        for (o1, o2), spans in sorted(runs.items()):
+            frames = [f for s, e in spans for f in range(s, e + 1)]
+            start, end = spans[0][0], spans[-1][1]
+            if o1 == o2:
+                order = _is_handover(HO, ha, hb, o1)
+                if order is not None:
+                    out.append(Interaction(KIND_ORDER[SentenceKind.HANDOVER], order, (o1, o1),
+                                           start, end, len(frames)))
+                continue
+            kind = SentenceKind.HOLDING if two_persons else SentenceKind.TWO_HANDS
+            a_on_b = sum(1 for f in frames if manipulates(f, ha, o1, o2))
+            b_on_a = sum(1 for f in frames if manipulates(f, hb, o2, o1))
+            out.append(Interaction(KIND_ORDER[kind], (ha, hb), (o1, o2), start, end, len(frames),
+                                   a_on_b, b_on_a))
+        return out
+
+    hands_of: dict[int, list[int]] = {}
+    for i, hand in enumerate(det.hands):
+        hands_of.setdefault(hand.person, []).append(i)
+    persons = sorted(hands_of)
+    result: list[Interaction] = []
+    for i, p1 in enumerate(persons):  # lines 16-32
+        for p2 in persons[i + 1:]:
+            for h1 in hands_of[p1]:
+                for h2 in hands_of[p2]:
+                    result += scan(h1, h2, params.q1, True)
+    for p in persons:  # lines 34-43
+        if len(hands_of[p]) == 2:
+            result += scan(hands_of[p][0], hands_of[p][1], params.q2, False)
+    for h in range(len(det.hands)):  # lines 45-51, only while nobody holds the object
+        def free_pair(f):
+            if HOO[f][h] is None or HOO[f][h][1] in HO[f]:
+                return None
+            return HOO[f][h]
+        seen: dict[tuple, list[int]] = {}
+        f = 0
+        while f < F:
+            key = free_pair(f)
+            g = f
+            while g + 1 < F and free_pair(g + 1) == key:
+                g += 1
+            if key is not None and g - f + 1 >= params.k2:
+                seen.setdefault(key, []).extend(range(f, g + 1))
+            f = g + 1
+        for (tool, obj), frames in seen.items():
+            result.append(Interaction(KIND_ORDER[SentenceKind.ONE_HAND], (h,), (tool, obj),
+                                      frames[0], frames[-1], len(frames)))
+    return sorted(result)
+
+
+def _is_handover(HO, ha, hb, obj):
+    held = {h: [f for f in range(len(HO)) if HO[f][h] == obj] for h in (ha, hb)}
+    first_a, first_b = held[ha][0], held[hb][0]
+    last_a, last_b = held[ha][-1], held[hb][-1]
+    start = ha if first_a < first_b else hb if first_b < first_a else None
+    end = ha if last_a > last_b else hb if last_b > last_a else None
+    if start is None and end is None:
+        return None
+    if start is None:
+        start = hb if end == ha else ha
+    if end is None:
+        end = hb if start == ha else ha
+    return (start, end) if start != end else None

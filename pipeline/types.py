@@ -1,0 +1,89 @@
+"""The hand–object vocabulary shared by every stage.
+
+Hands are identified by (person, side) and written as tokens such as
+``LH_P1`` (left hand of person index 0); the token is what the grammar and
+the commands speak, so it is defined once here.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+#: The ten actions of both papers, in the papers' order.
+ACTIONS: tuple[str, ...] = (
+    "Cut", "Pour", "Transfer", "Spread", "Grip", "Stir", "Sprinkle", "Chop", "Peel", "Mix",
+)
+
+#: Yang et al.'s six grasp types (Table 1 and Table 4 abbreviations).
+GRASP_TYPES: tuple[str, ...] = ("PoS", "PoL", "PoP", "PrS", "PrL", "Rest")
+
+#: Collaboration terminals of the collaborative grammar (Fig. 3, rule 5).
+COLLABORATIONS: tuple[str, ...] = ("Holding", "Handover")
+
+
+class Side(enum.Enum):
+    LEFT = "left"
+    RIGHT = "right"
+
+    @property
+    def letter(self) -> str:
+        return "L" if self is Side.LEFT else "R"
+
+
+class SentenceKind(enum.Enum):
+    """The four visual-sentence forms of Alg. 2 (paper items 1–4)."""
+
+    HOLDING = "holding"
+    HANDOVER = "handover"
+    TWO_HANDS = "two_hands"
+    ONE_HAND = "one_hand"
+
+
+@dataclass(frozen=True)
+class Hand:
+    """A hand as an identity; ``sort_key`` orders person, then left before right."""
+
+    person: int
+    side: Side
+
+    @property
+    def token(self) -> str:
+        return f"{self.side.letter}H_P{self.person + 1}"
+
+    @classmethod
+    def from_token(cls, token: str) -> "Hand":
+        """Parse ``LH_P1``-style tokens; raises ValueError on anything else."""
+        if len(token) < 5 or token[1:4] != "H_P" or token[0] not in "LR":
+            raise ValueError(f"not a hand token: {token!r} (expected e.g. LH_P1)")
+        person = int(token[4:]) - 1
+        if person < 0:
+            raise ValueError(f"person numbers start at 1: {token!r}")
+        return cls(person, Side.LEFT if token[0] == "L" else Side.RIGHT)
+
+    def sort_key(self) -> tuple[int, int]:
+        return (self.person, 0 if self.side is Side.LEFT else 1)
+
+
+def is_hand_token(token: str) -> bool:
+    try:
+        Hand.from_token(token)
+    except ValueError:
+        return False
+    return True
+
+
+#: How strongly a label acts as a tool rather than as the thing acted on.
+#: Used only to decide which of two mutually touching objects is the tool
+#: (docs/pipeline.md, "Which object is the tool"): utensils 2, things that are
+#: poured or sprinkled from 1, everything else 0.
+TOOL_STRENGTH: dict[str, float] = {
+    **dict.fromkeys(
+        ["knife", "spoon", "spatula", "whisk", "tongs", "brush", "spreader", "fork",
+         "ladle", "peeler", "grater", "scissors", "chopsticks", "masher", "blender",
+         "mixer", "rolling pin", "scoop", "cleaver"], 2.0),
+    **dict.fromkeys(
+        ["oil", "pepper", "salt", "sugar", "flour", "milk", "bottle", "pitcher",
+         "jug", "cup", "mustard", "sauce", "vinegar", "honey", "wine glass",
+         "jelly", "butter", "peanutbutter", "creamcheese", "yogurt"], 1.0),
+}

@@ -1,0 +1,39 @@
+from pathlib import Path
+
+import pytest
+
+from pipeline import ACTIONS, ActionModel
+
+ROOT = Path(__file__).resolve().parent.parent
+SHARED = ROOT.parent / "shared"
+
+
+def onehot(action: str) -> list[float]:
+    return [1.0 if a == action else 0.0 for a in ACTIONS]
+
+
+TINY_TABLE = {
+    "format": "collabviz.actions", "version": 1, "actions": list(ACTIONS),
+    "objects": ["knife", "spoon", "pot", "meat", "plate", "bowl", "oil", "food", "cabbage"],
+    "pairs": [
+        {"first": "knife", "second": "meat", "probs": onehot("Cut"), "count": 5},
+        {"first": "knife", "second": "cabbage", "probs": onehot("Cut"), "count": 5},
+        {"first": "spoon", "second": "pot", "probs": onehot("Stir"), "count": 7},
+        {"first": "spoon", "second": "food", "probs": onehot("Transfer"), "count": 4},
+        {"first": "spoon", "second": "plate", "probs": onehot("Transfer"), "count": 4},
+        {"first": "oil", "second": "pot", "probs": onehot("Pour"), "count": 3},
+        {"first": "bowl", "second": "pot", "probs": onehot("Pour"), "count": 3},
+    ],
+}
+
+
+@pytest.fixture
+def tiny_model() -> ActionModel:
+    return ActionModel.from_dict(TINY_TABLE)
+
+
+def shared(*parts: str) -> Path:
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"{path} is absent (../shared holds the real test data; CI always has it)")
+    return path

@@ -1,0 +1,41 @@
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def cli(*args, check=True):
+    return subprocess.run([sys.executable, "-m", "collabviz", *args], capture_output=True,
+                          text=True, check=check, cwd=ROOT)
+
+
+def test_run_prints_sentences_and_writes_result_json(tmp_path):
+    out = tmp_path / "r.json"
+    r = cli("run", "sample_clips/quickstart.json", "--json", str(out), "--k1", "3")
+    assert "Action Stir(spoon, pot)" in r.stdout
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "collabviz.result" and doc["params"]["k1"] == 3 and doc["sentences"]
+
+
+def test_parse_json():
+    d = json.loads(cli("parse", "--grammar", "yang", "LH", "PoS", "Tongs", "Grip", "Steak", "--json").stdout)
+    assert d["commands"] == ["Grasp PoS(LH, Tongs)", "Action Grip(Tongs, Steak)"]
+
+
+def test_bad_flag_value_is_one_line():
+    r = cli("run", "sample_clips/quickstart.json", "--k1", "0", check=False)
+    assert r.returncode == 2 and r.stderr.strip() == "collabviz: command line: k1: must be >= 1, got 0"
+
+
+def test_params_prints_loadable_toml(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text(cli("params", "--q2", "4").stdout)
+    from pipeline import Params
+    assert Params.load_toml(path).q2 == 4
+
+
+def test_bench_quick_json():
+    d = json.loads(cli("bench", "--quick", "--json").stdout)
+    case = d["cases"][0]
+    assert case["frames"] == 100 and case["fast_s"] > 0 and case["ratio"] > 1
