@@ -48,21 +48,39 @@ def pipeline_cases(quick: bool = False) -> list[dict]:
     return cases
 
 
+def action_cases() -> list[dict]:
+    """Eq. (1) over full belief vectors of every object the shipped table knows."""
+    import numpy as np
+    from pipeline import ActionModel
+    model = ActionModel.default()
+    aligned = model.aligned(model.objects)
+    rng = np.random.default_rng(0)
+    first, second = rng.dirichlet(np.ones(len(model.objects)), size=2)
+    n = 2000
+    per_call = best_of(lambda: [aligned.predict(first, second) for _ in range(n)], 3) / n
+    return [{"name": "eq1", "labels": len(model.objects), "fast_s": per_call,
+             "target_s": 1e-4, "meets_target": per_call <= 1e-4}]
+
+
 def extra_cases(quick: bool) -> list[dict]:
-    """Cases contributed by other parts of the tool (actions, recording, detectors)."""
+    """Cases contributed by other parts of the tool (recording, detectors)."""
     return []
 
 
 def run_bench(as_json: bool = False, quick: bool = False) -> int:
-    cases = pipeline_cases(quick) + extra_cases(quick)
+    cases = pipeline_cases(quick) + action_cases() + extra_cases(quick)
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
         verdict = "" if "meets_target" not in c else ("  ok" if c["meets_target"] else "  MISSED")
-        target = f"  target {c['target_s'] * 1e3:.0f} ms" if "target_s" in c else ""
         ref = (f"  reference {c['reference_s'] * 1e3:9.1f} ms  ratio {c['ratio']:6.1f}x"
                if "reference_s" in c else "")
-        print(f"{c['name']:<12} {c['frames']:>6} frames  fast {c['fast_s'] * 1e3:8.2f} ms{ref}"
-              f"{target}{verdict}")
+        size = f"{c['frames']:>6} frames" if "frames" in c else f"{c['labels']:>6} labels"
+        fast = f"{c['fast_s'] * 1e3:8.2f} ms" if c["fast_s"] >= 1e-3 else f"{c['fast_s'] * 1e6:8.1f} µs"
+        target = ""
+        if "target_s" in c:
+            t = c["target_s"]
+            target = f"  target {t * 1e3:.0f} ms" if t >= 1e-3 else f"  target {t * 1e6:.0f} µs"
+        print(f"{c['name']:<12} {size}  fast {fast}{ref}{target}{verdict}")
     return 0

@@ -130,8 +130,14 @@ class AlignedActions:
     observed: np.ndarray
 
     def predict(self, first: np.ndarray, second: np.ndarray) -> np.ndarray:
-        """Eq. (1) for one pair of beliefs, or for stacks of them (``[..., L]``)."""
-        return np.einsum("...i,...j,ija->...a", first, second, self.table, optimize=True)
+        """Eq. (1) for one pair of beliefs, or for stacks of them (``[..., L]``).
+
+        Two matrix products: contract O1 against the table viewed as
+        ``[L, L·A]``, then O2; a few microseconds for ~70 labels.
+        """
+        L, A = len(self.labels), len(self.actions)
+        by_first = (np.asarray(first) @ self.table.reshape(L, L * A)).reshape(*np.shape(first)[:-1], L, A)
+        return np.einsum("...j,...ja->...a", second, by_first)
 
     def evidence(self, first: np.ndarray, second: np.ndarray) -> float:
         """Belief mass of (O1, O2) pairs that had real corpus evidence (not back-off)."""
