@@ -97,8 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import language_cli
-    return [language_cli.add_commands]
+    from . import evaluate, language_cli
+    from .scenes import generate
+    return [language_cli.add_commands, generate.add_commands, evaluate.add_commands]
 
 
 def detections_path(clip: str) -> Path:

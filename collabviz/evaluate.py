@@ -1,0 +1,207 @@
+"""``collabviz eval DIR``: the pipeline against each clip's truth.
+
+A clip is correct when its generated sentences equal the expected ones as a
+set, an action slot matching any of the expected sentence's allowed
+actions. Totals as Yang et al. Table 4 reports them: object and action
+accuracy over the expected sentences' slots, each expected sentence aligned
+with the generated sentence of the same form and hands that agrees with it
+most (an expected sentence with no such counterpart counts all its slots
+wrong); plus sentence precision and recall.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pipeline.atomic import write_text_atomic
+from pipeline.types import COLLABORATIONS, is_hand_token
+
+
+def action_slot(tokens: list[str]) -> int | None:
+    if "Handover" in tokens:
+        return None
+    return {4: 2, 5: 2, 7: 5}.get(len(tokens))
+
+
+def object_slots(tokens: list[str]) -> list[int]:
+    act = action_slot(tokens)
+    return [i for i, t in enumerate(tokens)
+            if i != act and not is_hand_token(t) and t not in COLLABORATIONS]
+
+
+def skeleton(tokens: list[str]) -> tuple:
+    return (len(tokens), tuple(t for t in tokens if is_hand_token(t) or t in COLLABORATIONS))
+
+
+def matches(expected: dict, generated: list[str]) -> bool:
+    tokens = expected["tokens"]
+    if len(tokens) != len(generated):
+        return False
+    slot = action_slot(tokens)
+    allowed = set(expected.get("actions") or ([tokens[slot]] if slot is not None else []))
+    return all(g in allowed if i == slot else g == t
+               for i, (t, g) in enumerate(zip(tokens, generated)))
+
+
+@dataclass
+class ClipScore:
+    name: str
+    category: str
+    caption: str
+    failure: str | None
+    expected: list[dict]
+    generated: list[list[str]]
+    missing: list[list[str]] = field(default_factory=list)
+    extra: list[list[str]] = field(default_factory=list)
+    objects: tuple[int, int] = (0, 0)   # correct, total
+    actions: tuple[int, int] = (0, 0)
+    action_probs: list[dict] = field(default_factory=list)
+
+    @property
+    def correct(self) -> bool:
+        return not self.missing and not self.extra
+
+
+def score_clip(truth: dict, result) -> ClipScore:
+    generated = [list(s.tokens) for s in result.sentences]
+    unmatched = list(range(len(generated)))
+    missing = []
+    for e in truth["expected"]:
+        hit = next((i for i in unmatched if matches(e, generated[i])), None)
+        if hit is None:
+            missing.append(e["tokens"])
+        else:
+            unmatched.remove(hit)
+    obj_ok = obj_all = act_ok = act_all = 0
+    for e in truth["expected"]:
+        tokens = e["tokens"]
+        same_form = [g for g in generated if skeleton(g) == skeleton(tokens)]
+        best = max(same_form, key=lambda g: sum(a == b for a, b in zip(tokens, g)), default=None)
+        slots = object_slots(tokens)
+        obj_all += len(slots)
+        if best is not None:
+            obj_ok += sum(best[i] == tokens[i] for i in slots)
+        slot = action_slot(tokens)
+        if slot is not None:
+            act_all += 1
+            allowed = set(e.get("actions") or [tokens[slot]])
+            act_ok += best is not None and best[slot] in allowed
+    probs = [{a: round(float(p), 3) for a, p in zip(result.actions.actions, s.action_probs)}
+             if s.action_probs is not None else {} for s in result.sentences]
+    return ClipScore(truth["clip"], truth.get("category", ""), truth.get("caption", ""),
+                     truth.get("failure"), truth["expected"], generated, missing,
+                     [generated[i] for i in unmatched], (obj_ok, obj_all), (act_ok, act_all), probs)
+
+
+def clip_dirs(root: Path) -> list[Path]:
+    return sorted(p.parent for p in root.rglob("truth.json") if (p.parent / "detections.json").exists())
+
+
+def evaluate(root: Path, params, model=None) -> dict:
+    import pipeline
+    scores = []
+    for d in clip_dirs(root):
+        truth = json.loads((d / "truth.json").read_text())
+        result = pipeline.run(pipeline.load_detections(d / "detections.json"), params, model)
+        scores.append(score_clip(truth, result))
+    return summarise(scores, params)
+
+
+def _ratio(a: int, b: int) -> float | None:
+    return round(a / b, 4) if b else None
+
+
+def summarise(scores: list[ClipScore], params) -> dict:
+    n_gen = sum(len(s.generated) for s in scores)
+    n_exp = sum(len(s.expected) for s in scores)
+    matched_gen = n_gen - sum(len(s.extra) for s in scores)
+    matched_exp = n_exp - sum(len(s.missing) for s in scores)
+    return {
+        "total": len(scores), "correct": sum(s.correct for s in scores),
+        "sentence_precision": _ratio(matched_gen, n_gen),
+        "sentence_recall": _ratio(matched_exp, n_exp),
+        "object_accuracy": _ratio(sum(s.objects[0] for s in scores), sum(s.objects[1] for s in scores)),
+        "action_accuracy": _ratio(sum(s.actions[0] for s in scores), sum(s.actions[1] for s in scores)),
+        "params": params.to_dict(),
+        "clips": [{"name": s.name, "category": s.category, "caption": s.caption,
+                   "correct": s.correct, "failure_expected": s.failure,
+                   "expected": [e["tokens"] for e in s.expected],
+                   "allowed_actions": [e.get("actions", []) for e in s.expected],
+                   "generated": s.generated, "missing": s.missing, "extra": s.extra,
+                   "action_probs": s.action_probs} for s in scores],
+    }
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.0f}%"
+
+
+def markdown(report: dict) -> str:
+    lines = ["# collabviz eval", "",
+             f"**{report['correct']} / {report['total']} clips correct** — sentence precision "
+             f"{_pct(report['sentence_precision'])}, recall {_pct(report['sentence_recall'])}, "
+             f"object accuracy {_pct(report['object_accuracy'])}, action accuracy "
+             f"{_pct(report['action_accuracy'])}", "",
+             "| clip | category | caption | expected | generated | correct |", "|---|---|---|---|---|---|"]
+    for c in report["clips"]:
+        exp = "<br>".join(" ".join(t) for t in c["expected"])
+        gen = "<br>".join(" ".join(t) for t in c["generated"]) or "—"
+        lines.append(f"| {c['name']} | {c['category']} | {c['caption']} | {exp} | {gen} | "
+                     f"{'yes' if c['correct'] else '**no**'} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def print_report(report: dict) -> None:
+    for c in report["clips"]:
+        mark = "ok  " if c["correct"] else "FAIL"
+        print(f"{mark} {c['name']:<32} {c['category']}")
+        print(f"     {c['caption']}")
+        for tokens, allowed in zip(c["expected"], c["allowed_actions"]):
+            alt = f"   (actions: {'/'.join(allowed)})" if len(allowed) > 1 else ""
+            print(f"     expected   {' '.join(tokens)}{alt}")
+        for tokens in c["generated"]:
+            print(f"     generated  {' '.join(tokens)}{'   <- extra' if tokens in c['extra'] else ''}")
+        for tokens in c["missing"]:
+            print(f"     missing    {' '.join(tokens)}")
+        if not c["correct"] and c["failure_expected"]:
+            print(f"     (a known failure: {c['failure_expected']})")
+    print(f"\n{report['correct']}/{report['total']} clips correct; sentence precision "
+          f"{_pct(report['sentence_precision'])}, recall {_pct(report['sentence_recall'])}; "
+          f"object accuracy {_pct(report['object_accuracy'])}, action accuracy "
+          f"{_pct(report['action_accuracy'])}")
+
+
+def add_commands(sub) -> None:
+    from pipeline import params as params_mod
+    p = sub.add_parser("eval", help="score the pipeline on clip directories holding truth.json")
+    p.add_argument("dir", help="directory searched for clip folders (detections.json + truth.json)")
+    p.add_argument("--out", metavar="DIR", help="write eval.md and eval.json here")
+    p.add_argument("--params", metavar="P.toml")
+    p.add_argument("--json", action="store_true", help="print the JSON report")
+    params_mod.add_arguments(p)
+    p.set_defaults(handler=cmd_eval)
+
+
+def cmd_eval(args) -> int:
+    from pipeline import params as params_mod
+    from .cli import UserError
+    root = Path(args.dir)
+    if not root.is_dir():
+        raise UserError(f"{root}: not a directory")
+    if not clip_dirs(root):
+        raise UserError(f"{root}: no clip directories (detections.json + truth.json) below it")
+    report = evaluate(root, params_mod.from_arguments(args))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print_report(report)
+    if args.out:
+        out = Path(args.out)
+        write_text_atomic(out / "eval.json", json.dumps(report, indent=1) + "\n")
+        write_text_atomic(out / "eval.md", markdown(report))
+        if not args.json:
+            print(f"wrote {out / 'eval.md'} and {out / 'eval.json'}")
+    return 0
