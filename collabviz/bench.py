@@ -62,9 +62,42 @@ def action_cases() -> list[dict]:
              "target_s": 1e-4, "meets_target": per_call <= 1e-4}]
 
 
+def recording_cases(quick: bool) -> list[dict]:
+    """Result → .rrd on disk (headless), imports excluded: the shipped 100-frame
+    sample clip (with its H.264 video) and a synthetic 18,000-frame clip."""
+    import tempfile
+    from pathlib import Path
+    from pipeline import Params, run
+    from pipeline.synthetic import random_clip
+    from .clip import open_clip, verdict
+    from .recording import write_rrd
+    cases = []
+    root = Path(__file__).resolve().parent.parent / "sample_clips" / "l-not-touching-the-bowl"
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.rrd"
+        if root.exists():
+            clip = open_clip(root)
+
+            def sample():
+                result = run(clip.detections, Params())
+                write_rrd(result, out, clip.video, verdict(clip, result))
+            sample()
+            t = best_of(sample, 3)
+            cases.append({"name": "record", "frames": clip.detections.num_frames, "fast_s": t,
+                          "target_s": 1.0, "meets_target": t <= 1.0, "bytes": out.stat().st_size})
+        frames = 2000 if quick else 18_000
+        result = run(random_clip(frames, seed=frames), Params())
+        t = best_of(lambda: write_rrd(result, out), 1 if frames > 2000 else 2)
+        case = {"name": "record", "frames": frames, "fast_s": t, "bytes": out.stat().st_size}
+        if frames == 18_000:
+            case.update(target_s=10.0, meets_target=t <= 10.0)
+        cases.append(case)
+    return cases
+
+
 def extra_cases(quick: bool) -> list[dict]:
-    """Cases contributed by other parts of the tool (recording, detectors)."""
-    return []
+    """Cases contributed by other parts of the tool."""
+    return recording_cases(quick)
 
 
 def run_bench(as_json: bool = False, quick: bool = False) -> int:

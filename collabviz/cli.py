@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _is_user_error(exc: Exception) -> bool:
     from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
-    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError))
+    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError))
 
 
 def _user_lines(exc: Exception) -> list[str]:
@@ -54,6 +54,8 @@ def _user_lines(exc: Exception) -> list[str]:
         return exc.problems
     if isinstance(exc, UserError):
         return list(exc.lines)
+    if isinstance(exc, OSError) and exc.filename:
+        return [f"{exc.filename}: {exc.strerror or exc}"]
     if _is_user_error(exc):
         return [str(exc)]
     return [f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"]
@@ -66,10 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("run", help="run the pipeline on a clip and print sentences, trees, commands")
+    p = sub.add_parser("run", help="run the pipeline on a clip: print sentences, trees, commands; "
+                       "record every stage for Rerun")
     p.add_argument("clip", help="a detections JSON file or a clip directory holding detections.json")
     p.add_argument("--params", metavar="P.toml", help="parameter file (see `collabviz params`)")
     p.add_argument("--json", metavar="OUT.json", help="also write the full result (collabviz.result v1)")
+    p.add_argument("--rrd", metavar="OUT.rrd", help="write the Rerun recording (headless)")
+    p.add_argument("--quiet", action="store_true", help="print only what was written")
     p.add_argument("--actions-table", metavar="TABLE.json", help="action table instead of the shipped one")
     params_mod.add_arguments(p)
     p.set_defaults(handler=cmd_run)
@@ -102,15 +107,6 @@ def _extensions():
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands]
 
 
-def detections_path(clip: str) -> Path:
-    path = Path(clip)
-    if path.is_dir():
-        path = path / "detections.json"
-    if not path.exists():
-        raise UserError(f"{clip}: no such file (expected a detections JSON or a clip directory)")
-    return path
-
-
 def load_action_model(path: str | None):
     from pipeline import ActionModel
     return ActionModel.load(path) if path else ActionModel.default()
@@ -118,14 +114,23 @@ def load_action_model(path: str | None):
 
 def cmd_run(args) -> int:
     import pipeline
+    from .clip import open_clip, verdict
     from .report import print_result
-    det = pipeline.load_detections(detections_path(args.clip))
+    clip = open_clip(args.clip)
     params = params_mod.from_arguments(args)
-    result = pipeline.run(det, params, load_action_model(args.actions_table))
-    print_result(result)
+    result = pipeline.run(clip.detections, params, load_action_model(args.actions_table))
+    truth = verdict(clip, result)
+    if not args.quiet:
+        print_result(result)
+        if truth is not None:
+            print(f"\ntruth: {'correct' if truth.correct else 'INCORRECT'} ({truth.caption})")
     if args.json:
         result.save_json(args.json)
         print(f"wrote {args.json}")
+    if args.rrd:
+        from .recording import write_rrd
+        write_rrd(result, Path(args.rrd), clip.video, truth)
+        print(f"wrote {args.rrd}")
     return 0
 
 

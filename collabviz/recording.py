@@ -1,0 +1,364 @@
+"""Every stage of a run as one Rerun recording.
+
+Entity tree (one function below per branch):
+
+    scene/video                         the clip (AssetVideo + frame references, or JPEG frames)
+    scene/hands, scene/objects          per-frame boxes, labelled
+    scene/links/hand_object/{kept,dropped}   round 1 pairs (Alg. 1), kept vs removed by K1
+    scene/links/tool_object/{kept,dropped}   round 2 pairs, kept vs removed by K2
+    ownership/<label>_<track>           which hand holds each object, frame by frame
+    distance/{hand_object,tool_object}/<hand>, .../threshold   nearest-object distance
+    sentences/lanes/<n>                 each sentence's frame span on the timeline
+    sentences/events                    a log line at each sentence's start
+    sentences/<n>/tree, /actions, /summary   parse tree, eq. (1) distribution, text
+    run/params, run/verdict             this run's parameters; truth and verdict
+
+Per-frame data goes out with ``send_columns``: one call per entity for the
+whole clip. Frame ``f`` is the ``frame`` sequence timeline; an empty batch
+at a frame clears what the previous frame showed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from pipeline.atomic import atomic_path
+from pipeline.grammar import bracket
+from pipeline.pairing import NONE
+from pipeline.result import Result
+
+APP_ID = "collabviz"
+TIMELINE = "frame"
+PERSON_COLOURS = [(235, 87, 87), (60, 180, 90), (70, 130, 230), (240, 170, 40), (170, 90, 210), (40, 190, 200)]
+OBJECT_COLOUR = (250, 250, 250)
+DROPPED = (150, 150, 150, 110)
+
+
+@dataclass(frozen=True)
+class Truth:
+    """A clip's ``truth.json`` and the eval verdict for this run."""
+
+    caption: str
+    expected: list[list[str]]
+    correct: bool
+    missing: list[list[str]]
+    extra: list[list[str]]
+
+
+def person_colour(person: int) -> tuple[int, int, int]:
+    return PERSON_COLOURS[person % len(PERSON_COLOURS)]
+
+
+def frame_index(n: int) -> list[rr.TimeColumn]:
+    return [rr.TimeColumn(TIMELINE, sequence=np.arange(n))]
+
+
+def new_recording(name: str) -> rr.RecordingStream:
+    """A fresh recording per run: Rerun's Clear is not retroactive, so a re-run
+    with new parameters must not share a recording with the old one."""
+    import uuid
+    rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()), send_properties=False)
+    rec.set_log_time_enabled(False)  # the frame timeline is the only clock that means anything here
+    rec.send_recording_name(name)
+    return rec
+
+
+def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = None,
+               truth: Truth | None = None) -> None:
+    log_video(rec, result, video)
+    log_detections(rec, result)
+    log_links(rec, result)
+    log_ownership(rec, result)
+    log_distances(rec, result)
+    log_sentences(rec, result)
+    log_run(rec, result, truth)
+
+
+# --- the clip ---------------------------------------------------------------
+
+def log_video(rec: rr.RecordingStream, result: Result, video: Path | None) -> None:
+    if video is None or not video.exists():
+        return
+    if _is_h264(video):
+        asset = rr.AssetVideo(path=video)
+        rec.log("scene/video", asset, static=True)
+        stamps = asset.read_frame_timestamps_nanos()[: result.detections.num_frames]
+        rec.send_columns("scene/video", indexes=frame_index(len(stamps)),
+                         columns=rr.VideoFrameReference.columns_nanos(stamps))
+    else:  # Rerun plays only H.264 assets: send the frames as JPEG images instead
+        import cv2
+        cap = cv2.VideoCapture(str(video))
+        blobs = []
+        while len(blobs) < result.detections.num_frames:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            blobs.append(cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes())
+        cap.release()
+        if blobs:
+            rec.send_columns("scene/video", indexes=frame_index(len(blobs)),
+                             columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/jpeg"] * len(blobs)))
+
+
+def _is_h264(video: Path) -> bool:
+    import cv2
+    cap = cv2.VideoCapture(str(video))
+    fourcc = int(cap.get(cv2.CAP_PROP_FOURCC))
+    cap.release()
+    code = "".join(chr((fourcc >> (8 * i)) & 0xFF) for i in range(4)).lower()
+    return code in ("avc1", "h264", "x264")
+
+
+# --- detections -------------------------------------------------------------
+
+def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, colours: np.ndarray):
+    """Boxes of all slots, frame by frame: ``boxes[f, slot]``, kept where ``present``."""
+    f_idx, s_idx = np.nonzero(present)
+    b = boxes[f_idx, s_idx]
+    cols = rr.Boxes2D.columns(centers=(b[:, :2] + b[:, 2:]) / 2, half_sizes=(b[:, 2:] - b[:, :2]) / 2,
+                              labels=labels[f_idx, s_idx].tolist(), colors=colours[s_idx])
+    return cols.partition(present.sum(axis=1))
+
+
+def log_detections(rec: rr.RecordingStream, result: Result) -> None:
+    det = result.detections
+    F = det.num_frames
+    if det.hands:
+        tokens = np.array([f"P{h.person + 1} {h.side.letter}H" for h in det.hands], dtype=object)
+        scores = np.char.mod("%.2f", np.nan_to_num(det.hand_score))
+        labels = (tokens[None, :] + " " + scores.astype(object))
+        colours = np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)
+        rec.send_columns("scene/hands", indexes=frame_index(F),
+                         columns=_boxes_columns(det.hand_box, det.hand_present, labels, colours))
+    if det.tracks:
+        probs = det.object_probs_filled
+        top = probs.argmax(axis=2)
+        names = np.array(det.labels, dtype=object)[top]
+        p = np.char.mod("%.2f", np.take_along_axis(probs, top[..., None], axis=2)[..., 0])
+        track = np.array([f" #{t}" for t in det.tracks], dtype=object)
+        labels = names + " " + p.astype(object) + track[None, :]
+        colours = np.tile(np.array(OBJECT_COLOUR, dtype=np.uint8), (len(det.tracks), 1))
+        rec.send_columns("scene/objects", indexes=frame_index(F),
+                         columns=_boxes_columns(det.object_box, det.object_present, labels, colours))
+
+
+def _centres(boxes: np.ndarray) -> np.ndarray:
+    return (boxes[..., :2] + boxes[..., 2:]) / 2
+
+
+def _links_columns(start: np.ndarray, end: np.ndarray, mask: np.ndarray, colours: np.ndarray):
+    """One two-point line strip per masked (frame, hand)."""
+    f_idx, h_idx = np.nonzero(mask)
+    strips = np.stack([start[f_idx, h_idx], end[f_idx, h_idx]], axis=1)
+    cols = rr.LineStrips2D.columns(strips=list(strips), colors=colours[h_idx] if colours.ndim == 2 else
+                                   np.tile(colours, (len(h_idx), 1)))
+    return cols.partition(mask.sum(axis=1))
+
+
+def log_links(rec: rr.RecordingStream, result: Result) -> None:
+    det, p = result.detections, result.pairing
+    F, H = p.raw_object.shape
+    if not H or not det.tracks:
+        return
+    rows = np.arange(F)[:, None]
+    obj_centre = _centres(det.object_box)
+    hand_centre = _centres(det.hand_box)
+    colours = np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)
+    dim = np.array(DROPPED, dtype=np.uint8)
+
+    raw, kept = p.raw_object, p.kept_object
+    to_obj = obj_centre[rows, np.maximum(raw, 0)]
+    for name, mask, colour in (("kept", kept != NONE, colours), ("dropped", (raw != NONE) & (kept == NONE), dim)):
+        rec.send_columns(f"scene/links/hand_object/{name}", indexes=frame_index(F),
+                         columns=_links_columns(hand_centre, to_obj, mask, colour))
+    tool_centre = obj_centre[rows, np.maximum(kept, 0)]
+    to_target = obj_centre[rows, np.maximum(p.raw_target, 0)]
+    raw_t = p.raw_target != NONE
+    for name, mask, colour in (("kept", p.kept_target != NONE, colours), ("dropped", raw_t & (p.kept_target == NONE), dim)):
+        rec.send_columns(f"scene/links/tool_object/{name}", indexes=frame_index(F),
+                         columns=_links_columns(tool_centre, to_target, mask, colour))
+    for path, radius in (("scene/links/hand_object/kept", 2.5), ("scene/links/tool_object/kept", 2.0),
+                         ("scene/links/hand_object/dropped", 1.0), ("scene/links/tool_object/dropped", 1.0)):
+        rec.log(path, rr.LineStrips2D.from_fields(radii=radius), static=True)
+
+
+# --- ownership and distances ------------------------------------------------
+
+def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
+    """One lane per object: the hand(s) holding it, set only where it changes."""
+    det, kept = result.detections, result.pairing.kept_object
+    F = det.num_frames
+    hand_tokens = [h.token for h in det.hands]
+    for t, track in enumerate(det.tracks):
+        holding = kept == t                                   # [frame, hand]
+        codes = holding @ (1 << np.arange(len(det.hands), dtype=np.int64)) if det.hands else np.zeros(F, int)
+        change = np.flatnonzero(np.diff(codes, prepend=-1))
+        if not np.any(codes):
+            continue
+        states = ["+".join(tok for h, tok in enumerate(hand_tokens) if code >> h & 1) for code in codes[change]]
+        label = det.labels[int(result.pairing.belief[t].argmax())]
+        path = f"ownership/{label.replace(' ', '_')}_{track}"
+        values = sorted({s for s in states if s})
+        rec.log(path, rr.StateConfiguration(
+            values=values, labels=values,
+            colors=[_rgba(person_colour(int(v.split('+')[0].split('_P')[1]) - 1)) for v in values]), static=True)
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=change)],
+                         columns=rr.StateChange.columns(state=states))
+
+
+def _rgba(rgb: Sequence[int]) -> int:
+    r, g, b = rgb
+    return (r << 24) | (g << 16) | (b << 8) | 0xFF
+
+
+def log_distances(rec: rr.RecordingStream, result: Result) -> None:
+    """Each hand's (and held tool's) nearest-object distance, in frame-diagonal
+    units like the thresholds, with the threshold drawn as a line."""
+    det, p, params = result.detections, result.pairing, result.params
+    F, diag = det.num_frames, det.clip.diagonal
+    for branch, distances, threshold in (("hand_object", p.hand_distance, params.hand_object_threshold),
+                                         ("tool_object", p.tool_distance, params.tool_object_threshold)):
+        for h, hand in enumerate(det.hands):
+            d = distances[:, h] / diag
+            frames = np.flatnonzero(np.isfinite(d))
+            if not len(frames):
+                continue
+            path = f"distance/{branch}/{hand.token}"
+            rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
+            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+                             columns=rr.Scalars.columns(scalars=d[frames]))
+        path = f"distance/{branch}/threshold"
+        rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
+                         columns=rr.Scalars.columns(scalars=[threshold, threshold]))
+
+
+# --- sentences and trees ----------------------------------------------------
+
+def tree_layout(tree) -> tuple[list[str], list[str], list[tuple[float, float]], list[tuple[str, str]]]:
+    """Node ids, labels, positions and edges of a parse tree, laid out as a tree:
+    leaves left to right 90 px apart, parents centred over their children, 80 px per level."""
+    ids, labels, positions, edges = [], [], [], []
+    next_leaf = [0]
+
+    def visit(node, depth: int, path: str) -> float:
+        if isinstance(node, str):
+            x = next_leaf[0] * 90.0
+            next_leaf[0] += 1
+        else:
+            xs = [visit(child, depth + 1, f"{path}.{i}") for i, child in enumerate(node)]
+            x = sum(xs) / len(xs)
+            for i, _ in enumerate(node):
+                edges.append((path, f"{path}.{i}"))
+        ids.append(path)
+        labels.append(node if isinstance(node, str) else node.label())
+        positions.append((x, depth * 80.0))
+        return x
+
+    visit(tree, 0, "n")
+    return ids, labels, positions, edges
+
+
+def log_sentences(rec: rr.RecordingStream, result: Result) -> None:
+    actions = result.actions.actions
+    starts, events = [], []
+    for n, s in enumerate(result.sentences, 1):
+        text = " ".join(s.tokens)
+        lane = f"sentences/lanes/{n}"
+        rec.log(lane, rr.StateConfiguration(values=[text], labels=[f"[{n}] {text}"],
+                                            colors=[_rgba(person_colour(s.hands[0].person))]), static=True)
+        rec.send_columns(lane, indexes=[rr.TimeColumn(TIMELINE, sequence=[s.start, s.end + 1])],
+                         columns=rr.StateChange.columns(state=[text, ""]))
+        starts.append(s.start)
+        events.append(f"[{n}] {s.kind.value}: {text} (frames {s.start}-{s.end})")
+        if s.parse is not None:
+            ids, labels, positions, edges = tree_layout(s.parse.tree)
+            rec.log(f"sentences/{n}/tree", rr.GraphNodes(ids, labels=labels, positions=positions),
+                    rr.GraphEdges(edges, graph_type="directed"), static=True)
+        if s.action_probs is not None:
+            rec.log(f"sentences/{n}/actions", rr.BarChart(s.action_probs.astype(np.float32)), static=True)
+        rec.log(f"sentences/{n}/summary", rr.TextDocument(sentence_markdown(n, s, actions),
+                                                          media_type="text/markdown"), static=True)
+    if events:
+        rec.send_columns("sentences/events", indexes=[rr.TimeColumn(TIMELINE, sequence=starts)],
+                         columns=rr.TextLog.columns(text=events, level=["INFO"] * len(events)))
+
+
+def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
+    lines = [f"### [{n}] `{' '.join(s.tokens)}`", "",
+             f"{s.kind.value.replace('_', ' ')}, frames {s.start}–{s.end}", ""]
+    if s.action_probs is not None:
+        order = np.argsort(-s.action_probs, kind="stable")[:5]
+        lines += ["| action | P |", "|---|---|"] + [f"| {actions[i]} | {s.action_probs[i]:.3f} |" for i in order]
+        lines.append("")
+    if s.parse is not None:
+        lines += [f"**tree** ({s.parse.grammar}, log p = {s.parse.log_prob:.3f})", "",
+                  f"`{bracket(s.parse.tree)}`", "", "**commands**", ""]
+        lines += [f"1. `{c}`" for c in s.parse.commands]
+    else:
+        lines.append(f"no parse: {s.parse_error}")
+    return "\n".join(lines)
+
+
+def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> None:
+    from pipeline import params as params_mod
+    rows = ["| parameter | value | unit |", "|---|---|---|"]
+    for f in params_mod.fields():
+        rows.append(f"| {f.name} | {getattr(result.params, f.name)} | {f.metadata['unit']} |")
+    det = result.detections
+    head = f"**{det.clip.name}** — {det.num_frames} frames, {len(result.sentences)} sentences\n\n"
+    rec.log("run/params", rr.TextDocument(head + "\n".join(rows), media_type="text/markdown"), static=True)
+    if truth is None:
+        return
+    verdict = "correct" if truth.correct else "**incorrect**"
+    lines = [f"**{truth.caption}** — {verdict}", "", "expected:", ""]
+    lines += [f"* `{' '.join(t)}`" for t in truth.expected]
+    lines += ["", "generated:", ""] + [f"* `{' '.join(s.tokens)}`" for s in result.sentences]
+    if truth.missing:
+        lines += ["", "missing:", ""] + [f"* `{' '.join(t)}`" for t in truth.missing]
+    if truth.extra:
+        lines += ["", "not in the truth:", ""] + [f"* `{' '.join(t)}`" for t in truth.extra]
+    rec.log("run/verdict", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
+
+
+# --- layout and files -------------------------------------------------------
+
+def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
+    n = len(result.sentences)
+    trees = [rrb.GraphView(origin=f"sentences/{i}/tree", name=f"[{i}] tree") for i in range(1, n + 1)]
+    texts = ([rrb.TextDocumentView(origin="run/verdict", name="verdict")] if truth else []) + \
+        [rrb.TextDocumentView(origin=f"sentences/{i}/summary", name=f"[{i}] commands") for i in range(1, n + 1)] + \
+        [rrb.TextDocumentView(origin="run/params", name="parameters")]
+    right = [rrb.StateTimelineView(origin="sentences/lanes", name="sentences")]
+    if trees:
+        right.append(rrb.Tabs(*trees, name="trees"))
+    right.append(rrb.Tabs(*texts, name="results"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(origin="scene", name="detections and pairs"),
+                rrb.StateTimelineView(origin="ownership", name="who holds what"),
+                rrb.TimeSeriesView(origin="distance", name="distance to nearest object (× diagonal)"),
+                row_shares=[3, 1.3, 1.3]),
+            rrb.Vertical(*right, row_shares=[1, 2.2, 1.6][: len(right)]),
+            column_shares=[3, 2]),
+        rrb.TimePanel(state="expanded"),
+        collapse_panels=False)
+
+
+def write_rrd(result: Result, path: Path, video: Path | None = None, truth: Truth | None = None) -> Path:
+    """Write the recording headless, atomically (temporary file, then rename)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        rec = new_recording(result.detections.clip.name)
+        rec.save(tmp, default_blueprint=blueprint(result, truth))
+        log_result(rec, result, video, truth)
+        rec.flush()
+        rec.disconnect()
+    return path
