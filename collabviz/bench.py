@@ -95,9 +95,35 @@ def recording_cases(quick: bool) -> list[dict]:
     return cases
 
 
+def tune_cases() -> list[dict]:
+    """Panel change → new recording sent to a real Rerun web viewer (debounce included)."""
+    import statistics
+    from pathlib import Path
+    from pipeline import Params
+    from .tune import DEMO_CLIP, SAMPLE_CLIPS, TuningSession
+    from .viewer import RerunWebViewer
+    clip = SAMPLE_CLIPS / DEMO_CLIP
+    if not clip.exists():
+        return []
+    with RerunWebViewer() as viewer:
+        session = TuningSession({DEMO_CLIP: Path(clip)}, viewer.grpc_url)
+        try:
+            session.request(DEMO_CLIP, Params())
+            session.wait_idle(30)
+            latencies = []
+            for k1 in list(range(2, 12)) * 2:
+                session.request(DEMO_CLIP, Params(k1=k1))
+                latencies.append(session.wait_idle(30).latency_s)
+        finally:
+            session.close()
+    median = statistics.median(latencies)
+    return [{"name": "tune", "frames": 100, "fast_s": median, "max_s": max(latencies),
+             "target_s": 0.150, "meets_target": median <= 0.150}]
+
+
 def extra_cases(quick: bool) -> list[dict]:
     """Cases contributed by other parts of the tool."""
-    return recording_cases(quick)
+    return recording_cases(quick) + ([] if quick else tune_cases())
 
 
 def run_bench(as_json: bool = False, quick: bool = False) -> int:

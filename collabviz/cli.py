@@ -102,9 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import evaluate, language_cli
+    from . import evaluate, language_cli, tune
     from .scenes import generate
-    return [language_cli.add_commands, generate.add_commands, evaluate.add_commands]
+    return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands]
 
 
 def load_action_model(path: str | None):

@@ -1,0 +1,116 @@
+"""The Rerun web viewer as a child process, on loopback only.
+
+The SDK's ``serve_grpc``/``serve_web_viewer`` bind every interface, so the
+viewer is the real ``rerun`` binary from the wheel, started with
+``--serve-web --bind 127.0.0.1`` in its own process group (the ``rerun``
+wrapper script would leave its child running when killed). It runs with a
+private config directory in which analytics are disabled, so nothing it does
+leaves the machine. The web viewer itself is served offline from the wheel.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from urllib.parse import quote
+
+
+class ViewerError(RuntimeError):
+    pass
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def rerun_binary() -> Path:
+    import rerun_cli
+    path = Path(rerun_cli.__file__).parent / "rerun"
+    if not path.exists():
+        raise ViewerError(f"the rerun viewer binary is missing from the rerun-sdk wheel ({path})")
+    return path
+
+
+def wait_for_port(host: str, port: int, timeout: float, proc: subprocess.Popen | None = None) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            raise ViewerError(f"the rerun viewer exited with status {proc.returncode}")
+        with socket.socket() as s:
+            s.settimeout(0.2)
+            if s.connect_ex((host, port)) == 0:
+                return
+        time.sleep(0.05)
+    raise ViewerError(f"nothing listens on {host}:{port} after {timeout:.0f} s")
+
+
+class RerunWebViewer:
+    """``with RerunWebViewer() as v: ...`` — v.grpc_url for the SDK, v.web_url for a browser."""
+
+    def __init__(self, host: str = "127.0.0.1", grpc_port: int | None = None,
+                 web_port: int | None = None, memory_limit: str = "1GiB"):
+        self.host = host
+        self.grpc_port = grpc_port or free_port(host)
+        self.web_port = web_port or free_port(host)
+        self.memory_limit = memory_limit
+        self.proc: subprocess.Popen | None = None
+        self._home: str | None = None
+
+    @property
+    def grpc_url(self) -> str:
+        return f"rerun+http://{self.host}:{self.grpc_port}/proxy"
+
+    @property
+    def web_url(self) -> str:
+        return f"http://{self.host}:{self.web_port}/?url={quote(self.grpc_url, safe='')}"
+
+    def start(self, timeout: float = 20.0) -> "RerunWebViewer":
+        binary = rerun_binary()
+        self._home = tempfile.mkdtemp(prefix="collabviz-rerun-")
+        env = dict(os.environ, XDG_CONFIG_HOME=f"{self._home}/config", XDG_DATA_HOME=f"{self._home}/data",
+                   XDG_CACHE_HOME=f"{self._home}/cache", RERUN_ANALYTICS="0")
+        subprocess.run([str(binary), "analytics", "disable"], env=env, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=30)
+        self.proc = subprocess.Popen(
+            [str(binary), "--serve-web", "--bind", self.host, "--port", str(self.grpc_port),
+             "--web-viewer-port", str(self.web_port), "--hide-welcome-screen",
+             "--server-memory-limit", self.memory_limit, "--newest-first"],
+            env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True)
+        try:
+            wait_for_port(self.host, self.grpc_port, timeout, self.proc)
+            wait_for_port(self.host, self.web_port, timeout, self.proc)
+        except ViewerError:
+            self.stop()
+            raise
+        return self
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+                self.proc.wait(timeout=5)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                try:
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.proc.wait(timeout=5)
+        self.proc = None
+        if self._home:
+            shutil.rmtree(self._home, ignore_errors=True)
+            self._home = None
+
+    def __enter__(self) -> "RerunWebViewer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

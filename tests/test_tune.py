@@ -1,0 +1,130 @@
+"""The tuning panel: a real viser server, a real Rerun web viewer, a real browser."""
+
+import shutil
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+from rerun.chunk import RrdReader
+
+from collabviz.tune import serve
+from collabviz.viewer import RerunWebViewer, free_port
+
+from conftest import ROOT
+
+CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+def http_ok(url: str) -> bool:
+    with urllib.request.urlopen(url, timeout=5) as r:
+        return r.status == 200
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory):
+    """Panel + session + real Rerun web viewer, all on 127.0.0.1."""
+    port = free_port()
+    server, panel, session, viewer = serve(CLIP_L, port=port, open_browser=False)
+    session.export_dir = tmp_path_factory.mktemp("exports")
+    session.wait_idle(30)
+    yield panel, session, viewer, f"http://127.0.0.1:{port}"
+    session.close()
+    server.stop()
+    viewer.stop()
+
+
+def test_servers_bind_loopback_only(live):
+    _, _, viewer, url = live
+    assert url.startswith("http://127.0.0.1:") and http_ok(url)
+    assert viewer.grpc_url.startswith("rerun+http://127.0.0.1:") and http_ok(viewer.web_url)
+
+
+def test_panel_change_reruns_and_changes_the_result(live):
+    panel, session, _, _ = live
+    first = session.wait_idle()
+    assert first.truth is not None and not first.truth.correct           # (l) fails by default
+    assert any("bowl" in " ".join(s.tokens) for s in first.result.sentences)
+    panel.controls["tool_object_threshold"].value = 0.0                  # fires on_update, as the GUI would
+    after = session.wait_idle()
+    assert after.generation > first.generation and after.params.tool_object_threshold == 0.0
+    assert after.truth.correct and [s.tokens for s in after.result.sentences] == [("RH_P1", "spoon", "Stir", "pot")]
+    assert "removed `LH_P1 bowl Pour pot`" in panel.results.content
+    assert after.latency_s < 5
+    panel.reset()
+    assert session.wait_idle().params.tool_object_threshold == 0.02
+
+
+def test_bad_values_are_refused_and_the_server_lives(live):
+    panel, session, _, url = live
+    before = session.wait_idle()
+    panel.controls["k1"].value = 0                                         # below the field's minimum
+    assert "refused" in panel.status.content and "k1" in panel.status.content
+    assert session.wait_idle() is before and http_ok(url)
+    panel.controls["k1"].value = 5
+    assert session.wait_idle().generation > before.generation
+
+
+def test_a_thousand_rapid_changes_apply_the_last(live):
+    panel, session, _, url = live
+    start_runs = session.runs
+    k1 = panel.controls["k1"]
+    for i in range(1000):
+        k1.value = 1 + i % 40
+    final = session.wait_idle(60)
+    assert final.params.k1 == 1 + 999 % 40
+    assert session.runs - start_runs < 200                                 # debounced, not 1,000 runs
+    assert http_ok(url)
+    k1.value = 5
+    session.wait_idle()
+
+
+def test_export_writes_a_readable_rrd_atomically(live):
+    _, session, _, _ = live
+    session.wait_idle()
+    path = session.export()
+    assert path.exists() and "/scene/hands" in RrdReader(str(path)).store().summary()
+    assert not [p for p in path.parent.iterdir() if p.name.startswith(".")]
+    toml = session.save_params()
+    assert "[params]" in toml.read_text()
+
+
+def test_viewer_process_group_is_gone_after_stop():
+    viewer = RerunWebViewer().start()
+    pid = viewer.proc.pid
+    viewer.stop()
+    time.sleep(0.2)
+    assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+def test_browser_moves_a_slider_and_sees_the_results_change():
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    port = free_port()
+    server, panel, session, _ = serve(CLIP_L, port=port, open_browser=False, with_viewer=False)
+    try:
+        session.wait_idle(30)
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page(viewport={"width": 1300, "height": 1100})
+            page.goto(f"http://127.0.0.1:{port}")
+            page.get_by_text("INCORRECT").wait_for(timeout=30_000)
+            assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
+            row = page.get_by_text("tool_object_threshold", exact=True).locator("xpath=ancestor::div[3]")
+            row.get_by_role("slider").press("Home")                      # slide to 0
+            page.get_by_text("removed LH_P1 bowl Pour pot").wait_for(timeout=30_000)
+            assert page.get_by_text("INCORRECT").count() == 0
+            ARTIFACTS.mkdir(exist_ok=True)
+            page.screenshot(path=str(ARTIFACTS / "tune-panel.png"), full_page=True)
+            browser.close()
+        assert session.wait_idle().params.tool_object_threshold == 0.0
+    finally:
+        session.close()
+        server.stop()
