@@ -121,9 +121,49 @@ def tune_cases() -> list[dict]:
              "target_s": 0.150, "meets_target": median <= 0.150}]
 
 
+def perception_cases(quick: bool) -> list[dict]:
+    """Frames per second per backend on 640×360 frames of the real street video
+    in ../shared (skipped when it is absent), and end to end (objects + poses)."""
+    import cv2
+    from pathlib import Path
+    from pipeline.perception.detect import Detector, DetectSettings
+    from pipeline.perception.models import OnnxPoseModel, load_object_detector
+    from pipeline.perception.tracking import IoUTracker
+    shared = Path(__file__).resolve().parent.parent.parent / "shared"
+    video, models = shared / "videos" / "street-people.mp4", shared / "models"
+    if not video.exists():
+        return [{"name": "detect", "skipped": f"{video} is absent"}]
+    cap = cv2.VideoCapture(str(video))
+    frames = []
+    while len(frames) < (20 if quick else 60):
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(cv2.resize(frame, (640, 360), interpolation=cv2.INTER_AREA))
+    cap.release()
+    backends = {"yolox-nano (onnxruntime)": lambda: load_object_detector(models / "yolox_nano.onnx"),
+                "yolo-fastest (opencv dnn)": lambda: load_object_detector(models / "yolo-fastest-1.1.cfg"),
+                "movenet multipose (onnxruntime)": lambda: OnnxPoseModel(models / "movenet-multipose.onnx")}
+    cases = []
+    for name, load in backends.items():
+        model = load()
+        model(frames[0], 0.3)
+        t = best_of(lambda: [model(f, 0.3) for f in frames], 2)
+        cases.append({"name": "detect", "backend": name, "frames": len(frames), "fps": len(frames) / t,
+                      "fast_s": t / len(frames)})
+    detector = Detector(DetectSettings(objects=str(models / "yolox_nano.onnx"),
+                                       poses=str(models / "movenet-multipose.onnx")))
+    t = best_of(lambda: [detector.frame(f, IoUTracker(), IoUTracker()) for f in frames], 2)
+    fps = len(frames) / t
+    cases.append({"name": "detect", "backend": "end to end: yolox-nano + movenet + tracking",
+                  "frames": len(frames), "fps": fps, "fast_s": t / len(frames),
+                  "target_fps": 10.0, "meets_target": fps >= 10.0})
+    return cases
+
+
 def extra_cases(quick: bool) -> list[dict]:
     """Cases contributed by other parts of the tool."""
-    return recording_cases(quick) + ([] if quick else tune_cases())
+    return recording_cases(quick) + ([] if quick else tune_cases()) + perception_cases(quick)
 
 
 def run_bench(as_json: bool = False, quick: bool = False) -> int:
@@ -132,6 +172,14 @@ def run_bench(as_json: bool = False, quick: bool = False) -> int:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
+        if "skipped" in c:
+            print(f"{c['name']:<12} skipped: {c['skipped']}")
+            continue
+        if "fps" in c:
+            target = f"  target >= {c['target_fps']:.0f} frames/s" if "target_fps" in c else ""
+            ok = ("  ok" if c["meets_target"] else "  MISSED") if "meets_target" in c else ""
+            print(f"{c['name']:<12} {c['backend']:<45} {c['fps']:6.1f} frames/s (640x360){target}{ok}")
+            continue
         verdict = "" if "meets_target" not in c else ("  ok" if c["meets_target"] else "  MISSED")
         ref = (f"  reference {c['reference_s'] * 1e3:9.1f} ms  ratio {c['ratio']:6.1f}x"
                if "reference_s" in c else "")

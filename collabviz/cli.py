@@ -45,7 +45,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _is_user_error(exc: Exception) -> bool:
     from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
-    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError))
+    from pipeline.perception.detect import InputError
+    from pipeline.perception.models import ModelError
+    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
+                            InputError, ModelError))
 
 
 def _user_lines(exc: Exception) -> list[str]:
@@ -77,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="print only what was written")
     p.add_argument("--actions-table", metavar="TABLE.json", help="action table instead of the shipped one")
     params_mod.add_arguments(p)
+    from .detect_cli import add_detector_arguments
+    add_detector_arguments(p)
     p.set_defaults(handler=cmd_run)
 
     p = sub.add_parser("parse", help="parse one visual sentence and print its tree and commands")
@@ -102,9 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import evaluate, language_cli, tune
+    from . import detect_cli, evaluate, language_cli, tune
     from .scenes import generate
-    return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands]
+    return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
+            detect_cli.add_commands]
 
 
 def load_action_model(path: str | None):
@@ -116,7 +122,7 @@ def cmd_run(args) -> int:
     import pipeline
     from .clip import open_clip, verdict
     from .report import print_result
-    clip = open_clip(args.clip)
+    clip = open_clip(args.clip, args)
     params = params_mod.from_arguments(args)
     result = pipeline.run(clip.detections, params, load_action_model(args.actions_table))
     truth = verdict(clip, result)

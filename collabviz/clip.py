@@ -17,13 +17,17 @@ class ClipInput:
     truth: dict | None
 
 
-def open_clip(arg: str | Path) -> ClipInput:
+def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
+    """``detector_args``: parsed CLI flags carrying detector settings, used when
+    ``arg`` is a video or image (detect once, then the cache)."""
     from .cli import UserError
     path = Path(arg)
-    if path.is_dir():
+    if path.is_dir() and not (path / "detections.json").exists() or _is_media(path):
+        path = _detections_for_media(path, detector_args)
+    elif path.is_dir():
         path = path / "detections.json"
     if not path.exists():
-        raise UserError(f"{arg}: no such file (expected a detections JSON or a clip directory)")
+        raise UserError(f"{arg}: no such file (expected a clip directory, detections JSON, or video)")
     det = pipeline.load_detections(path)
     video = None
     if det.clip.video:
@@ -39,6 +43,27 @@ def open_clip(arg: str | Path) -> ClipInput:
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise UserError(f"{truth_path}: not a collabviz.truth file ({exc})") from None
     return ClipInput(path, det, video, truth)
+
+
+def _is_media(path: Path) -> bool:
+    from pipeline.perception.detect import IMAGE_SUFFIXES, VIDEO_SUFFIXES
+    return path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES | IMAGE_SUFFIXES
+
+
+def _detections_for_media(path: Path, detector_args) -> Path:
+    """Cached detections of a video/image/folder: those of the given detector
+    settings (detecting now if needed), else the newest cached ones."""
+    from pipeline.perception.detect import newest_cache
+    from .cli import UserError
+    from .detect_cli import detect_input, settings_from
+    settings = settings_from(detector_args) if detector_args is not None else None
+    if settings is not None and (settings.objects or settings.poses):
+        return detect_input(path, settings, quiet=getattr(detector_args, "quiet", False))[0]
+    cached = newest_cache(path)
+    if cached is None:
+        raise UserError(f"{path}: no detections yet; run `collabviz detect {path} --objects MODEL "
+                        f"--poses MODEL` (or pass --objects/--poses here)")
+    return cached
 
 
 def verdict(clip: ClipInput, result):

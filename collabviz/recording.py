@@ -108,6 +108,8 @@ def log_video(rec: rr.RecordingStream, result: Result, video: Path | None) -> No
 
 def _is_h264(video: Path) -> bool:
     import cv2
+    from pipeline.perception.detect import quiet_ffmpeg
+    quiet_ffmpeg()
     cap = cv2.VideoCapture(str(video))
     fourcc = int(cap.get(cv2.CAP_PROP_FOURCC))
     cap.release()

@@ -268,13 +268,16 @@ def clip_choices(clip: Path | None) -> dict[str, Path]:
     clips = {p.name: p for p in sorted(SAMPLE_CLIPS.iterdir()) if (p / "detections.json").exists()} \
         if SAMPLE_CLIPS.is_dir() else {}
     if clip is not None:
-        name = clip.name if clip.is_dir() else clip.stem
-        clips[name] = clip
+        clips[clip_name(clip)] = clip
     return clips
 
 
+def clip_name(clip: Path) -> str:
+    return clip.name if clip.is_dir() else clip.stem
+
+
 def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
-          with_viewer: bool = True, ready: Callable[[str], None] | None = None):
+          with_viewer: bool = True, ready: Callable[[str], None] | None = None, detector_args=None):
     """Start viewer, session and panel; returns (server, panel, session, viewer). Caller stops them."""
     import viser
     from .viewer import RerunWebViewer
@@ -282,10 +285,10 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
     if not clips:
         from .cli import UserError
         raise UserError("no clips to tune: give a clip directory or detections file")
-    start = (clip.name if clip.is_dir() else clip.stem) if clip is not None else DEMO_CLIP
+    start = clip_name(clip) if clip is not None else DEMO_CLIP
     if start not in clips:
         start = sorted(clips)[0]
-    open_clip(clips[start])  # fail fast on a bad clip, before any server starts
+    open_clip(clips[start], detector_args)  # fail fast (or detect a video once) before any server starts
     viewer = RerunWebViewer(host=host).start() if with_viewer else None
     try:
         session = TuningSession(clips, viewer.grpc_url if viewer else None)
@@ -310,10 +313,13 @@ def add_commands(sub) -> None:
                             ("demo", "the tuning panel on sample clip (l), the bowl that only looks held")):
         p = sub.add_parser(name, help=help_text)
         if name == "tune":
-            p.add_argument("clip", help="a clip directory or detections file")
+            p.add_argument("clip", help="a clip directory, detections file, or video (its cached detections)")
         p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
         p.add_argument("--port", type=int, default=8080, help="panel port (default 8080)")
         p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+        if name == "tune":
+            from .detect_cli import add_detector_arguments
+            add_detector_arguments(p)
         p.set_defaults(handler=cmd_tune)
 
 
@@ -330,7 +336,8 @@ def cmd_tune(args) -> int:
     clip = Path(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
     server, panel, session, viewer = serve(
         clip, host=args.host, port=args.port, open_browser=not args.no_browser,
-        ready=lambda url: print(f"collabviz panel: {url}", flush=True))
+        ready=lambda url: print(f"collabviz panel: {url}", flush=True),
+        detector_args=args if getattr(args, "clip", None) else None)
     if viewer is not None:
         print(f"Rerun viewer:    {viewer.web_url}", flush=True)
     print("Ctrl-C stops the panel and the viewer.", flush=True)

@@ -28,8 +28,69 @@ class ParamsError(ValueError):
     pass
 
 
+class Knobs:
+    """What every knob dataclass shares: validation on construction, dict and
+    TOML round trips. Fields are declared with ``knob(...)``."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            check_value(f, getattr(self, f.name))
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "parameters"):
+        known = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            raise ParamsError(f"{source}: unknown parameter(s) {', '.join(unknown)}; "
+                              f"known: {', '.join(known)}")
+        coerced = {}
+        for name, value in values.items():
+            try:
+                coerced[name] = coerce(known[name], value)
+            except ParamsError as exc:
+                raise ParamsError(f"{source}: {exc}") from None
+        try:
+            return cls(**coerced)
+        except ParamsError as exc:
+            raise ParamsError(f"{source}: {exc}") from None
+
+    @classmethod
+    def load_toml(cls, path: str | Path):
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParamsError(f"{path}: not TOML: {exc}") from None
+        return cls.from_dict(doc.get("params", doc), source=str(path))
+
+    def to_toml(self) -> str:
+        lines = ["# collabviz parameters (pipeline.Params)", "[params]"]
+        for f in dataclasses.fields(self):
+            meta = f.metadata
+            note = f"  # {meta['unit']}" if meta["unit"] else ""
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            text = f'"{value}"' if isinstance(value, str) else repr(value)
+            lines.append(f"{f.name} = {text}{note}")
+        return "\n".join(lines) + "\n"
+
+    def save_toml(self, path: str | Path) -> None:
+        from .atomic import write_text_atomic
+        write_text_atomic(Path(path), self.to_toml())
+
+
+
 @dataclass(frozen=True)
-class Params:
+class Params(Knobs):
     hand_object_threshold: float = knob(
         0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
         help="round 1: a hand pairs with its nearest object only if closer than this")
@@ -57,67 +118,17 @@ class Params:
         help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
              "carry grasp types, the collaborative grammar otherwise; collab: always the latter")
 
-    def __post_init__(self):
-        for f in dataclasses.fields(self):
-            check_value(f, getattr(self, f.name))
 
-    def replace(self, **changes) -> "Params":
-        return dataclasses.replace(self, **changes)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any], source: str = "parameters") -> "Params":
-        known = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise ParamsError(f"{source}: unknown parameter(s) {', '.join(unknown)}; "
-                              f"known: {', '.join(known)}")
-        coerced = {}
-        for name, value in values.items():
-            try:
-                coerced[name] = coerce(known[name], value)
-            except ParamsError as exc:
-                raise ParamsError(f"{source}: {exc}") from None
-        try:
-            return cls(**coerced)
-        except ParamsError as exc:
-            raise ParamsError(f"{source}: {exc}") from None
-
-    @classmethod
-    def load_toml(cls, path: str | Path) -> "Params":
-        path = Path(path)
-        try:
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ParamsError(f"{path}: not TOML: {exc}") from None
-        return cls.from_dict(doc.get("params", doc), source=str(path))
-
-    def to_toml(self) -> str:
-        lines = ["# collabviz parameters (pipeline.Params)", "[params]"]
-        for f in dataclasses.fields(self):
-            meta = f.metadata
-            note = f"  # {meta['unit']}" if meta["unit"] else ""
-            value = getattr(self, f.name)
-            text = f'"{value}"' if isinstance(value, str) else repr(value)
-            lines.append(f"{f.name} = {text}{note}")
-        return "\n".join(lines) + "\n"
-
-    def save_toml(self, path: str | Path) -> None:
-        from .atomic import write_text_atomic
-        write_text_atomic(Path(path), self.to_toml())
-
-
-def fields() -> tuple[dataclasses.Field, ...]:
-    return dataclasses.fields(Params)
+def fields(cls=None) -> tuple[dataclasses.Field, ...]:
+    return dataclasses.fields(cls or Params)
 
 
 def coerce(f: dataclasses.Field, value: Any) -> Any:
     """Turn a TOML/CLI/GUI value into the field's type, or raise ParamsError."""
-    kind = f.type if isinstance(f.type, type) else {"float": float, "int": int, "str": str}[f.type]
+    if value is None and f.default is None:
+        return None
+    kind = f.type if isinstance(f.type, type) else \
+        {"float": float, "int": int, "str": str, "str | None": str}[f.type]
     if kind is int:
         if isinstance(value, float) and value.is_integer():
             value = int(value)
@@ -144,6 +155,8 @@ def coerce(f: dataclasses.Field, value: Any) -> Any:
 
 def check_value(f: dataclasses.Field, value: Any) -> None:
     meta = f.metadata
+    if value is None and f.default is None:  # an optional setting left unset
+        return
     if isinstance(value, float) and not math.isfinite(value):
         raise ParamsError(f"{f.name}: must be finite, got {value!r}")
     if meta["choices"] is not None and value not in meta["choices"]:
@@ -158,22 +171,26 @@ def flag(f: dataclasses.Field) -> str:
     return "--" + f.name.replace("_", "-")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """One flag per field; defaults stay None so a TOML file can sit beneath."""
-    group = parser.add_argument_group("pipeline parameters (override --params)")
-    for f in fields():
+def add_arguments(parser: argparse.ArgumentParser, cls=None,
+                  title: str = "pipeline parameters (override --params)") -> None:
+    """One flag per field of ``cls`` (default Params); defaults stay None so a
+    TOML file can sit beneath."""
+    group = parser.add_argument_group(title)
+    for f in fields(cls):
         meta = f.metadata
         unit = f" [{meta['unit']}]" if meta["unit"] else ""
+        default = "" if f.default is None else f" (default {f.default})"
         group.add_argument(flag(f), dest=f"param_{f.name}", default=None, metavar=f.name.upper(),
-                           choices=meta["choices"],
-                           help=f"{meta['help']}{unit} (default {f.default})")
+                           choices=meta["choices"], help=f"{meta['help']}{unit}{default}")
 
 
-def from_arguments(args: argparse.Namespace, base: Params | None = None) -> Params:
-    """Params from a TOML file (``args.params``) overlaid with explicit flags."""
-    base = base or (Params.load_toml(args.params) if getattr(args, "params", None) else Params())
-    changes = {f.name: getattr(args, f"param_{f.name}") for f in fields()
+def from_arguments(args: argparse.Namespace, base=None, cls=None):
+    """``cls`` (default Params, from a TOML file ``args.params``) overlaid with explicit flags."""
+    cls = cls or Params
+    if base is None:
+        base = cls.load_toml(args.params) if cls is Params and getattr(args, "params", None) else cls()
+    changes = {f.name: getattr(args, f"param_{f.name}") for f in fields(cls)
                if getattr(args, f"param_{f.name}", None) is not None}
     if not changes:
         return base
-    return Params.from_dict({**base.to_dict(), **changes}, source="command line")
+    return cls.from_dict({**base.to_dict(), **changes}, source="command line")

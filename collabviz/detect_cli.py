@@ -1,0 +1,95 @@
+"""``collabviz detect``: real video (or images) → detections, cached."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+from pipeline import params as params_mod
+
+SETTINGS_TITLE = "detector settings"
+
+
+def add_detector_arguments(parser) -> None:
+    from pipeline.perception.detect import DetectSettings
+    params_mod.add_arguments(parser, DetectSettings, title=SETTINGS_TITLE)
+
+
+def settings_from(args):
+    from pipeline.perception.detect import DetectSettings
+    return params_mod.from_arguments(args, cls=DetectSettings)
+
+
+class Progress:
+    """One line on stderr: frames done, frames per second; redrawn in place on a terminal."""
+
+    def __init__(self, total: int | None, stream=sys.stderr):
+        self.total, self.stream = total, stream
+        self.tty = stream.isatty()
+        self.last = 0
+
+    def __call__(self, done: int, seconds: float) -> None:
+        if not self.tty and done - self.last < 50 and done != self.total:
+            return
+        self.last = done
+        fps = done / seconds if seconds > 0 else 0.0
+        if self.total:
+            width = max(10, min(40, shutil.get_terminal_size((80, 20)).columns - 40))
+            filled = int(width * min(done / self.total, 1.0))
+            bar = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total}"
+        else:
+            bar = f"{done} frames"
+        end = "\r" if self.tty else "\n"
+        print(f"detect {bar}  {fps:5.1f} frames/s", end=end, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream)
+
+
+def frame_count(path: Path) -> int | None:
+    import cv2
+    cap = cv2.VideoCapture(str(path))
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    cap.release()
+    return n if n > 0 else None
+
+
+def detect_input(path: Path, settings, quiet: bool = False) -> tuple[Path, bool]:
+    from pipeline.perception.detect import cached_detections
+    total = frame_count(path) if path.is_file() else None
+    if total and settings.max_frames:
+        total = min(total, settings.max_frames)
+    progress = None if quiet else Progress(total)
+    try:
+        return cached_detections(path, settings, progress)
+    finally:
+        if progress is not None:
+            progress.close()
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("detect", help="real perception: a video, image or image folder → detections.json")
+    p.add_argument("input", help="video file, image file, or folder of images")
+    p.add_argument("--out", metavar="detections.json", help="also copy the detections here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_detector_arguments(p)
+    p.set_defaults(handler=cmd_detect)
+
+
+def cmd_detect(args) -> int:
+    import json
+    import os
+    from pipeline.atomic import write_text_atomic
+    source = Path(args.input)
+    path, cached = detect_input(source, settings_from(args), args.quiet)
+    print(f"{'cached' if cached else 'detected'}: {path}")
+    if args.out:
+        doc = json.loads(path.read_text())
+        if "video" in doc["clip"]:  # keep the video reachable from the new location
+            video = (path.parent / doc["clip"]["video"]).resolve()
+            doc["clip"]["video"] = os.path.relpath(video, Path(args.out).resolve().parent)
+        write_text_atomic(Path(args.out), json.dumps(doc, separators=(",", ":")))
+        print(f"wrote {args.out}")
+    return 0

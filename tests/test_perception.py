@@ -1,0 +1,145 @@
+"""Real detectors on real images and video from ../shared (skipped when it is absent)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline import load_detections, run
+from pipeline.perception.detect import DetectSettings, cached_detections, detect, open_source
+from pipeline.perception.hands import LEFT_WRIST, RIGHT_WRIST, hand_boxes
+from pipeline.perception.models import ModelError, OnnxPoseModel, decode_boxes, load_object_detector
+from pipeline.perception.tracking import IoUTracker, id_switches
+
+from conftest import ROOT, shared
+
+
+def labels_found(model_path, image):
+    import cv2
+    detector = load_object_detector(model_path)
+    found = detector(cv2.imread(str(image)), 0.25)
+    return {detector.classes[int(p.argmax())] for p in found.probs}, found
+
+
+@pytest.mark.parametrize("model", ["yolox_nano.onnx", "yolo-fastest-1.1.cfg"])
+def test_object_detectors_find_cup_and_knife(model):
+    names, found = labels_found(shared("models", model), shared("images", "COCO_val2017_000000002431.jpg"))
+    assert {"cup", "knife"} <= names
+    assert np.allclose(found.probs.sum(axis=1), 1) and (found.scores >= 0.25).all()
+
+
+def test_movenet_finds_the_man_and_hands_near_his_wrists():
+    import cv2
+    model = OnnxPoseModel(shared("models", "movenet-multipose.onnx"))
+    image = cv2.imread(str(shared("images", "COCO_val2014_000000000294.jpg")))
+    poses = model(image, 0.25)
+    assert len(poses.scores) >= 1
+    man = int(np.argmax(poses.scores))
+    x1, y1, x2, y2 = poses.boxes[man]
+    assert x1 < 150 and x2 > 300 and y2 - y1 > 250            # the man fills the left of the frame
+    hands = [h for h in hand_boxes(poses) if h.person == man]
+    assert {h.side for h in hands} == {"left", "right"}
+    for h in hands:
+        wrist = poses.keypoints[man, LEFT_WRIST if h.side == "left" else RIGHT_WRIST, :2]
+        bx1, by1, bx2, by2 = h.box
+        size = bx2 - bx1
+        assert 15 < size < 150
+        assert bx1 - size / 2 <= wrist[0] <= bx2 + size / 2 and by1 - size / 2 <= wrist[1] <= by2 + size / 2
+
+
+def test_street_video_tracks_people_with_stable_ids(tmp_path):
+    video = tmp_path / "street.mp4"
+    video.symlink_to(shared("videos", "street-people.mp4"))     # the cache goes beside the link, not into ../shared
+    settings = DetectSettings(objects=str(shared("models", "yolox_nano.onnx")),
+                              poses=str(shared("models", "movenet-multipose.onnx")))
+    path, cached = cached_detections(video, settings)
+    assert not cached and path.parent == tmp_path / ".collabviz-cache"
+    doc = json.loads(path.read_text())
+    assert doc["clip"]["num_frames"] == 205 and doc["clip"]["video"] == "../street.mp4"
+    lifetimes = {}
+    for fr in doc["frames"]:
+        for p in fr["persons"]:
+            lifetimes[p["id"]] = lifetimes.get(p["id"], 0) + 1
+    assert sum(n >= 50 for n in lifetimes.values()) >= 2
+    assert id_switches(doc["frames"]) <= 3
+    det = load_detections(path)                                   # valid v1, runs through the pipeline
+    assert det.num_frames == 205 and len(det.persons) >= 2
+    run(det)
+    again, cached = cached_detections(video, settings)
+    assert cached and again == path
+    _, cached = cached_detections(video, settings.replace(object_score=0.5))
+    assert not cached                                             # other settings, other cache entry
+
+
+def test_run_and_rrd_on_a_video_use_the_cache(tmp_path):
+    video = tmp_path / "street.mp4"
+    video.symlink_to(shared("videos", "street-people.mp4"))
+    flags = ["--objects", str(shared("models", "yolox_nano.onnx")), "--max-frames", "30"]
+    cli = [sys.executable, "-m", "collabviz", "run", str(video), "--quiet", "--rrd", str(tmp_path / "s.rrd")]
+    first = subprocess.run(cli + flags, capture_output=True, text=True, cwd=ROOT)
+    assert first.returncode == 0, first.stderr
+    from rerun.chunk import RrdReader
+    assert "/scene/video" in RrdReader(str(tmp_path / "s.rrd")).store().summary()
+    second = subprocess.run(cli, capture_output=True, text=True, cwd=ROOT)  # no flags: the newest cache
+    assert second.returncode == 0 and "detect" not in second.stderr
+
+
+def test_tracker_keeps_ids_through_motion_and_a_short_occlusion():
+    tracker = IoUTracker(max_age=5)
+    ids = []
+    for f in range(30):
+        a = [10 + 3 * f, 10, 60 + 3 * f, 80]
+        b = [300 - 3 * f, 20, 350 - 3 * f, 90]
+        boxes = [a] if 10 <= f < 13 else [a, b]                   # b hidden for 3 frames
+        ids.append(tracker.update(np.array(boxes)))
+    assert all(i[0] == ids[0][0] for i in ids)
+    assert {i[1] for i in ids if len(i) == 2} == {ids[0][1]}
+
+
+def test_ultralytics_layout_decodes_to_frame_pixels():
+    # a 640x640 letterbox of a 1280x720 frame: scale 0.5, padded 140 px top and bottom
+    xy, wh = np.array([[320.0, 320.0]]), np.array([[100.0, 50.0]])
+    cls = np.array([[0.1, 0.8]])
+    found = decode_boxes(xy, wh, np.ones(1), cls, 0.5, (0, 140), 0.3, (720, 1280, 3))
+    assert np.allclose(found.boxes, [[540, 310, 740, 410]]) and np.allclose(found.probs, [[1 / 9, 8 / 9]])
+
+
+def cli_error(*args):
+    r = subprocess.run([sys.executable, "-m", "collabviz", *args], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def test_corrupt_video_is_one_clear_error(tmp_path):
+    bad = tmp_path / "broken.mp4"
+    bad.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(range(256)) * 40)
+    line = cli_error("detect", str(bad), "--objects", str(shared("models", "yolox_nano.onnx")))
+    assert str(bad) in line and "cannot decode" in line
+
+
+def test_a_file_that_is_not_a_model_is_one_clear_error(tmp_path):
+    fake = tmp_path / "model.onnx"
+    fake.write_text("not a model")
+    line = cli_error("detect", str(shared("images", "COCO_val2017_000000002431.jpg")), "--objects", str(fake))
+    assert str(fake) in line and "not a usable ONNX model" in line
+
+
+def test_a_model_with_an_unknown_layout_is_one_clear_error():
+    image = str(shared("images", "COCO_val2017_000000002431.jpg"))
+    line = cli_error("detect", image, "--objects", str(shared("models", "movenet-multipose.onnx")))
+    assert "matches no known object layout" in line
+    with pytest.raises(ModelError, match="matches no known pose layout"):
+        OnnxPoseModel(shared("models", "yolox_nano.onnx"))
+
+
+def test_image_folder_source(tmp_path):
+    import shutil
+    for name in ("COCO_val2017_000000002431.jpg", "COCO_val2017_000000009590.jpg"):
+        shutil.copy(shared("images", name), tmp_path / name)
+    doc = detect(open_source(tmp_path), DetectSettings(objects=str(shared("models", "yolox_nano.onnx"))))
+    assert doc["clip"]["num_frames"] == 2 and "video" not in doc["clip"]
+    assert {doc["labels"][int(np.argmax(o["probs"]))] for fr in doc["frames"] for o in fr["objects"]} >= {"cup", "bowl"}
