@@ -27,7 +27,6 @@ from pipeline import Params, ParamsError
 from pipeline import params as params_mod
 
 from .clip import ClipInput, open_clip, verdict
-from .recording import Truth, blueprint, log_result, new_recording, write_rrd
 
 SAMPLE_CLIPS = Path(__file__).resolve().parent.parent / "sample_clips"
 DEMO_CLIP = "l-not-touching-the-bowl"
@@ -39,7 +38,7 @@ class Outcome:
     clip: str
     params: Params
     result: pipeline.Result
-    truth: Truth | None
+    truth: "Truth | None"  # collabviz.recording.Truth
     latency_s: float          # request → recording sent
 
 
@@ -126,6 +125,7 @@ class TuningSession:
                 self.on_outcome(outcome, previous)
 
     def _run(self, generation: int, clip_name: str, params: Params, asked: float) -> Outcome:
+        from .recording import blueprint, log_result, new_recording
         clip = self.clip(clip_name)
         result = pipeline.run(clip.detections, params, self.model)
         truth = verdict(clip, result)
@@ -142,6 +142,7 @@ class TuningSession:
         return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked)
 
     def export(self) -> Path:
+        from .recording import write_rrd
         outcome = self.latest
         if outcome is None:
             raise RuntimeError("nothing has run yet")

@@ -24,14 +24,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Sequence
-
-from nltk import PCFG, Nonterminal
-from nltk.grammar import ProbabilisticProduction
-from nltk.parse import ViterbiParser
-from nltk.tree import Tree
+from functools import lru_cache
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 from .types import COLLABORATIONS, GRASP_TYPES, is_hand_token
+
+if TYPE_CHECKING:  # nltk's package import costs ~0.5 s: loaded on the first parse only
+    from nltk import PCFG
+    from nltk.grammar import ProbabilisticProduction
+    from nltk.tree import Tree
 
 OTHER = "<other>"
 GRAMMARS = ("collab", "yang")
@@ -69,17 +70,19 @@ def bracket(tree: Tree | str) -> str:
 Distribution = Mapping[str, float]
 
 
-def _structural(rules) -> tuple[ProbabilisticProduction, ...]:
+@lru_cache(maxsize=None)
+def _structure(name: str) -> tuple[ProbabilisticProduction, ...]:
+    from nltk import Nonterminal
+    from nltk.grammar import ProbabilisticProduction
+    rules = {"collab": _COLLAB_RULES, "yang": _YANG_RULES}[name]
     return tuple(ProbabilisticProduction(Nonterminal(lhs), [Nonterminal(x) for x in rhs], prob=p)
                  for lhs, rhs, p in rules)
 
 
-_STRUCTURE = {"collab": _structural(_COLLAB_RULES), "yang": _structural(_YANG_RULES)}
-
-
 def build_grammar(name: str, lexicon: Mapping[str, Distribution]) -> PCFG:
     """A PCFG from the structural rules of ``name`` plus one distribution per preterminal."""
-    productions = list(_STRUCTURE[name])
+    from nltk import PCFG, Nonterminal
+    productions = list(_structure(name))
     for preterminal, dist in lexicon.items():
         productions += _lexical(preterminal, dist)
     # ViterbiParser never reads left corners; computing them was a third of the cost
@@ -87,6 +90,8 @@ def build_grammar(name: str, lexicon: Mapping[str, Distribution]) -> PCFG:
 
 
 def _lexical(preterminal: str, dist: Distribution) -> list[ProbabilisticProduction]:
+    from nltk import Nonterminal
+    from nltk.grammar import ProbabilisticProduction
     lhs = Nonterminal(preterminal)
     probs = {tok: max(float(p), _FLOOR) for tok, p in dist.items()}
     total = sum(probs.values())
@@ -104,6 +109,7 @@ def _lexical(preterminal: str, dist: Distribution) -> list[ProbabilisticProducti
 
 def parse(tokens: Sequence[str], grammar: str, lexicon: Mapping[str, Distribution]) -> Parse:
     """The Viterbi tree of ``tokens`` and the commands read back from it."""
+    from nltk.parse import ViterbiParser
     pcfg = build_grammar(grammar, {k: _restrict(v, tokens) for k, v in lexicon.items()})
     trees = list(ViterbiParser(pcfg).parse(list(tokens)))
     if not trees:

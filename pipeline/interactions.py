@@ -114,8 +114,12 @@ def handover_order(kept_object: np.ndarray, ha: int, hb: int, obj: int) -> tuple
     Returns (from, to), or None when ownership does not change hands.
     """
     holds = {h: np.flatnonzero(kept_object[:, h] == obj) for h in (ha, hb)}
-    first = {h: int(v[0]) for h, v in holds.items()}
-    last = {h: int(v[-1]) for h, v in holds.items()}
+    return owner_change(ha, hb, {h: int(v[0]) for h, v in holds.items()},
+                        {h: int(v[-1]) for h, v in holds.items()})
+
+
+def owner_change(ha: int, hb: int, first: dict[int, int], last: dict[int, int]) -> tuple[int, int] | None:
+    """(from, to) given each hand's first and last frame holding the object."""
     start = ha if first[ha] < first[hb] else hb if first[hb] < first[ha] else None
     end = ha if last[ha] > last[hb] else hb if last[hb] > last[ha] else None
     if start is None and end is None:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .detections import Detections
-from .interactions import KIND_ORDER, Interaction
+from .interactions import KIND_ORDER, Interaction, owner_change
 from .pairing import NONE, Pairing, normalise_beliefs
 from .params import Params
 from .types import SentenceKind
@@ -201,14 +201,4 @@ def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list
 
 def _is_handover(HO, ha, hb, obj):
     held = {h: [f for f in range(len(HO)) if HO[f][h] == obj] for h in (ha, hb)}
-    first_a, first_b = held[ha][0], held[hb][0]
-    last_a, last_b = held[ha][-1], held[hb][-1]
-    start = ha if first_a < first_b else hb if first_b < first_a else None
-    end = ha if last_a > last_b else hb if last_b > last_a else None
-    if start is None and end is None:
-        return None
-    if start is None:
-        start = hb if end == ha else ha
-    if end is None:
-        end = hb if start == ha else ha
-    return (start, end) if start != end else None
+    return owner_change(ha, hb, {h: v[0] for h, v in held.items()}, {h: v[-1] for h, v in held.items()})

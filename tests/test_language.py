@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from pipeline import ACTIONS, ActionModel
 from pipeline.language import Vocabulary, build_table, count, llr

@@ -10,7 +10,6 @@ from rerun.chunk import RrdReader
 
 from pipeline import Params, run
 from pipeline.synthetic import random_clip
-from collabviz.clip import open_clip, verdict
 from collabviz.recording import tree_layout, write_rrd
 
 from conftest import ROOT

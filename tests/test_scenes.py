@@ -1,6 +1,5 @@
 """The sample clips: deterministic generation, truth consistent with the scenes, eval."""
 
-import filecmp
 import json
 
 import pytest

@@ -1,6 +1,5 @@
 """Every sentence form of Alg. 2 on hand-made scenes."""
 
-import pytest
 
 from pipeline import Params, SentenceKind, run
 from pipeline.synthetic import ClipBuilder

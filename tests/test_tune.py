@@ -56,6 +56,17 @@ def test_panel_change_reruns_and_changes_the_result(live):
     assert session.wait_idle().params.tool_object_threshold == 0.02
 
 
+def test_clip_picker_switches_clips(live):
+    panel, session, _, _ = live
+    assert "c-hold-pot-for-stir" in panel.clip.options
+    panel.clip.value = "c-hold-pot-for-stir"
+    outcome = session.wait_idle()
+    assert outcome.clip == "c-hold-pot-for-stir" and outcome.truth.correct
+    assert [s.tokens[2] for s in outcome.result.sentences] == ["Holding"]
+    panel.clip.value = "l-not-touching-the-bowl"
+    assert session.wait_idle().clip == "l-not-touching-the-bowl"
+
+
 def test_bad_values_are_refused_and_the_server_lives(live):
     panel, session, _, url = live
     before = session.wait_idle()

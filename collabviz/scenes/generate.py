@@ -16,7 +16,6 @@ from pipeline.atomic import atomic_path, write_text_atomic
 from .clips import LABELS, SCENES
 from .model import Scene
 from .noise import detect
-from .render import encode_h264, render_frame
 
 TRUTH_FORMAT = "collabviz.truth"
 
@@ -43,6 +42,7 @@ def generate(scene: Scene, out: Path, video: bool = True) -> Path:
     clip_dir = out / scene.name
     clip_dir.mkdir(parents=True, exist_ok=True)
     if video:
+        from .render import encode_h264, render_frame  # cv2 and PyAV: only when rendering
         with atomic_path(clip_dir / "video.mp4") as tmp:  # the muxer is named, not guessed
             encode_h264((render_frame(scene, f) for f in range(scene.frames)), tmp)
     write_text_atomic(clip_dir / "detections.json", dumps_detections(detect(scene, LABELS, seed_of(scene))))
