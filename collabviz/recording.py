@@ -4,6 +4,7 @@ Entity tree (one function below per branch):
 
     scene/video                         the clip (AssetVideo + frame references, or JPEG frames)
     scene/hands, scene/objects          per-frame boxes, labelled
+    scene/persons                       person boxes, when the detections carry them (real video)
     scene/links/hand_object/{kept,dropped}   round 1 pairs (Alg. 1), kept vs removed by K1
     scene/links/tool_object/{kept,dropped}   round 2 pairs, kept vs removed by K2
     ownership/<label>_<track>           which hand holds each object, frame by frame
@@ -138,6 +139,14 @@ def log_detections(rec: rr.RecordingStream, result: Result) -> None:
         colours = np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)
         rec.send_columns("scene/hands", indexes=frame_index(F),
                          columns=_boxes_columns(det.hand_box, det.hand_present, labels, colours))
+    if det.person_box is not None:
+        names = np.array([f"P{pid + 1}" for pid in det.person_ids], dtype=object)
+        scores = np.char.mod("%.2f", np.nan_to_num(det.person_score)).astype(object)
+        colours = np.array([person_colour(pid) for pid in det.person_ids], dtype=np.uint8)
+        rec.send_columns("scene/persons", indexes=frame_index(F),
+                         columns=_boxes_columns(det.person_box, ~np.isnan(det.person_score),
+                                                names[None, :] + " " + scores, colours))
+        rec.log("scene/persons", rr.Boxes2D.from_fields(radii=0.5, draw_order=5.0), static=True)
     if det.tracks:
         probs = det.object_probs_filled
         top = probs.argmax(axis=2)
@@ -209,7 +218,8 @@ def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
         values = sorted({s for s in states if s})
         rec.log(path, rr.StateConfiguration(
             values=values, labels=values,
-            colors=[_rgba(person_colour(int(v.split('+')[0].split('_P')[1]) - 1)) for v in values]), static=True)
+            colors=np.array([_rgba(person_colour(int(v.split('+')[0].split('_P')[1]) - 1)) for v in values],
+                            dtype=np.uint32)), static=True)
         rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=change)],
                          columns=rr.StateChange.columns(state=states))
 
@@ -274,7 +284,8 @@ def log_sentences(rec: rr.RecordingStream, result: Result) -> None:
         text = " ".join(s.tokens)
         lane = f"sentences/lanes/{n}"
         rec.log(lane, rr.StateConfiguration(values=[text], labels=[f"[{n}] {text}"],
-                                            colors=[_rgba(person_colour(s.hands[0].person))]), static=True)
+                                            colors=np.array([_rgba(person_colour(s.hands[0].person))],
+                                                            dtype=np.uint32)), static=True)
         rec.send_columns(lane, indexes=[rr.TimeColumn(TIMELINE, sequence=[s.start, s.end + 1])],
                          columns=rr.StateChange.columns(state=[text, ""]))
         starts.append(s.start)
@@ -346,12 +357,18 @@ def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Spatial2DView(origin="scene", name="detections and pairs"),
                 rrb.StateTimelineView(origin="ownership", name="who holds what"),
-                rrb.TimeSeriesView(origin="distance", name="distance to nearest object (× diagonal)"),
+                rrb.TimeSeriesView(origin="distance", name="distance to nearest object (× diagonal)",
+                                   # zoomed on the thresholds: far-away hands would flatten them
+                                   axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params)))),
                 row_shares=[3, 1.3, 1.3]),
             rrb.Vertical(*right, row_shares=[1, 2.2, 1.6][: len(right)]),
             column_shares=[3, 2]),
         rrb.TimePanel(state="expanded"),
         collapse_panels=False)
+
+
+def _distance_axis_top(params) -> float:
+    return max(0.05, 4 * max(params.hand_object_threshold, params.tool_object_threshold))
 
 
 def write_rrd(result: Result, path: Path, video: Path | None = None, truth: Truth | None = None) -> Path:

@@ -71,6 +71,10 @@ class Detections:
     hand_grasp: np.ndarray | None = None
     listed_frames: np.ndarray | None = None
     source: str = "<memory>"
+    #: optional person boxes (``frames[].persons``, as ``collabviz detect`` writes them)
+    person_ids: tuple[int, ...] = ()
+    person_box: np.ndarray | None = None
+    person_score: np.ndarray | None = None
 
     @property
     def num_frames(self) -> int:
@@ -117,8 +121,14 @@ class Detections:
                         "score": round(float(self.object_score[f, t]), 4),
                         "probs": [round(float(p), 6) for p in self.object_probs[f, t]]}
                        for t in np.flatnonzero(op[f])]
-            if hands or objects:
-                frames.append({"index": f, "hands": hands, "objects": objects})
+            entry = {"index": f, "hands": hands, "objects": objects}
+            if self.person_box is not None:
+                entry["persons"] = [{"id": pid, "box": [round(float(v), 3) for v in self.person_box[f, p]],
+                                     "score": round(float(self.person_score[f, p]), 4)}
+                                    for p, pid in enumerate(self.person_ids)
+                                    if not np.isnan(self.person_score[f, p])]
+            if hands or objects or entry.get("persons"):
+                frames.append(entry)
         return {"format": FORMAT, "version": VERSION, "clip": clip,
                 "labels": list(self.labels), "frames": frames}
 
@@ -157,6 +167,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
 
     hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None]] = []
     object_rows: list[tuple[int, int, list[float], float, list[float]]] = []
+    person_rows: list[tuple[int, int, list[float], float]] = []
     seen_frames: set[int] = set()
     for i, frame in enumerate(frames):
         where = f"frames[{i}]"
@@ -177,8 +188,11 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
         seen_frames.add(index)
         _parse_hands(v, where, index, frame.get("hands", []), hand_rows)
         _parse_objects(v, where, index, frame.get("objects", []), len(labels), object_rows)
+        if "persons" in frame:
+            _parse_persons(v, where, index, frame["persons"], person_rows)
     v.raise_if_any()
-    return _to_arrays(clip, labels, hand_rows, object_rows, sorted(seen_frames), source)
+    det = _to_arrays(clip, labels, hand_rows, object_rows, sorted(seen_frames), source)
+    return _with_persons(det, person_rows) if person_rows else det
 
 
 class _Validator:
@@ -332,6 +346,42 @@ def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
             continue
         seen.add(track)
         rows.append((index, track, obj["box"], obj["score"], obj["probs"]))
+
+
+def _parse_persons(v, where, index, persons, rows) -> None:
+    if not isinstance(persons, list):
+        v.fail(f"{where}: persons", "expected a list")
+        return
+    seen: set[int] = set()
+    for j, person in enumerate(persons):
+        field = f"{where}: persons[{j}]"
+        if not isinstance(person, dict):
+            v.fail(field, "expected an object")
+            continue
+        pid = person.get("id")
+        ok = _is_int(pid) and pid >= 0
+        if not ok:
+            v.fail(f"{field}.id", f"expected a non-negative integer, got {pid!r}")
+        ok &= _check_box(v, f"{field}.box", person.get("box"))
+        ok &= _check_score(v, f"{field}.score", person.get("score"))
+        if ok and pid in seen:
+            v.fail(f"{field}.id", f"person {pid} appears twice in one frame")
+            continue
+        if ok:
+            seen.add(pid)
+            rows.append((index, pid, person["box"], person["score"]))
+
+
+def _with_persons(det: Detections, rows) -> Detections:
+    import dataclasses
+    ids = tuple(sorted({r[1] for r in rows}))
+    slot = {pid: i for i, pid in enumerate(ids)}
+    box = np.full((det.num_frames, len(ids), 4), np.nan)
+    score = np.full((det.num_frames, len(ids)), np.nan)
+    for f, pid, b, sc in rows:
+        box[f, slot[pid]] = b
+        score[f, slot[pid]] = sc
+    return dataclasses.replace(det, person_ids=ids, person_box=box, person_score=score)
 
 
 def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detections:

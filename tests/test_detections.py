@@ -83,3 +83,14 @@ def test_unreadable_and_non_json_files(tmp_path):
     bad.write_text("{nope")
     with pytest.raises(DetectionsError, match="not JSON: .* line 1"):
         load_detections(bad)
+
+
+def test_optional_person_boxes_are_validated_and_kept():
+    d = doc()
+    d["frames"][0]["persons"] = [{"id": 0, "box": [0, 0, 50, 90], "score": 0.8}]
+    det = parse_detections(d)
+    assert det.person_ids == (0,) and det.person_box.shape == (10, 1, 4)
+    assert parse_detections(json.loads(json.dumps(det.to_dict()))).person_ids == (0,)
+    d["frames"][1]["persons"] = [{"id": -1, "box": [0, 0, 50, 90], "score": 0.8}]
+    with pytest.raises(DetectionsError, match="frame 1: persons\\[0\\].id"):
+        parse_detections(d)

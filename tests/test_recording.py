@@ -69,6 +69,18 @@ def test_a_clip_without_video_or_truth(tmp_path):
     assert [p for p in tmp_path.iterdir()] == [out]  # nothing half-written left behind
 
 
+def test_person_boxes_are_drawn_when_present(tmp_path):
+    from pipeline import parse_detections
+    from pipeline.synthetic import ClipBuilder
+    b = ClipBuilder(["pot", "spoon"], 20)
+    b.hand(0, "right", range(20), [10, 10, 30, 30]).object(1, range(20), [15, 15, 40, 40], "pot")
+    d = b.document()
+    for fr in d["frames"]:
+        fr["persons"] = [{"id": 0, "box": [0, 0, 60, 120], "score": 0.9}]
+    out = write_rrd(run(parse_detections(d), Params()), tmp_path / "p.rrd")
+    assert [r for r in summary(out)["/scene/persons"] if not r[1]][0][0] == 20
+
+
 def test_tree_layout_places_parents_over_children():
     from nltk import Tree
     ids, labels, pos, edges = tree_layout(Tree.fromstring("(HP (HP (H RH_P1) (O spoon)) (AP (A Stir) (O pot)))"))
