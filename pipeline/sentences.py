@@ -22,13 +22,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actions import AlignedActions, action_token
+from .actions import AlignedActions, action_token, canonical
 from .detections import Detections
 from .grammar import Parse
 from .interactions import Interaction
 from .pairing import Pairing
 from .types import TOOL_STRENGTH, Hand, SentenceKind
-from .actions import canonical
 
 
 @dataclass
@@ -74,9 +73,14 @@ def orient(det: Detections, pairing: Pairing, actions: AlignedActions,
 
 def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
                     interactions: list[Interaction]) -> list[Sentence]:
-    label = lambda slot: det.labels[int(np.argmax(pairing.belief[slot]))]  # noqa: E731
-    token = lambda slot: det.hands[slot].token  # noqa: E731
-    track = lambda slot: det.tracks[slot]  # noqa: E731
+    def label(obj_slot: int) -> str:  # the normalised belief's top label (Alg. 1, line 38)
+        return det.labels[int(np.argmax(pairing.belief[obj_slot]))]
+
+    def token(hand_slot: int) -> str:
+        return det.hands[hand_slot].token
+
+    def track(obj_slot: int) -> int:
+        return det.tracks[obj_slot]
 
     chosen: dict[tuple, tuple[tuple, Sentence]] = {}
     covered: set[tuple[int, frozenset]] = set()  # (hand slot, {objects}) already told
