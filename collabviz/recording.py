@@ -344,7 +344,11 @@ def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> Non
 
 def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
     n = len(result.sentences)
-    trees = [rrb.GraphView(origin=f"sentences/{i}/tree", name=f"[{i}] tree") for i in range(1, n + 1)]
+    trees = []
+    for i, s in enumerate(result.sentences, 1):
+        trees.append(rrb.GraphView(origin=f"sentences/{i}/tree", name=f"[{i}] tree"))
+        if s.action_probs is not None:  # bars in ACTIONS order: Cut, Pour, Transfer, ...
+            trees.append(rrb.BarChartView(origin=f"sentences/{i}/actions", name=f"[{i}] P(action)"))
     texts = ([rrb.TextDocumentView(origin="run/verdict", name="verdict")] if truth else []) + \
         [rrb.TextDocumentView(origin=f"sentences/{i}/summary", name=f"[{i}] commands") for i in range(1, n + 1)] + \
         [rrb.TextDocumentView(origin="run/params", name="parameters")]

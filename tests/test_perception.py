@@ -143,3 +143,64 @@ def test_image_folder_source(tmp_path):
     doc = detect(open_source(tmp_path), DetectSettings(objects=str(shared("models", "yolox_nano.onnx"))))
     assert doc["clip"]["num_frames"] == 2 and "video" not in doc["clip"]
     assert {doc["labels"][int(np.argmax(o["probs"]))] for fr in doc["frames"] for o in fr["objects"]} >= {"cup", "bowl"}
+
+
+def constant_model(path, output, input_shape=(1, 3, 640, 640), metadata=None):
+    """An ONNX model that outputs ``output`` whatever the image: the exact layout
+    an ultralytics export has, run through onnxruntime like a user's file."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper, numpy_helper
+    graph = helper.make_graph(
+        [helper.make_node("ReduceMean", ["images"], ["m"], keepdims=0),
+         helper.make_node("Mul", ["m", "zero"], ["z"]),
+         helper.make_node("Add", ["const", "z"], ["output0"])],
+        "ultralytics_layout",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, list(input_shape))],
+        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, list(output.shape))],
+        [numpy_helper.from_array(output.astype(np.float32), "const"),
+         numpy_helper.from_array(np.zeros((), np.float32), "zero")])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    for key, value in (metadata or {}).items():
+        model.metadata_props.add(key=key, value=value)
+    onnx.save(model, str(path))
+    return path
+
+
+def test_ultralytics_detect_export_through_onnxruntime(tmp_path):
+    names = {i: f"class{i}" for i in range(3)}
+    names[1] = "cup"
+    out = np.zeros((1, 4 + 3, 8400))
+    out[0, :4, 7] = [320, 320, 100, 50]       # one anchor: a 100x50 box in the letterboxed input
+    out[0, 4 + 1, 7] = 0.9                    # ... of class 1, "cup"
+    out[0, 4 + 0, 7] = 0.1
+    model = constant_model(tmp_path / "yolo11n.onnx", out, metadata={"names": repr(names)})
+    detector = load_object_detector(model)
+    assert detector.layout == "ultralytics" and detector.classes == ("class0", "cup", "class2")
+    found = detector(np.zeros((720, 1280, 3), np.uint8), 0.3)   # scale 0.5, 140 px pad top and bottom
+    assert np.allclose(found.boxes, [[540, 310, 740, 410]]) and np.allclose(found.scores, [0.9])
+    assert detector.classes[int(found.probs[0].argmax())] == "cup"
+
+
+def test_ultralytics_pose_export_through_onnxruntime(tmp_path):
+    out = np.zeros((1, 56, 8400))
+    out[0, :5, 3] = [320, 320, 200, 400, 0.8]  # one person, centred
+    kp = np.zeros((17, 3))
+    kp[:, 2] = 0.9
+    kp[7], kp[9] = [280, 300, 0.9], [280, 340, 0.9]    # left elbow above left wrist
+    kp[8], kp[10] = [360, 300, 0.9], [360, 340, 0.9]
+    out[0, 5:, 3] = kp.reshape(-1)
+    model = OnnxPoseModel(constant_model(tmp_path / "yolo11n-pose.onnx", out))
+    assert model.layout == "ultralytics"
+    poses = model(np.zeros((640, 640, 3), np.uint8), 0.5)
+    assert len(poses.scores) == 1 and np.allclose(poses.keypoints[0, 9, :2], [280, 340])
+    hands = {h.side: h for h in hand_boxes(poses)}
+    cx = (hands["left"].box[0] + hands["left"].box[2]) / 2
+    cy = (hands["left"].box[1] + hands["left"].box[3]) / 2
+    assert np.allclose([cx, cy], [280, 340 + 0.35 * 40])        # beyond the wrist, along the forearm
+
+
+def test_class_count_mismatch_is_refused(tmp_path):
+    model = constant_model(tmp_path / "m.onnx", np.zeros((1, 4 + 5, 8400)))
+    with pytest.raises(ModelError, match="has 5 classes but 80 class names"):
+        load_object_detector(model)
