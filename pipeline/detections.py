@@ -282,16 +282,22 @@ def _check_distribution(v: _Validator, field: str, probs: Any, length: int) -> b
     return True
 
 
-def _parse_hands(v, where, index, hands, rows) -> None:
-    if not isinstance(hands, list):
-        v.fail(f"{where}: hands", "expected a list")
+def _entries(v: _Validator, where: str, name: str, items: Any):
+    """(field name, entry) for each object in a frame's list ``name``; the rest reported."""
+    if not isinstance(items, list):
+        v.fail(f"{where}: {name}", "expected a list")
         return
-    seen: set[Hand] = set()
-    for j, hand in enumerate(hands):
-        field = f"{where}: hands[{j}]"
-        if not isinstance(hand, dict):
+    for j, item in enumerate(items):
+        field = f"{where}: {name}[{j}]"
+        if isinstance(item, dict):
+            yield field, item
+        else:
             v.fail(field, "expected an object")
-            continue
+
+
+def _parse_hands(v, where, index, hands, rows) -> None:
+    seen: set[Hand] = set()
+    for field, hand in _entries(v, where, "hands", hands):
         person, side = hand.get("person"), hand.get("side")
         ok = True
         if not _is_int(person) or person < 0:
@@ -322,15 +328,8 @@ def _parse_hands(v, where, index, hands, rows) -> None:
 
 
 def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
-    if not isinstance(objects, list):
-        v.fail(f"{where}: objects", "expected a list")
-        return
     seen: set[int] = set()
-    for j, obj in enumerate(objects):
-        field = f"{where}: objects[{j}]"
-        if not isinstance(obj, dict):
-            v.fail(field, "expected an object")
-            continue
+    for field, obj in _entries(v, where, "objects", objects):
         track = obj.get("track")
         ok = True
         if not _is_int(track):
@@ -349,15 +348,8 @@ def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
 
 
 def _parse_persons(v, where, index, persons, rows) -> None:
-    if not isinstance(persons, list):
-        v.fail(f"{where}: persons", "expected a list")
-        return
     seen: set[int] = set()
-    for j, person in enumerate(persons):
-        field = f"{where}: persons[{j}]"
-        if not isinstance(person, dict):
-            v.fail(field, "expected an object")
-            continue
+    for field, person in _entries(v, where, "persons", persons):
         pid = person.get("id")
         ok = _is_int(pid) and pid >= 0
         if not ok:
