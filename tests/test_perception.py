@@ -204,3 +204,16 @@ def test_class_count_mismatch_is_refused(tmp_path):
     model = constant_model(tmp_path / "m.onnx", np.zeros((1, 4 + 5, 8400)))
     with pytest.raises(ModelError, match="has 5 classes but 80 class names"):
         load_object_detector(model)
+
+
+def test_max_frames_counts_exactly_and_caches_never_cross_inputs(tmp_path):
+    """``street.mp4`` beside ``street-people.mp4``: each finds only its own cache entry."""
+    from pipeline.perception.detect import newest_cache
+    for name in ("street-people.mp4", "street.mp4"):
+        (tmp_path / name).symlink_to(shared("videos", "street-people.mp4"))
+    settings = DetectSettings(objects=str(shared("models", "yolox_nano.onnx")), max_frames=12)
+    path, _ = cached_detections(tmp_path / "street-people.mp4", settings)
+    doc = json.loads(path.read_text())
+    assert doc["clip"]["num_frames"] == 12 and max(fr["index"] for fr in doc["frames"]) <= 11
+    assert newest_cache(tmp_path / "street.mp4") is None
+    assert newest_cache(tmp_path / "street-people.mp4") == path

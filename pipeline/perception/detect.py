@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import time
 import tomllib
 from dataclasses import dataclass
@@ -191,16 +192,16 @@ def detect(source: FrameSource, settings: DetectSettings,
     """Run the detectors over every frame; the v1 document."""
     detector = Detector(settings)
     object_tracker, person_tracker = IoUTracker(), IoUTracker()
-    frames, start = [], time.perf_counter()
-    for index, image in enumerate(source.frames()):
-        if settings.max_frames and index >= settings.max_frames:
+    frames, start, count = [], time.perf_counter(), 0
+    for image in source.frames():
+        if settings.max_frames and count >= settings.max_frames:
             break
         found = detector.frame(image, object_tracker, person_tracker)
         if found["hands"] or found["objects"] or found["persons"]:
-            frames.append({"index": index, **found})
+            frames.append({"index": count, **found})
+        count += 1
         if progress is not None:
-            progress(index + 1, time.perf_counter() - start)
-    count = index + 1 if "index" in locals() else 0
+            progress(count, time.perf_counter() - start)
     clip = {"name": source.path.stem, "fps": source.fps, "width": source.width,
             "height": source.height, "num_frames": max(count, 1)}
     if video_ref is not None:
@@ -236,9 +237,13 @@ def cache_key(source: Path, settings: DetectSettings) -> str:
     return h.hexdigest()[:16]
 
 
+def _cache_dir_and_stem(source: Path) -> tuple[Path, str]:
+    return (source.parent, source.stem) if source.is_file() else (source, source.name)
+
+
 def cache_path(source: Path, settings: DetectSettings) -> Path:
-    base = source.parent if source.is_file() else source
-    return base / CACHE_DIR / f"{source.stem if source.is_file() else source.name}-{cache_key(source, settings)}.json"
+    base, stem = _cache_dir_and_stem(source)
+    return base / CACHE_DIR / f"{stem}-{cache_key(source, settings)}.json"
 
 
 def cached_detections(source: str | Path, settings: DetectSettings,
@@ -257,8 +262,10 @@ def cached_detections(source: str | Path, settings: DetectSettings,
 
 
 def newest_cache(source: str | Path) -> Path | None:
-    source = Path(source)
-    base = source.parent if source.is_file() else source
-    stem = source.stem if source.is_file() else source.name
-    found = sorted((base / CACHE_DIR).glob(f"{stem}-*.json"), key=lambda p: p.stat().st_mtime)
+    """The most recent cache entry of exactly this input: ``street.mp4`` must not
+    match ``street-people.mp4``'s entries, so the key part is checked too."""
+    base, stem = _cache_dir_and_stem(Path(source))
+    pattern = re.compile(re.escape(stem) + r"-[0-9a-f]{16}\.json")
+    found = sorted((p for p in (base / CACHE_DIR).glob(f"{stem}-*.json") if pattern.fullmatch(p.name)),
+                   key=lambda p: p.stat().st_mtime)
     return found[-1] if found else None
