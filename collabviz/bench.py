@@ -161,13 +161,9 @@ def perception_cases(quick: bool) -> list[dict]:
     return cases
 
 
-def extra_cases(quick: bool) -> list[dict]:
-    """Cases contributed by other parts of the tool."""
-    return recording_cases(quick) + ([] if quick else tune_cases()) + perception_cases(quick)
-
-
 def run_bench(as_json: bool = False, quick: bool = False) -> int:
-    cases = pipeline_cases(quick) + action_cases() + extra_cases(quick)
+    cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick)
+             + ([] if quick else tune_cases()) + perception_cases(quick))
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0

@@ -146,7 +146,7 @@ def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, c
     """Boxes of all slots, frame by frame: ``boxes[f, slot]``, kept where ``present``."""
     f_idx, s_idx = np.nonzero(present)
     b = boxes[f_idx, s_idx]
-    cols = rr.Boxes2D.columns(centers=(b[:, :2] + b[:, 2:]) / 2, half_sizes=(b[:, 2:] - b[:, :2]) / 2,
+    cols = rr.Boxes2D.columns(centers=_centres(b), half_sizes=(b[:, 2:] - b[:, :2]) / 2,
                               labels=labels[f_idx, s_idx].tolist(), colors=colours[s_idx])
     return cols.partition(present.sum(axis=1))
 
@@ -186,11 +186,10 @@ def _centres(boxes: np.ndarray) -> np.ndarray:
 
 
 def _links_columns(start: np.ndarray, end: np.ndarray, mask: np.ndarray, colours: np.ndarray):
-    """One two-point line strip per masked (frame, hand)."""
+    """One two-point line strip per masked (frame, hand), coloured ``colours[hand]``."""
     f_idx, h_idx = np.nonzero(mask)
     strips = np.stack([start[f_idx, h_idx], end[f_idx, h_idx]], axis=1)
-    cols = rr.LineStrips2D.columns(strips=list(strips), colors=colours[h_idx] if colours.ndim == 2 else
-                                   np.tile(colours, (len(h_idx), 1)))
+    cols = rr.LineStrips2D.columns(strips=list(strips), colors=colours[h_idx])
     return cols.partition(mask.sum(axis=1))
 
 
@@ -202,8 +201,8 @@ def log_links(rec: rr.RecordingStream, result: Result) -> None:
     rows = np.arange(F)[:, None]
     obj_centre = _centres(det.object_box)
     hand_centre = _centres(det.hand_box)
-    colours = np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)
-    dim = np.array(DROPPED, dtype=np.uint8)
+    colours = np.array([(*person_colour(h.person), 255) for h in det.hands], dtype=np.uint8)
+    dim = np.tile(np.array(DROPPED, dtype=np.uint8), (H, 1))
 
     raw, kept = p.raw_object, p.kept_object
     to_obj = obj_centre[rows, np.maximum(raw, 0)]
@@ -228,22 +227,24 @@ def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
     det, kept = result.detections, result.pairing.kept_object
     F = det.num_frames
     hand_tokens = [h.token for h in det.hands]
+    bits = 1 << np.arange(len(det.hands), dtype=np.int64)
     for t, track in enumerate(det.tracks):
-        holding = kept == t                                   # [frame, hand]
-        codes = holding @ (1 << np.arange(len(det.hands), dtype=np.int64)) if det.hands else np.zeros(F, int)
-        change = np.flatnonzero(np.diff(codes, prepend=-1))
+        codes = (kept == t) @ bits if det.hands else np.zeros(F, np.int64)  # which hands hold it
         if not np.any(codes):
             continue
-        states = ["+".join(tok for h, tok in enumerate(hand_tokens) if code >> h & 1) for code in codes[change]]
+        change = np.flatnonzero(np.diff(codes, prepend=-1))
+        state = {int(c): "+".join(tok for h, tok in enumerate(hand_tokens) if c >> h & 1)
+                 for c in np.unique(codes[change])}
+        held = sorted(c for c in state if c)
+        first_hand = [det.hands[int(c & -c).bit_length() - 1] for c in held]  # lowest set bit
         label = det.labels[int(result.pairing.belief[t].argmax())]
         path = f"ownership/{label.replace(' ', '_')}_{track}"
-        values = sorted({s for s in states if s})
         rec.log(path, rr.StateConfiguration(
-            values=values, labels=values,
-            colors=np.array([_rgba(person_colour(int(v.split('+')[0].split('_P')[1]) - 1)) for v in values],
-                            dtype=np.uint32)), static=True)
+            values=[state[c] for c in held], labels=[state[c] for c in held],
+            colors=np.array([_rgba(person_colour(h.person)) for h in first_hand], dtype=np.uint32)),
+            static=True)
         rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=change)],
-                         columns=rr.StateChange.columns(state=states))
+                         columns=rr.StateChange.columns(state=[state[int(c)] for c in codes[change]]))
 
 
 def _rgba(rgb: Sequence[int]) -> int:

@@ -129,16 +129,15 @@ class TuningSession:
         clip = self.clip(clip_name)
         result = pipeline.run(clip.detections, params, self.model)
         truth = verdict(clip, result)
-        if self.grpc_url is not None:
-            with self._lock:
-                if self._pending is not None:  # overtaken before sending: skip the send
-                    return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked)
+        with self._lock:
+            overtaken = self._pending is not None  # a newer change waits: its run will send instead
+        if self.grpc_url is not None and not overtaken:
             rec = new_recording(f"{clip_name} #{generation}")
             rec.connect_grpc(self.grpc_url, default_blueprint=blueprint(result, truth))
             log_result(rec, result, clip.video, truth)
             rec.flush(timeout_sec=10)
             rec.disconnect()
-        self.runs += 1
+        self.runs += not overtaken
         return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked)
 
     def export(self) -> Path:

@@ -98,6 +98,11 @@ class Vocabulary:
     verbs: dict[str, tuple[str, ...]] = field(default_factory=lambda: dict(VERB_SYNONYMS))
 
     def __post_init__(self):
+        try:
+            import lemminflect  # noqa: F401
+        except ImportError:  # pragma: no cover - the build command checks first
+            raise RuntimeError("building the action table needs lemminflect "
+                               "(pip install 'collabviz[corpus]')") from None
         self.object_forms: dict[str, str] = {}
         self.verb_forms: dict[str, str] = {}
         for obj in self.objects:
@@ -117,12 +122,10 @@ class Vocabulary:
                     else:
                         self.object_forms[form] = obj
         multi = sorted((p for p in self.phrases if " " in p), key=len, reverse=True)
-        plurals = {p: p + "s" for p in multi}
+        plural = ("", "s", "es")
         pattern = "|".join(re.escape(p) + "(?:s|es)?" for p in multi)
         self._phrase_re = re.compile(r"\b(" + pattern + r")\b") if multi else None
-        self._phrase_lookup = {**{p: self.phrases[p] for p in multi},
-                               **{v: self.phrases[k] for k, v in plurals.items()},
-                               **{p + "es": self.phrases[p] for p in multi}}
+        self._phrase_lookup = {p + end: self.phrases[p] for p in multi for end in plural}
 
     def reduce(self, sentence: str) -> list[tuple[str, str]]:
         """The sentence as a list of ("O", object) / ("V", action) tokens."""
@@ -158,14 +161,8 @@ def _phrase_token(obj: str | None) -> str:
 
 
 def _noun_forms(lemma: str) -> set[str]:
-    forms = {lemma}
-    try:
-        from lemminflect import getInflection
-        forms.update(getInflection(lemma, tag="NNS"))
-    except ImportError as exc:  # pragma: no cover - the build command checks first
-        raise RuntimeError("building the action table needs lemminflect (pip install "
-                           "'collabviz[corpus]')") from exc
-    return forms
+    from lemminflect import getInflection
+    return {lemma, *getInflection(lemma, tag="NNS")}
 
 
 def _verb_forms(lemma: str) -> set[str]:

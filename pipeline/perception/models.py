@@ -96,6 +96,19 @@ def nms(boxes: np.ndarray, scores: np.ndarray, score_threshold: float, iou: floa
     return np.asarray(keep, dtype=int).reshape(-1)
 
 
+def _check_class_count(path: Path, n_classes: int, classes: Sequence[str]) -> None:
+    if n_classes != len(classes):
+        raise ModelError(f"{path}: the model has {n_classes} classes but {len(classes)} "
+                         f"class names were given (use --classes FILE)")
+
+
+def _ultralytics_forward(session, input_name: str, frame: np.ndarray, size):
+    """Ultralytics exports: RGB / 255, centred letterbox; one row per anchor back."""
+    img, r, offset = _letterbox(frame, size, centred=True)
+    blob = (img[:, :, ::-1].transpose(2, 0, 1)[None] / 255.0).astype(np.float32)
+    return session.run(None, {input_name: blob})[0][0].T, r, offset
+
+
 def _distribution(class_scores: np.ndarray) -> np.ndarray:
     total = class_scores.sum(axis=1, keepdims=True)
     return class_scores / np.where(total > 0, total, 1.0)
@@ -126,9 +139,8 @@ class OnnxObjectDetector:
         names = classes or self._metadata_names() or COCO_CLASSES
         self.classes = tuple(names)
         n_classes = (out[2] - 5) if self.layout == "yolox" else (out[1] - 4)
-        if isinstance(n_classes, int) and n_classes != len(self.classes):
-            raise ModelError(f"{self.path}: the model has {n_classes} classes but {len(self.classes)} "
-                             f"class names were given (use --classes FILE)")
+        if isinstance(n_classes, int):
+            _check_class_count(self.path, n_classes, self.classes)
         if self.layout == "yolox":
             self.grid, self.strides = self._grids()
 
@@ -168,10 +180,8 @@ class OnnxObjectDetector:
             xy = (out[:, :2] + self.grid) * self.strides
             wh = np.exp(out[:, 2:4]) * self.strides
             obj, cls = out[:, 4], out[:, 5:]
-        else:  # ultralytics: RGB / 255, centred letterbox, no objectness
-            img, r, (left, top) = _letterbox(frame, self.size, centred=True)
-            blob = (img[:, :, ::-1].transpose(2, 0, 1)[None] / 255.0).astype(np.float32)
-            out = self.session.run(None, {self.input_name: blob})[0][0].T
+        else:  # ultralytics: no objectness
+            out, r, (left, top) = _ultralytics_forward(self.session, self.input_name, frame, self.size)
             xy, wh, cls = out[:, :2], out[:, 2:4], out[:, 4:]
             obj = np.ones(len(out), np.float32)
         return decode_boxes(xy, wh, obj, cls, r, (left, top), score_threshold, frame.shape)
@@ -207,10 +217,7 @@ class DarknetObjectDetector:
         self.size = tuple(int(_cfg_value(text, k, 416)) for k in ("height", "width"))
         self.outputs = self.net.getUnconnectedOutLayersNames()
         self.classes = tuple(classes or COCO_CLASSES)
-        n_classes = int(_cfg_value(text, "classes", len(self.classes)))
-        if n_classes != len(self.classes):
-            raise ModelError(f"{self.path}: the model has {n_classes} classes but {len(self.classes)} "
-                             f"class names were given (use --classes FILE)")
+        _check_class_count(self.path, int(_cfg_value(text, "classes", len(self.classes))), self.classes)
 
     def __call__(self, frame: np.ndarray, score_threshold: float) -> ObjectDetections:
         import cv2
@@ -264,9 +271,8 @@ class OnnxPoseModel:
             scores = out[:, 55]
             keep = scores >= score_threshold
             return Poses(keypoints[keep], boxes[keep], scores[keep])
-        img, r, (left, top) = _letterbox(frame, (self.size, self.size), centred=True)
-        blob = (img[:, :, ::-1].transpose(2, 0, 1)[None] / 255.0).astype(np.float32)
-        out = self.session.run(None, {self.input_name: blob})[0][0].T
+        out, r, (left, top) = _ultralytics_forward(self.session, self.input_name, frame,
+                                                   (self.size, self.size))
         scores = out[:, 4]
         boxes = np.column_stack([out[:, 0] - out[:, 2] / 2, out[:, 1] - out[:, 3] / 2,
                                  out[:, 0] + out[:, 2] / 2, out[:, 1] + out[:, 3] / 2])
