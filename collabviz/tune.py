@@ -20,13 +20,16 @@ import time
 import webbrowser
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import pipeline
 from pipeline import Params, ParamsError
 from pipeline import params as params_mod
 
 from .clip import ClipInput, open_clip, verdict
+
+if TYPE_CHECKING:  # rerun loads only when a run is recorded
+    from .recording import Truth
 
 SAMPLE_CLIPS = Path(__file__).resolve().parent.parent / "sample_clips"
 DEMO_CLIP = "l-not-touching-the-bowl"
@@ -38,7 +41,7 @@ class Outcome:
     clip: str
     params: Params
     result: pipeline.Result
-    truth: "Truth | None"  # collabviz.recording.Truth
+    truth: Truth | None
     latency_s: float          # request → recording sent
 
 
