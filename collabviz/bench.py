@@ -100,7 +100,8 @@ def tune_cases() -> list[dict]:
     import statistics
     from pathlib import Path
     from pipeline import Params
-    from .tune import DEMO_CLIP, SAMPLE_CLIPS, TuningSession
+    from .session import TuningSession
+    from .tune import DEMO_CLIP, SAMPLE_CLIPS
     from .viewer import RerunWebViewer
     clip = SAMPLE_CLIPS / DEMO_CLIP
     if not clip.exists():

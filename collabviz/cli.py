@@ -14,15 +14,7 @@ from pathlib import Path
 
 from pipeline import params as params_mod
 
-EXIT_USAGE = 2
-
-
-class UserError(Exception):
-    """An error the user can fix; printed as lines without a traceback."""
-
-    def __init__(self, *lines: str):
-        self.lines = lines
-        super().__init__("\n".join(lines))
+from .errors import EXIT_USAGE, UserError, load_action_model
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -111,11 +103,6 @@ def _extensions():
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
             detect_cli.add_commands]
-
-
-def load_action_model(path: str | None):
-    from pipeline import ActionModel
-    return ActionModel.load(path) if path else ActionModel.default()
 
 
 def cmd_run(args) -> int:

@@ -20,7 +20,7 @@ class ClipInput:
 def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
     """``detector_args``: parsed CLI flags carrying detector settings, used when
     ``arg`` is a video or image (detect once, then the cache)."""
-    from .cli import UserError
+    from .errors import UserError
     path = Path(arg)
     if path.is_dir() and not (path / "detections.json").exists() or _is_media(path):
         path = _detections_for_media(path, detector_args)
@@ -54,7 +54,7 @@ def _detections_for_media(path: Path, detector_args) -> Path:
     """Cached detections of a video/image/folder: those of the given detector
     settings (detecting now if needed), else the newest cached ones."""
     from pipeline.perception.detect import newest_cache
-    from .cli import UserError
+    from .errors import UserError
     from .detect_cli import detect_input, settings_from
     settings = settings_from(detector_args) if detector_args is not None else None
     if settings is not None and (settings.objects or settings.poses):

@@ -187,7 +187,7 @@ def add_commands(sub) -> None:
 
 def cmd_eval(args) -> int:
     from pipeline import params as params_mod
-    from .cli import UserError
+    from .errors import UserError
     root = Path(args.dir)
     if not root.is_dir():
         raise UserError(f"{root}: not a directory")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import UserError, load_action_model
+from .errors import UserError, load_action_model
 
 
 def add_commands(sub) -> None:

@@ -22,7 +22,6 @@ at a frame clears what the previous frame showed.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
 
@@ -35,8 +34,9 @@ from pipeline.grammar import bracket
 from pipeline.pairing import NONE
 from pipeline.result import Result
 
+from .video import TIMELINE, frame_index, log_video
+
 APP_ID = "collabviz"
-TIMELINE = "frame"
 PERSON_COLOURS = [(235, 87, 87), (60, 180, 90), (70, 130, 230), (240, 170, 40), (170, 90, 210), (40, 190, 200)]
 OBJECT_COLOUR = (250, 250, 250)
 DROPPED = (150, 150, 150, 110)
@@ -57,10 +57,6 @@ def person_colour(person: int) -> tuple[int, int, int]:
     return PERSON_COLOURS[person % len(PERSON_COLOURS)]
 
 
-def frame_index(n: int) -> list[rr.TimeColumn]:
-    return [rr.TimeColumn(TIMELINE, sequence=np.arange(n))]
-
-
 def new_recording(name: str) -> rr.RecordingStream:
     """A fresh recording per run: Rerun's Clear is not retroactive, so a re-run
     with new parameters must not share a recording with the old one."""
@@ -73,71 +69,13 @@ def new_recording(name: str) -> rr.RecordingStream:
 
 def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = None,
                truth: Truth | None = None) -> None:
-    log_video(rec, result, video)
+    log_video(rec, result.detections.num_frames, video)
     log_detections(rec, result)
     log_links(rec, result)
     log_ownership(rec, result)
     log_distances(rec, result)
     log_sentences(rec, result)
     log_run(rec, result, truth)
-
-
-# --- the clip ---------------------------------------------------------------
-
-def log_video(rec: rr.RecordingStream, result: Result, video: Path | None) -> None:
-    if video is None or not video.exists():
-        return
-    stat = video.stat()
-    payload = video_payload(str(video.resolve()), stat.st_mtime_ns, stat.st_size,
-                            result.detections.num_frames)
-    if payload.asset is not None:
-        rec.log("scene/video", payload.asset, static=True)
-        rec.send_columns("scene/video", indexes=frame_index(len(payload.stamps)),
-                         columns=rr.VideoFrameReference.columns_nanos(payload.stamps))
-    elif payload.jpegs:
-        rec.send_columns("scene/video", indexes=frame_index(len(payload.jpegs)),
-                         columns=rr.EncodedImage.columns(blob=payload.jpegs,
-                                                         media_type=["image/jpeg"] * len(payload.jpegs)))
-
-
-@dataclass(frozen=True)
-class VideoPayload:
-    """What a clip's video becomes in a recording, prepared once."""
-
-    asset: rr.AssetVideo | None = None   # H.264: the file itself ...
-    stamps: np.ndarray | None = None     # ... and its frame timestamps
-    jpegs: tuple[bytes, ...] = ()        # anything else: frames re-encoded as JPEG
-
-
-@lru_cache(maxsize=4)
-def video_payload(path: str, mtime_ns: int, size: int, num_frames: int) -> VideoPayload:
-    """Cached per file version: every tuning re-run logs the same video, and
-    re-reading it cost 7 ms (H.264, 205 frames) to 585 ms (JPEG fallback, 1280×720)
-    per run. ``mtime_ns`` and ``size`` are only part of the key."""
-    if _is_h264(Path(path)):
-        asset = rr.AssetVideo(contents=Path(path).read_bytes(), media_type="video/mp4")
-        return VideoPayload(asset=asset, stamps=asset.read_frame_timestamps_nanos()[:num_frames])
-    import cv2  # Rerun plays only H.264 assets: send the frames as JPEG images instead
-    cap = cv2.VideoCapture(path)
-    blobs = []
-    while len(blobs) < num_frames:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        blobs.append(cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes())
-    cap.release()
-    return VideoPayload(jpegs=tuple(blobs))
-
-
-def _is_h264(video: Path) -> bool:
-    import cv2
-    from pipeline.perception.detect import quiet_ffmpeg
-    quiet_ffmpeg()
-    cap = cv2.VideoCapture(str(video))
-    fourcc = int(cap.get(cv2.CAP_PROP_FOURCC))
-    cap.release()
-    code = "".join(chr((fourcc >> (8 * i)) & 0xFF) for i in range(4)).lower()
-    return code in ("avc1", "h264", "x264")
 
 
 # --- detections -------------------------------------------------------------

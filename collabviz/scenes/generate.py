@@ -59,7 +59,7 @@ def add_commands(sub) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from ..cli import UserError
+    from ..errors import UserError
     keys = args.only.split(",") if args.only else list(SCENES)
     unknown = [k for k in keys if k not in SCENES]
     if unknown:

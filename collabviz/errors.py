@@ -1,0 +1,23 @@
+"""What becomes a one-line message and exit status 2 instead of a traceback.
+
+Kept apart from ``cli.py`` so every module can raise a user error without
+importing the command line (imports point down only).
+"""
+
+from __future__ import annotations
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """An error the user can fix; printed as lines without a traceback."""
+
+    def __init__(self, *lines: str):
+        self.lines = lines
+        super().__init__("\n".join(lines))
+
+
+def load_action_model(path: str | None):
+    """The action table named by ``--actions-table``, else the shipped one."""
+    from pipeline import ActionModel
+    return ActionModel.load(path) if path else ActionModel.default()

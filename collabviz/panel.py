@@ -1,0 +1,122 @@
+"""The viser GUI of ``collabviz tune``: a few declarative lines, thin callbacks.
+
+Every control is generated from the ``pipeline.Params`` fields; the state
+lives in ``TuningSession``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+from pipeline import Params, ParamsError
+from pipeline import params as params_mod
+
+from .session import Outcome, TuningSession
+
+
+def results_markdown(outcome: Outcome, previous: Outcome | None) -> str:
+    r = outcome.result
+    lines = []
+    if outcome.truth is not None:
+        mark = "correct" if outcome.truth.correct else "INCORRECT"
+        lines += [f"**{mark}** against truth.json", ""]
+    lines.append(f"run #{outcome.generation}: {len(r.sentences)} sentence(s), "
+                 f"{outcome.latency_s * 1e3:.0f} ms from change to recording")
+    for n, s in enumerate(r.sentences, 1):
+        lines += ["", f"**[{n}]** `{' '.join(s.tokens)}`  (frames {s.start}–{s.end})"]
+        if s.parse is not None:
+            lines += [f"- `{c}`" for c in s.parse.commands]
+    if outcome.truth is not None and not outcome.truth.correct:
+        if outcome.truth.missing:
+            lines += ["", "missing: " + "; ".join(f"`{' '.join(t)}`" for t in outcome.truth.missing)]
+        if outcome.truth.extra:
+            lines += ["", "not in the truth: " + "; ".join(f"`{' '.join(t)}`" for t in outcome.truth.extra)]
+    if previous is not None and previous.clip == outcome.clip:
+        before = {" ".join(s.tokens) for s in previous.result.sentences}
+        after = {" ".join(s.tokens) for s in r.sentences}
+        changed = [f"{k}: {a} → {b}" for k, a, b in _param_changes(previous.params, outcome.params)]
+        lines += ["", "**since the previous run**" + (f" ({', '.join(changed)})" if changed else "")]
+        lines += [f"- added `{t}`" for t in sorted(after - before)]
+        lines += [f"- removed `{t}`" for t in sorted(before - after)]
+        if before == after:
+            lines.append("- same sentences")
+    return "\n".join(lines)
+
+
+def _param_changes(a: Params, b: Params):
+    for f in params_mod.fields():
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if x != y:
+            yield f.name, x, y
+
+
+class Panel:
+    """The viser GUI; every control is generated from the Params fields."""
+
+    def __init__(self, server, session: TuningSession, clip: str, viewer_url: str | None):
+        self.server, self.session = server, session
+        gui = server.gui
+        gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
+        gui.add_markdown("## collabviz — tune the pipeline\nEvery change re-runs from cached detections "
+                         "and sends a new recording to the Rerun viewer.")
+        self.clip = gui.add_dropdown("clip", sorted(session.clip_paths), initial_value=clip)
+        self.controls: dict[str, object] = {}
+        with gui.add_folder("parameters"):
+            for f in params_mod.fields():
+                self.controls[f.name] = self._control(gui, f)
+        with gui.add_folder("actions"):
+            export = gui.add_button("export .rrd", icon="download")
+            save = gui.add_button("save parameters (TOML)", icon="device-floppy")
+            reset = gui.add_button("reset to defaults", icon="restore")
+        self.status = gui.add_markdown("")
+        with gui.add_folder("results"):
+            self.results = gui.add_markdown("_running…_")
+        if viewer_url is not None:
+            with gui.add_folder("Rerun viewer"):
+                gui.add_markdown(f"[open the viewer in its own tab]({viewer_url})")
+                gui.add_html(f'<iframe src="{viewer_url}" style="width:100%;height:70vh;border:0"></iframe>')
+
+        for handle in [self.clip, *self.controls.values()]:
+            handle.on_update(lambda _event: self.changed())
+        export.on_click(lambda _e: self._report(lambda: f"exported `{session.export()}`"))
+        save.on_click(lambda _e: self._report(lambda: f"saved `{session.save_params()}`"))
+        reset.on_click(lambda _e: self.reset())
+
+    @staticmethod
+    def _control(gui, f: dataclasses.Field):
+        meta, label = f.metadata, f.name
+        hint = f"{meta['help']}" + (f" [{meta['unit']}]" if meta["unit"] else "")
+        if meta["choices"]:
+            return gui.add_dropdown(label, list(meta["choices"]), initial_value=f.default, hint=hint)
+        return gui.add_slider(label, min=meta["min"], max=meta["max"], step=meta["step"],
+                              initial_value=f.default, hint=hint)
+
+    def params(self) -> Params:
+        return Params.from_dict({name: h.value for name, h in self.controls.items()}, source="panel")
+
+    def changed(self) -> None:
+        try:
+            params = self.params()
+        except ParamsError as exc:  # refused, with the reason; the last good run stays shown
+            self.status.content = f"**refused:** {exc}"
+            return
+        self.status.content = ""
+        self.session.request(self.clip.value, params)
+
+    def reset(self) -> None:
+        for f in params_mod.fields():
+            self.controls[f.name].value = f.default
+        self.changed()
+
+    def _report(self, action: Callable[[], str]) -> None:
+        try:
+            self.status.content = action()
+        except Exception as exc:  # noqa: BLE001
+            self.status.content = f"**refused:** {exc}"
+
+    def show(self, outcome, previous) -> None:
+        if isinstance(outcome, Exception):
+            self.status.content = f"**run failed:** {outcome}"
+            return
+        self.results.content = results_markdown(outcome, previous)
