@@ -15,7 +15,25 @@ from pipeline import params as params_mod
 from .session import Outcome, TuningSession
 
 
+#: The step buttons and the window's focus requests they send.
+STEPS = {"◀ sentence": "previous-sentence", "sentence ▶": "next-sentence",
+         "◀ change": "previous-change", "change ▶": "next-change"}
+
+#: At most this many sentences are spelled out in the panel's summary; the window's
+#: scrollable list (window.py) shows them all, each a button.
+LISTED = 12
+
+
+def _listed(items: list[str], prefix: str) -> list[str]:
+    lines = [f"{prefix}`{t}`" for t in items[:LISTED]]
+    if len(items) > LISTED:
+        lines.append(f"{prefix}… and {len(items) - LISTED} more")
+    return lines
+
+
 def results_markdown(outcome: Outcome, previous: Outcome | None) -> str:
+    """The run's summary: verdict, counts, what is wrong, what changed. Bounded in length
+    whatever the number of sentences (the full list is the window's)."""
     r = outcome.result
     lines = []
     if outcome.truth is not None:
@@ -23,22 +41,19 @@ def results_markdown(outcome: Outcome, previous: Outcome | None) -> str:
         lines += [f"**{mark}** against truth.json", ""]
     lines.append(f"run #{outcome.generation}: {len(r.sentences)} sentence(s), "
                  f"{outcome.latency_s * 1e3:.0f} ms from change to recording")
-    for n, s in enumerate(r.sentences, 1):
-        lines += ["", f"**[{n}]** `{' '.join(s.tokens)}`  (frames {s.start}–{s.end})"]
-        if s.parse is not None:
-            lines += [f"- `{c}`" for c in s.parse.commands]
+    lines += [""] + _listed([f"[{n}] {' '.join(s.tokens)}" for n, s in enumerate(r.sentences, 1)], "- ")
     if outcome.truth is not None and not outcome.truth.correct:
         if outcome.truth.missing:
-            lines += ["", "missing: " + "; ".join(f"`{' '.join(t)}`" for t in outcome.truth.missing)]
+            lines += ["", "missing:"] + _listed([" ".join(t) for t in outcome.truth.missing], "- ")
         if outcome.truth.extra:
-            lines += ["", "not in the truth: " + "; ".join(f"`{' '.join(t)}`" for t in outcome.truth.extra)]
+            lines += ["", "not in the truth:"] + _listed([" ".join(t) for t in outcome.truth.extra], "- ")
     if previous is not None and previous.clip == outcome.clip:
         before = {" ".join(s.tokens) for s in previous.result.sentences}
         after = {" ".join(s.tokens) for s in r.sentences}
         changed = [f"{k}: {a} → {b}" for k, a, b in _param_changes(previous.params, outcome.params)]
         lines += ["", "**since the previous run**" + (f" ({', '.join(changed)})" if changed else "")]
-        lines += [f"- added `{t}`" for t in sorted(after - before)]
-        lines += [f"- removed `{t}`" for t in sorted(before - after)]
+        lines += _listed(sorted(after - before), "- added ")
+        lines += _listed(sorted(before - after), "- removed ")
         if before == after:
             lines.append("- same sentences")
     return "\n".join(lines)
@@ -58,6 +73,10 @@ class Panel:
         self.server, self.session = server, session
         gui = server.gui
         gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
+        # The controls fill the page: viser keeps its (here unused) 3D canvas at its minimum width,
+        # which the window's iframe crops (static/window.html, #panel-box).
+        gui.main_panel.dock_right()
+        gui.main_panel.set_width(8000)
         gui.add_markdown("## collabviz — tune the pipeline\nEvery change re-runs from cached detections "
                          "and sends a new recording to the Rerun viewer.")
         self.clip = gui.add_dropdown("clip", sorted(session.clip_paths), initial_value=clip)
@@ -72,11 +91,14 @@ class Panel:
         self.status = gui.add_markdown("")
         with gui.add_folder("results"):
             self.results = gui.add_markdown("_running…_")
+        with gui.add_folder("explanation"):
+            self.steps = gui.add_button_group("step to", list(STEPS))
+            self.explanation = gui.add_markdown("_choose a sentence in the window's list_")
         if viewer_url is not None:
-            with gui.add_folder("Rerun viewer"):
-                gui.add_markdown(f"[open the viewer in its own tab]({viewer_url})")
-                gui.add_html(f'<iframe src="{viewer_url}" style="width:100%;height:70vh;border:0"></iframe>')
+            gui.add_markdown(f"[the Rerun viewer in its own tab]({viewer_url})")
+        self.window = None
 
+        self.steps.on_click(lambda event: self.step(STEPS[event.target.value]))
         for handle in [self.clip, *self.controls.values()]:
             handle.on_update(lambda _event: self.changed())
         export.on_click(lambda _e: self._report(lambda: f"exported `{session.export()}`"))
@@ -120,3 +142,19 @@ class Panel:
             self.status.content = f"**run failed:** {outcome}"
             return
         self.results.content = results_markdown(outcome, previous)
+        if self.window is not None:
+            self.window.show(outcome)
+
+    def attach(self, window) -> None:
+        """Show the window's focus here too; hand it every outcome (``window.Window``)."""
+        self.window = window
+        window.on_focus.append(self.show_focus)
+        if self.session.latest is not None:
+            window.show(self.session.latest)
+
+    def show_focus(self, focus) -> None:
+        self.explanation.content = focus.markdown
+
+    def step(self, step: str) -> None:
+        if self.window is not None:
+            self._report(lambda: "" if self.window.focus({"step": step}) else "nothing to step to")

@@ -12,6 +12,8 @@ Entity tree (one function below per branch):
     sentences/lanes/<n>                 each sentence's frame span on the timeline
     sentences/events                    a log line at each sentence's start
     sentences/<n>/tree, /actions, /summary   parse tree, eq. (1) distribution, text
+    sentences/<n>/explain               the chain of evidence (pipeline.explain), one text document
+    run/missing                         each expected sentence the run lacks: the stage that rejected it
     run/params, run/verdict             this run's parameters; truth and verdict
 
 Per-frame data goes out with ``send_columns``: one call per entity for the
@@ -75,6 +77,7 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     log_ownership(rec, result)
     log_distances(rec, result)
     log_sentences(rec, result)
+    log_explanations(rec, result, truth)
     log_run(rec, result, truth)
 
 
@@ -280,6 +283,19 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+def log_explanations(rec: rr.RecordingStream, result: Result, truth: Truth | None = None) -> None:
+    """Why each sentence exists (``sentences/N/explain``) and why each missing one does not
+    (``run/missing``): ``pipeline.explain`` as markdown text documents."""
+    from pipeline.explain import explain, markdown, miss_markdown
+    expl = explain(result, truth.missing if truth else (), truth.extra if truth else ())
+    for s in expl.sentences:
+        rec.log(f"sentences/{s.index}/explain", rr.TextDocument(markdown(s), media_type="text/markdown"),
+                static=True)
+    if expl.missing:
+        rec.log("run/missing", rr.TextDocument("\n\n".join(miss_markdown(m) for m in expl.missing),
+                                               media_type="text/markdown"), static=True)
+
+
 def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> None:
     from pipeline import params as params_mod
     rows = ["| parameter | value | unit |", "|---|---|---|"]
@@ -311,6 +327,8 @@ def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
         if s.action_probs is not None:  # bars in ACTIONS order: Cut, Pour, Transfer, ...
             trees.append(rrb.BarChartView(origin=f"sentences/{i}/actions", name=f"[{i}] P(action)"))
     texts = ([rrb.TextDocumentView(origin="run/verdict", name="verdict")] if truth else []) + \
+        [rrb.TextDocumentView(origin=f"sentences/{i}/explain", name=f"[{i}] why") for i in range(1, n + 1)] + \
+        ([rrb.TextDocumentView(origin="run/missing", name="missing")] if truth and truth.missing else []) + \
         [rrb.TextDocumentView(origin=f"sentences/{i}/summary", name=f"[{i}] commands") for i in range(1, n + 1)] + \
         [rrb.TextDocumentView(origin="run/params", name="parameters")]
     right = [rrb.StateTimelineView(origin="sentences/lanes", name="sentences")]

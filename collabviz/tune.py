@@ -2,7 +2,7 @@
 
 A viser panel (127.0.0.1) with one control per ``pipeline.Params`` field,
 generated from the dataclass, and the Rerun web viewer beside it (a child
-process, also on 127.0.0.1). Every change re-runs the pipeline from cached
+process, also on 127.0.0.1), in one window (``window.py``). Every change re-runs the pipeline from cached
 detections and sends a *new* recording to the viewer.
 
 ``session.TuningSession`` holds the state and the worker thread;
@@ -93,22 +93,21 @@ def _stop_on_sigterm() -> None:
 
 def cmd_tune(args) -> int:
     _stop_on_sigterm()
+    from .window import serve_window
     clip = Path(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
-    server, panel, session, viewer = serve(
-        clip, host=args.host, port=args.port, open_browser=not args.no_browser,
-        ready=lambda url: print(f"collabviz panel: {url}", flush=True),
-        detector_args=args if getattr(args, "clip", None) else None)
-    if viewer is not None:
-        print(f"Rerun viewer:    {viewer.web_url}", flush=True)
+    running = serve_window(clip, host=args.host, port=args.port,
+                           detector_args=args if getattr(args, "clip", None) else None)
+    print(f"collabviz panel: {running.url}", flush=True)
+    if running.viewer is not None:
+        print(f"Rerun viewer:    {running.viewer.web_url}", flush=True)
     print("Ctrl-C stops the panel and the viewer.", flush=True)
+    if not args.no_browser:
+        webbrowser.open(running.url)
     try:
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
         pass
     finally:
-        session.close()
-        server.stop()
-        if viewer is not None:
-            viewer.stop()
+        running.close()
     return 0

@@ -147,6 +147,7 @@ class _Context:
         self.cues: dict[str, np.ndarray] = dict(getattr(self.p, "cues", None) or {})
         self.aligned = result.actions.aligned(self.det.labels)
         self.hand_tokens = [h.token for h in self.det.hands]
+        self.hand_present, self.object_present = self.det.hand_present, self.det.object_present
 
     # names
     def label(self, slot: int) -> str:
@@ -159,15 +160,15 @@ class _Context:
         return None if track is None else self.det.tracks.index(track)
 
     # geometry
-    def hand_distance(self, h: int, t: int) -> np.ndarray:
-        """Hand h to object t per frame, × diagonal; NaN where either is absent."""
-        d = box_distance(self.det.hand_box[:, h], self.det.object_box[:, t], self.params.distance)
-        both = self.det.hand_present[:, h] & self.det.object_present[:, t]
+    def hand_distance(self, h: int, t: int, frames=slice(None)) -> np.ndarray:
+        """Hand h to object t in ``frames``, × diagonal; NaN where either is absent."""
+        d = box_distance(self.det.hand_box[frames, h], self.det.object_box[frames, t], self.params.distance)
+        both = self.hand_present[frames, h] & self.object_present[frames, t]
         return np.where(both, d, np.nan) / self.diag
 
-    def tool_distance(self, tool: int, t: int) -> np.ndarray:
-        d = box_distance(self.det.object_box[:, tool], self.det.object_box[:, t], self.params.distance)
-        both = self.det.object_present[:, tool] & self.det.object_present[:, t]
+    def tool_distance(self, tool: int, t: int, frames=slice(None)) -> np.ndarray:
+        d = box_distance(self.det.object_box[frames, tool], self.det.object_box[frames, t], self.params.distance)
+        both = self.object_present[frames, tool] & self.object_present[frames, t]
         return np.where(both, d, np.nan) / self.diag
 
     def moved(self, t: int, frames: np.ndarray) -> float:
@@ -229,7 +230,7 @@ class _Context:
             yield Evidence("hand_object", f"{hand}–{name} has no kept link in frames {span[0]}–{span[-1]}",
                            False, hand, name)
             return
-        d = self.hand_distance(h, t)[kept]
+        d = self.hand_distance(h, t, kept)
         thr = self.params.hand_object_threshold
         overlap = int(np.sum(d == 0))
         first, last = int(kept[0]), int(kept[-1])
@@ -262,7 +263,7 @@ class _Context:
             if not len(frames):
                 continue
             found = True
-            d = self.tool_distance(held, other)[frames]
+            d = self.tool_distance(held, other, frames)
             thr = self.params.tool_object_threshold
             hand, pair = self.hand_tokens[h], f"{self.obj(held)}–{self.obj(other)}"
             yield Evidence("tool_object",
@@ -285,20 +286,20 @@ class _Context:
         first, last = int(span[0]), int(span[-1])
         if s.kind is SentenceKind.ONE_HAND:
             h = hands[0]
-            free = self._free_frames(h, tool, target)
-            runs = _runs(free[span])
+            free = self._free_frames(h, tool, target, span)
+            runs = _runs(free)
             return Evidence("K2", f"{self.hand_tokens[h]} acted with {self.obj(tool)} on {self.obj(target)} while no "
-                            f"hand held {self.obj(target)}: {int(free[span].sum())} frames, longest run "
+                            f"hand held {self.obj(target)}: {int(free.sum())} frames, longest run "
                             f"{max(runs, default=0)} ≥ K2 = {self.params.k2} (one-hand rule)", True,
                             self.hand_tokens[h], self.obj(target), (first, last), threshold=self.params.k2)
         two_persons = s.kind in (SentenceKind.HOLDING, SentenceKind.HANDOVER)
         q, name = (self.params.q1, "q1") if two_persons else (self.params.q2, "q2")
         a, b = hands
-        active = self._together(a, b, two_persons)
-        runs = _runs(active[span])
+        active = self._together(a, b, two_persons, frames=span)
+        runs = _runs(active)
         what = {"holding": "one held what the other acted on", "handover": "both held the same object",
                 "two_hands": "one hand's object acted on the other's"}[s.kind.value]
-        return Evidence(name, f"{self.hand_tokens[a]} & {self.hand_tokens[b]}: {what} for {int(active[span].sum())} "
+        return Evidence(name, f"{self.hand_tokens[a]} & {self.hand_tokens[b]}: {what} for {int(active.sum())} "
                         f"frames, longest run {max(runs, default=0)} ≥ {name} = {q}", True,
                         f"{self.hand_tokens[a]}+{self.hand_tokens[b]}", None, (first, last), threshold=q)
 
@@ -314,32 +315,28 @@ class _Context:
     @staticmethod
     def _kept_runs(raw: np.ndarray, kept: np.ndarray, value: int, span: np.ndarray) -> list[int]:
         """Lengths of the kept runs of ``raw == value`` that pass through ``span``."""
-        lengths = run_lengths(raw[:, None])[:, 0]
-        hit = span[(raw[span] == value) & (kept[span] == value)]
-        out, seen = [], set()
-        for f in hit.tolist():
-            start = f
-            while start > 0 and raw[start - 1] == value:
-                start -= 1
-            if start not in seen:
-                seen.add(start)
-                out.append(int(lengths[f]))
-        return out
+        hit = (raw == value) & (kept == value)
+        starts = np.flatnonzero(hit & ~np.concatenate([[False], hit[:-1]]))
+        ends = np.flatnonzero(hit & ~np.concatenate([hit[1:], [False]]))
+        through = (ends >= span[0]) & (starts <= span[-1])
+        return (ends[through] - starts[through] + 1).tolist()
 
     @staticmethod
     def _dropped_runs(raw: np.ndarray, kept: np.ndarray, value: int, span: np.ndarray) -> list[int]:
         mask = (raw == value) & (kept != value)
         return _runs(mask[span])
 
-    def _free_frames(self, h: int, tool: int, target: int) -> np.ndarray:
-        held = np.any(self.p.kept_object == target, axis=1)
-        return (self.p.kept_object[:, h] == tool) & (self.p.kept_target[:, h] == target) & ~held
+    def _free_frames(self, h: int, tool: int, target: int, frames=slice(None)) -> np.ndarray:
+        kept = self.p.kept_object[frames]
+        held = np.any(kept == target, axis=1)
+        return (kept[:, h] == tool) & (self.p.kept_target[frames, h] == target) & ~held
 
-    def _together(self, a: int, b: int, two_persons: bool, objects: tuple[int, int] | None = None) -> np.ndarray:
+    def _together(self, a: int, b: int, two_persons: bool, objects: tuple[int, int] | None = None,
+                  frames=slice(None)) -> np.ndarray:
         """The frames in which hands a and b interact as Alg. 2 requires (interactions._between):
         both hold a kept object and they are the same (two persons only) or one acts on the other."""
-        oa, ob = self.p.kept_object[:, a], self.p.kept_object[:, b]
-        ta, tb = self.p.kept_target[:, a], self.p.kept_target[:, b]
+        oa, ob = self.p.kept_object[frames, a], self.p.kept_object[frames, b]
+        ta, tb = self.p.kept_target[frames, a], self.p.kept_target[frames, b]
         both = (oa != NONE) & (ob != NONE)
         same = both & (oa == ob)
         active = (same if two_persons else np.zeros_like(same)) | (both & ~same & ((ta == ob) | (tb == oa)))
@@ -399,7 +396,7 @@ class _Context:
             return []
         li = self.det.labels.index(label)
         probs = self.det.object_probs_filled
-        present = self.det.object_present
+        present = self.object_present
         out = []
         for t in range(len(self.det.tracks)):
             seen = probs[present[:, t], t]

@@ -1,0 +1,388 @@
+"""One window: the Rerun viewer, the sentences with their evidence, and the tuning panel.
+
+``collabviz tune`` serves this page on 127.0.0.1 (stdlib ``http.server`` in a
+thread). It places side by side, with draggable dividers:
+
+* the Rerun web viewer, started in the page from the viewer's own JS and wasm
+  (proxied from the ``rerun --serve-web`` child, so always the version of the
+  server; nothing from outside the machine) and driven through its Viewer
+  Control API: choosing a sentence moves the viewer's time cursor;
+* the results: every sentence a button (a scrollable list, usable with
+  hundreds), wrong ones marked, missing ones with their nearest miss, the
+  chosen sentence's chain of evidence and tree (``pipeline.explain``);
+  previous/next sentence and previous/next frame where a link was made or
+  dropped;
+* the viser panel (one control per ``Params`` field) in an iframe.
+
+The page learns of new runs and of focus changes through server-sent events;
+every choice goes through ``Window.focus`` so the viser panel, the page and
+the viewer agree.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import queue
+import threading
+import urllib.request
+from dataclasses import dataclass
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pipeline.explain import Explanation, explain, markdown, miss_markdown
+
+if TYPE_CHECKING:
+    from .session import Outcome
+
+STATIC = Path(__file__).resolve().parent / "static"
+VIEWER_ASSETS = ("re_viewer.js", "re_viewer_bg.wasm")
+
+
+@dataclass(frozen=True)
+class Focus:
+    generation: int
+    sentence: int | None      # 1-based index into the run's sentences
+    missing: int | None       # 1-based index into the missing sentences
+    frame: int | None
+    html: str
+    markdown: str
+    tokens: tuple[str, ...] = ()   # the chosen sentence's, to find it again in the next run
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"generation": self.generation, "sentence": self.sentence, "missing": self.missing,
+                "frame": self.frame, "html": self.html}
+
+
+class Window:
+    """The page's state: the newest outcome, its explanation, the focus; and the listeners."""
+
+    def __init__(self, panel_url: str, grpc_url: str | None = None, viewer_web: str | None = None):
+        self.panel_url, self.grpc_url, self.viewer_web = panel_url, grpc_url, viewer_web
+        self.outcome: Outcome | None = None
+        self.explanation: Explanation | None = None
+        self.current: Focus | None = None
+        self._lock = threading.Lock()
+        self._listeners: list[queue.Queue] = []
+        self.on_focus: list = []          # callables(Focus): the viser panel shows the explanation too
+        self._assets: dict[str, bytes] = {}
+
+    # --- state ---------------------------------------------------------------
+    def show(self, outcome: Outcome) -> None:
+        """A new run: explain it, keep the chosen sentence if it still exists, tell the page."""
+        truth = outcome.truth
+        expl = explain(outcome.result, truth.missing if truth else (), truth.extra if truth else ())
+        with self._lock:
+            previous = self.current
+            self.outcome, self.explanation = outcome, expl
+            self.current = None
+        self._broadcast("results", {"generation": outcome.generation})
+        if previous is not None and previous.tokens:
+            same = [s.index for s in expl.sentences if s.tokens == previous.tokens]
+            if same:
+                self.focus({"sentence": same[0]})
+
+    def state(self) -> dict[str, Any]:
+        with self._lock:
+            outcome, expl, current = self.outcome, self.explanation, self.current
+        if outcome is None or expl is None:
+            return {"generation": 0, "header_html": "<p>running…</p>", "sentences": [], "missing": [],
+                    "focus": None}
+        return {
+            "generation": outcome.generation,
+            "header_html": header_html(outcome),
+            "sentences": [{"index": s.index, "text": s.text, "start": s.start, "end": s.end, "wrong": s.wrong}
+                          for s in expl.sentences],
+            "missing": [{"index": i, "text": m.text, "stage": m.stage} for i, m in enumerate(expl.missing, 1)],
+            "focus": current.to_dict() if current else None,
+        }
+
+    def focus(self, request: dict[str, Any]) -> Focus | None:
+        """Choose a sentence (``{"sentence": n}``), a missing one (``{"missing": n}``), or step:
+        ``{"step": "next-sentence" | "previous-sentence" | "next-change" | "previous-change",
+        "frame": the viewer's current frame (optional)}``."""
+        with self._lock:
+            outcome, expl, current = self.outcome, self.explanation, self.current
+        if outcome is None or expl is None:
+            return None
+        n_sent = len(expl.sentences)
+        frame_now = request.get("frame", current.frame if current else None)
+        sentence = missing = frame = None
+        step = request.get("step")
+        if "sentence" in request:
+            sentence = int(request["sentence"])
+        elif "missing" in request:
+            missing = int(request["missing"])
+        elif step in ("next-sentence", "previous-sentence"):
+            if not n_sent:
+                return None
+            at = current.sentence if current and current.sentence else 0
+            sentence = (at % n_sent) + 1 if step == "next-sentence" else ((at - 2) % n_sent) + 1
+        elif step in ("next-change", "previous-change"):
+            changes = expl.change_frames.tolist()
+            if not changes:
+                return None
+            now = -1 if frame_now is None else int(frame_now)
+            later = [f for f in changes if f > now] if step == "next-change" else [f for f in changes if f < now]
+            if not later:
+                return current
+            frame = later[0] if step == "next-change" else later[-1]
+            sentence = next((s.index for s in expl.sentences if s.start <= frame <= s.end), None)
+        else:
+            raise ValueError(f"unknown focus request {request!r}")
+        if sentence is not None and not 1 <= sentence <= n_sent:
+            raise ValueError(f"no sentence {sentence} (the run has {n_sent})")
+        if missing is not None and not 1 <= missing <= len(expl.missing):
+            raise ValueError(f"no missing sentence {missing}")
+        if sentence is not None:
+            s = expl.sentences[sentence - 1]
+            frame = s.start if frame is None else frame
+            md = markdown(s)
+            body = explanation_html(s, outcome.result.sentences[sentence - 1])
+        elif missing is not None:
+            m = expl.missing[missing - 1]
+            frame = m.frames[0] if m.frames else None
+            md, body = miss_markdown(m), miss_html(m)
+        else:
+            md = f"frame {frame}: a link was made or dropped (no sentence spans it)"
+            body = f"<p>{html.escape(md)}</p>"
+        tokens = expl.sentences[sentence - 1].tokens if sentence is not None else ()
+        chosen = Focus(outcome.generation, sentence, missing, frame, body, md, tokens)
+        with self._lock:
+            if self.outcome is not outcome:   # a newer run arrived meanwhile: its list is shown instead
+                return None
+            self.current = chosen
+        for listener in list(self.on_focus):
+            listener(chosen)
+        self._broadcast("focus", chosen.to_dict())
+        return chosen
+
+    # --- events ----------------------------------------------------------------
+    def subscribe(self) -> queue.Queue:
+        q: queue.Queue = queue.Queue()
+        with self._lock:
+            self._listeners.append(q)
+        return q
+
+    def unsubscribe(self, q: queue.Queue) -> None:
+        with self._lock:
+            if q in self._listeners:
+                self._listeners.remove(q)
+
+    def _broadcast(self, event: str, data: dict) -> None:
+        with self._lock:
+            listeners = list(self._listeners)
+        for q in listeners:
+            q.put((event, data))
+
+    # --- the viewer's files ----------------------------------------------------
+    def viewer_asset(self, name: str) -> bytes:
+        """The web viewer's JS/wasm, fetched once from the rerun child on loopback."""
+        if name not in self._assets:
+            if self.viewer_web is None:
+                raise FileNotFoundError(name)
+            with urllib.request.urlopen(f"{self.viewer_web}/{name}", timeout=30) as r:
+                self._assets[name] = r.read()
+        return self._assets[name]
+
+
+# --- HTML fragments --------------------------------------------------------------
+
+def header_html(outcome: Outcome) -> str:
+    r, truth = outcome.result, outcome.truth
+    parts = []
+    if truth is not None:
+        mark = "<b style='color:#1e7b34'>correct</b>" if truth.correct else "<b style='color:#b3261e'>INCORRECT</b>"
+        parts.append(f"<p>{mark} against truth.json — {html.escape(truth.caption)}</p>")
+    parts.append(f"<p>{html.escape(outcome.clip)}, run #{outcome.generation}: {len(r.sentences)} sentence(s); "
+                 "choose one to see its frames and evidence</p>")
+    return "".join(parts)
+
+
+def explanation_html(expl, sentence) -> str:
+    rows = []
+    for e in expl.evidence:
+        cls = "pass" if e.passed else "fail"
+        frames = f"{e.frames[0]}–{e.frames[1]}" if e.frames else ""
+        rows.append(f"<tr class='{cls}'><td>{'✓' if e.passed else '✗'} {html.escape(e.stage)}</td>"
+                    f"<td>{frames}</td><td>{html.escape(e.detail)}</td></tr>")
+    out = [f"<h3>[{expl.index}] <code>{html.escape(expl.text)}</code></h3>",
+           f"<p>frames {expl.start}–{expl.end}{' — <b>not in the truth</b>' if expl.wrong else ''}</p>"]
+    if expl.cause:
+        out.append(f"<div class='cause'>{html.escape(expl.cause).replace('`', '')}</div>")
+    out.append("<table><tr><th>stage</th><th>frames</th><th>evidence</th></tr>" + "".join(rows) + "</table>")
+    if sentence.parse is not None:
+        from pipeline.grammar import bracket
+        out.append(f"<p><b>tree</b> ({html.escape(sentence.parse.grammar)}, log p = {sentence.parse.log_prob:.3f})</p>"
+                   f"<pre>{html.escape(_pretty_tree(sentence.parse.tree) or bracket(sentence.parse.tree))}</pre>")
+        out.append("<p><b>commands</b></p><pre>" + html.escape("\n".join(sentence.parse.commands)) + "</pre>")
+    return "".join(out)
+
+
+def _pretty_tree(tree) -> str:
+    try:
+        return tree.pformat(margin=60)
+    except AttributeError:
+        return ""
+
+
+def miss_html(m) -> str:
+    where = f" (frames {m.frames[0]}–{m.frames[1]})" if m.frames else ""
+    return (f"<h3>missing <code>{html.escape(m.text)}</code></h3>"
+            f"<p>rejected at <b>{html.escape(m.stage)}</b>{where}:</p><div class='cause'>{html.escape(m.detail)}</div>")
+
+
+# --- the HTTP server -------------------------------------------------------------
+
+class _Handler(BaseHTTPRequestHandler):
+    window: Window  # set on the subclass
+    protocol_version = "HTTP/1.1"
+
+    def log_message(self, *_args) -> None:  # quiet
+        pass
+
+    def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store" if ctype.startswith(("application/json", "text/html")) else "max-age=3600")
+        for k, v in (extra or {}).items():
+            self.send_header(k, v)
+        self.end_headers()
+        self.wfile.write(body)
+
+    def do_GET(self) -> None:  # noqa: N802
+        path = self.path.split("?", 1)[0]
+        w = self.window
+        if path in ("/", "/index.html"):
+            self._send(200, (STATIC / "window.html").read_bytes(), "text/html; charset=utf-8")
+        elif path == "/window.js":
+            self._send(200, (STATIC / "window.js").read_bytes(), "text/javascript; charset=utf-8")
+        elif path == "/config.json":
+            self._send(200, json.dumps({"panel_url": w.panel_url, "grpc_url": w.grpc_url}).encode(),
+                       "application/json")
+        elif path == "/state.json":
+            self._send(200, json.dumps(w.state()).encode(), "application/json")
+        elif path.startswith("/rerun/") and path[len("/rerun/"):] in VIEWER_ASSETS:
+            name = path[len("/rerun/"):]
+            try:
+                body = w.viewer_asset(name)
+            except OSError as exc:
+                self._send(502, f"the Rerun viewer's {name} is not available: {exc}".encode(), "text/plain")
+                return
+            self._send(200, body, "application/wasm" if name.endswith(".wasm") else "text/javascript")
+        elif path == "/events":
+            self._events()
+        else:
+            self._send(404, b"not found", "text/plain")
+
+    def do_POST(self) -> None:  # noqa: N802
+        if self.path != "/focus":
+            self._send(404, b"not found", "text/plain")
+            return
+        try:
+            request = json.loads(self.rfile.read(int(self.headers.get("Content-Length") or 0)) or b"{}")
+            chosen = self.window.focus(request)
+        except (ValueError, TypeError, KeyError) as exc:
+            self._send(400, json.dumps({"error": str(exc)}).encode(), "application/json")
+            return
+        self._send(200, json.dumps(chosen.to_dict() if chosen else None).encode(), "application/json")
+
+    def _events(self) -> None:
+        self.send_response(200)
+        self.send_header("Content-Type", "text/event-stream")
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("Connection", "close")
+        self.end_headers()
+        q = self.window.subscribe()
+        try:
+            self.wfile.write(b": connected\n\n")
+            self.wfile.flush()
+            while not self.server.closing:  # type: ignore[attr-defined]
+                try:
+                    event, data = q.get(timeout=1.0)
+                except queue.Empty:
+                    self.wfile.write(b": keep-alive\n\n")
+                else:
+                    self.wfile.write(f"event: {event}\ndata: {json.dumps(data)}\n\n".encode())
+                self.wfile.flush()
+        except (BrokenPipeError, ConnectionResetError):
+            pass
+        finally:
+            self.window.unsubscribe(q)
+            self.close_connection = True
+
+
+class WindowServer:
+    """``Window`` over HTTP on loopback, in a daemon thread."""
+
+    def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0):
+        handler = type("Handler", (_Handler,), {"window": window})
+        self.window = window
+        self.httpd = ThreadingHTTPServer((host, port), handler)
+        self.httpd.daemon_threads = True
+        self.httpd.closing = False  # type: ignore[attr-defined]
+        self.host = host
+        self._thread = threading.Thread(target=self.httpd.serve_forever, name="collabviz-window", daemon=True)
+
+    @property
+    def port(self) -> int:
+        return self.httpd.server_address[1]
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    def start(self) -> "WindowServer":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self.httpd.closing = True  # type: ignore[attr-defined]
+        self.httpd.shutdown()
+        self.httpd.server_close()
+        self._thread.join(timeout=5)
+
+
+@dataclass
+class Running:
+    """Everything ``serve_window`` started; ``close()`` stops it all."""
+
+    page: WindowServer
+    server: Any            # viser.ViserServer
+    panel: Any             # panel.Panel
+    session: Any           # session.TuningSession
+    viewer: Any            # viewer.RerunWebViewer | None
+
+    @property
+    def url(self) -> str:
+        return self.page.url
+
+    def close(self) -> None:
+        self.session.close()
+        self.page.stop()
+        self.server.stop()
+        if self.viewer is not None:
+            self.viewer.stop()
+
+
+def serve_window(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, with_viewer: bool = True,
+                 detector_args=None) -> Running:
+    """Viewer, session, viser panel (on a free port) and this page (on ``port``)."""
+    from .tune import serve
+    from .viewer import free_port
+    server, panel, session, viewer = serve(clip, host=host, port=free_port(host), open_browser=False,
+                                           with_viewer=with_viewer, detector_args=detector_args)
+    try:
+        window = Window(f"http://{host}:{server.get_port()}/", viewer.grpc_url if viewer else None,
+                        f"http://{host}:{viewer.web_port}" if viewer else None)
+        page = WindowServer(window, host, port).start()
+    except BaseException:
+        session.close()
+        server.stop()
+        if viewer is not None:
+            viewer.stop()
+        raise
+    panel.attach(window)
+    return Running(page, server, panel, session, viewer)

@@ -1,0 +1,160 @@
+"""The one window in a real browser: a real Rerun web viewer, a real viser panel, Debian chromium."""
+
+import json
+import shutil
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from collabviz.viewer import free_port
+from collabviz.window import serve_window
+
+from conftest import ROOT
+
+CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+@pytest.fixture(scope="module")
+def running():
+    run = serve_window(CLIP_L, port=free_port())
+    run.session.wait_idle(30)
+    deadline = time.monotonic() + 10
+    while run.page.window.outcome is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    yield run
+    run.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(running, browser):
+    """One page for every browser check: the viewer's wasm compiles once (tens of seconds on 2 busy cores)."""
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.goto(running.url)
+    page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
+                           timeout=120_000)
+    assert page.evaluate("window.collabviz.error") is None
+    page.get_by_role("button", name="LH_P1 bowl Pour pot").wait_for(timeout=30_000)
+    yield page
+    page.close()
+
+
+def post(url, body):
+    req = urllib.request.Request(url + "focus", data=json.dumps(body).encode(), method="POST",
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=5) as r:
+        return json.loads(r.read())
+
+
+def test_page_and_viewer_files_are_served_on_loopback(running):
+    assert running.url.startswith("http://127.0.0.1:")
+    with urllib.request.urlopen(running.url + "config.json", timeout=5) as r:
+        cfg = json.loads(r.read())
+    assert cfg["panel_url"].startswith("http://127.0.0.1:") and cfg["grpc_url"].startswith("rerun+http://127.0.0.1:")
+    with urllib.request.urlopen(running.url + "rerun/re_viewer_bg.wasm", timeout=30) as r:
+        assert r.read(4) == b"\0asm"
+    html = urllib.request.urlopen(running.url, timeout=5).read().decode()
+    assert "http" not in html.replace("http-equiv", "")  # nothing loaded from anywhere else
+
+
+def test_focus_requests_step_through_sentences_and_link_changes(running):
+    w = running.page.window
+    first = post(running.url, {"sentence": 2})
+    assert first["sentence"] == 2 and first["frame"] == 7 and "bowl_6 never moved" in first["html"]
+    assert post(running.url, {"step": "next-sentence"})["sentence"] == 1
+    assert post(running.url, {"step": "previous-sentence"})["sentence"] == 2
+    changes = w.explanation.change_frames.tolist()
+    nxt = post(running.url, {"step": "next-change", "frame": 7})
+    assert nxt["frame"] == min(f for f in changes if f > 7)
+    prev = post(running.url, {"step": "previous-change", "frame": 7})
+    assert prev["frame"] == max(f for f in changes if f < 7)
+    assert "never moved" in running.panel.explanation.content or prev["sentence"] != 2  # the viser panel follows
+    with pytest.raises(urllib.error.HTTPError):
+        post(running.url, {"sentence": 99})
+
+
+@pytest.mark.parametrize("size", [(1280, 800), (1920, 1080)])
+def test_layout_viewer_fills_most_of_the_window_beside_the_controls(page, size):
+    width, height = size
+    page.set_viewport_size({"width": width, "height": height})
+    time.sleep(0.5)
+    geo = page.evaluate("""() => {
+        const box = (id) => { const r = document.getElementById(id).getBoundingClientRect();
+                              return [r.left, r.top, r.width, r.height]; };
+        return {viewer: box('viewer'), canvas: box('viewer-canvas'), side: box('side'),
+                list: box('sentences'), panel: box('panel-box'),
+                scroll: [document.scrollingElement.scrollWidth, document.scrollingElement.scrollHeight]};
+    }""")
+    vx, vy, vw, vh = geo["viewer"]
+    assert vw * vh >= 0.6 * width * height, geo
+    assert geo["canvas"][2] >= vw - 1 and geo["canvas"][3] >= vh - 1          # the viewer fills its pane
+    assert geo["scroll"] == [width, height]                                      # nothing below the fold
+    sx, sy, sw, sh = geo["side"]
+    assert sx >= vx + vw and sx + sw <= width + 0.5 and sw >= 400                # controls beside it
+    assert geo["list"][3] > 20 and geo["panel"][3] > 150
+    panel = page.frame_locator("#panel")
+    panel.get_by_text("k1", exact=True).wait_for(timeout=30_000)
+    assert panel.get_by_text("q2", exact=True).is_visible()
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"window-{width}x{height}.png"))
+    bar = page.locator("#split-x").bounding_box()                               # the divider drags
+    page.mouse.move(bar["x"] + 3, bar["y"] + 200)
+    page.mouse.down()
+    page.mouse.move(bar["x"] - 150, bar["y"] + 200, steps=2)
+    page.mouse.up()
+    after = page.evaluate("document.getElementById('viewer').getBoundingClientRect().width")
+    page.evaluate("document.getElementById('viewer').style.flexBasis = ''")
+    assert vw - 170 < after < vw - 100
+
+
+def viewer_frame(page):
+    return page.evaluate("window.collabviz.viewerTime()")
+
+
+def wait_for_frame(page, frame, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    seen = None
+    while time.monotonic() < deadline:
+        seen = viewer_frame(page)
+        if seen and seen["timeline"] == "frame" and seen["time"] == frame:
+            return seen
+        time.sleep(0.1)
+    raise AssertionError(f"the viewer's time did not move to frame {frame}: {seen}")
+
+
+def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
+    page.set_viewport_size({"width": 1600, "height": 1000})
+    page.get_by_role("button", name="RH_P1 spoon Stir pot").click()
+    wait_for_frame(page, 0)
+    page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
+    seen = wait_for_frame(page, 7)                      # the bowl sentence's first frame, read back
+    assert seen["store_id"].startswith("Recording:collabviz:")
+    why = page.locator("#explain")
+    assert "bowl_6 never moved" in why.inner_text() and "bowl_6–pot_1" in why.inner_text()
+    assert "(HP" in why.inner_text() or "HP" in why.locator("pre").first.inner_text()
+    page.get_by_role("button", name="◀ sentence").click()
+    wait_for_frame(page, 0)
+    page.get_by_role("button", name="link change ▶").click()
+    changes = running.page.window.explanation.change_frames.tolist()
+    wait_for_frame(page, min(f for f in changes if f > 0))
+    page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
+    wait_for_frame(page, 7)
+    time.sleep(1.0)                                       # let the viewer draw the frame
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "window-bowl-sentence.png"))
