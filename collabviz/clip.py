@@ -28,7 +28,8 @@ def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
         path = path / "detections.json"
     if not path.exists():
         raise UserError(f"{arg}: no such file (expected a clip directory, detections JSON, or video)")
-    det = pipeline.load_detections(path)
+    from pipeline.detections_cache import load_detections_cached
+    det = load_detections_cached(path)  # validated once per file content, then arrays
     video = None
     if det.clip.video:
         video = path.parent / det.clip.video

@@ -1,0 +1,123 @@
+"""Validated detections kept as arrays (``.npz``), keyed by the file's bytes.
+
+Reading and validating a long clip's JSON costs seconds (an 18,000-frame,
+57 MB file: ~3 s of ``json.loads`` and ~5 s of validation on 2 busy cores);
+loading the arrays it became costs a few tens of milliseconds. The key is a
+hash of the file's bytes *and* of the loader's own source, so an edited file,
+or a validator that learned a new rule, never meets a stale entry. Only files
+that validated are cached, so a bad file reports its problems every time.
+
+The cache lives in ``$COLLABVIZ_CACHE_DIR`` (default
+``$XDG_CACHE_HOME/collabviz/detections``, i.e. ``~/.cache/...``) and keeps the
+``KEEP`` most recently used entries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from . import detections as detections_mod
+from .atomic import atomic_path
+from .detections import Clip, Detections, load_detections
+from .types import Hand, Side
+
+SCHEMA = 1
+KEEP = 16
+
+
+def cache_dir() -> Path:
+    if os.environ.get("COLLABVIZ_CACHE_DIR"):
+        return Path(os.environ["COLLABVIZ_CACHE_DIR"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "collabviz" / "detections"
+
+
+@lru_cache(maxsize=1)
+def _loader_fingerprint() -> bytes:
+    """The loader's source: a change to validation invalidates every entry."""
+    digest = hashlib.sha256(f"schema {SCHEMA}".encode())
+    for module in (detections_mod, __import__("pipeline.types", fromlist=["x"])):
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.digest()
+
+
+def key_of(data: bytes) -> str:
+    return hashlib.sha256(_loader_fingerprint() + data).hexdigest()
+
+
+def load_detections_cached(path: str | Path, directory: Path | None = None) -> Detections:
+    """``load_detections(path)``, from the array cache when these bytes validated before."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return load_detections(path)  # the loader reports the problem in its own words
+    directory = directory or cache_dir()
+    entry = directory / f"{key_of(data)}.npz"
+    if entry.exists():
+        try:
+            det = read_entry(entry, source=str(path))
+            os.utime(entry)  # most recently used
+            return det
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable entry: validate again and rewrite it
+    det = load_detections(path)
+    try:
+        write_entry(det, entry)
+        _evict(directory)
+    except OSError:
+        pass  # a read-only or full cache only costs speed
+    return det
+
+
+def write_entry(det: Detections, entry: Path) -> None:
+    arrays, meta = {}, {}
+    for f in dataclasses.fields(det):
+        value = getattr(det, f.name)
+        if isinstance(value, np.ndarray):
+            arrays[f.name] = value
+        elif value is None:
+            meta[f.name] = None
+        elif f.name == "clip":
+            meta["clip"] = dataclasses.asdict(value)
+        elif f.name == "hands":
+            meta["hands"] = [[h.person, h.side.value] for h in value]
+        elif f.name != "source":
+            meta[f.name] = list(value)
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(entry) as tmp:
+        with open(tmp, "wb") as out:
+            np.savez(out, **arrays)
+
+
+def read_entry(entry: Path, source: str) -> Detections:
+    with np.load(entry, allow_pickle=False) as npz:
+        meta = json.loads(npz["meta"].tobytes())
+        arrays = {name: npz[name] for name in npz.files if name != "meta"}
+    values = {}
+    for f in dataclasses.fields(Detections):
+        if f.name in arrays:
+            values[f.name] = arrays[f.name]
+        elif f.name == "clip":
+            values["clip"] = Clip(**meta["clip"])
+        elif f.name == "hands":
+            values["hands"] = tuple(Hand(p, Side(s)) for p, s in meta["hands"])
+        elif f.name == "source":
+            values["source"] = source
+        elif f.name in meta:
+            values[f.name] = None if meta[f.name] is None else tuple(meta[f.name])
+    return Detections(**values)
+
+
+def _evict(directory: Path) -> None:
+    entries = sorted(directory.glob("*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)
+    for stale in entries[KEEP:]:
+        stale.unlink(missing_ok=True)
