@@ -122,6 +122,157 @@ def tune_cases() -> list[dict]:
              "target_s": 0.150, "meets_target": median <= 0.150}]
 
 
+LONG_FRAMES = 18_000
+TUNE_MAX_S = 0.300
+OPEN_TARGET_S, REOPEN_TARGET_S = 3.0, 1.0
+
+
+def long_clip_changes(n: int = 20):
+    """``n`` panel changes as a person makes them: one knob at a time, every
+    parameter set new (no cache hit is flattered), thresholds and K among them."""
+    from pipeline import Params
+    params, out = Params(), []
+    steps = [("k1", lambda p: p.k1 + 1), ("q1", lambda p: p.q1 + 1),
+             ("hand_object_threshold", lambda p: round(p.hand_object_threshold + 0.005, 3)),
+             ("q2", lambda p: p.q2 + 1), ("k2", lambda p: p.k2 + 1),
+             ("tool_object_threshold", lambda p: round(p.tool_object_threshold + 0.005, 3)),
+             ("grammar", lambda p: "collab" if p.grammar == "auto" else "auto")]
+    for i in range(n):
+        name, step = steps[i % len(steps)]
+        params = params.replace(**{name: step(params)})
+        out.append(params)
+    return out
+
+
+def full_rerun(grpc_url: str, clip, params, model, name: str) -> None:
+    """The path every change took before incremental runs: the whole pipeline,
+    and a new recording with everything in it (video, boxes, every layer)."""
+    import pipeline
+    from .clip import verdict
+    from .recording import blueprint, log_result, new_recording
+    result = pipeline.run(clip.detections, params, model)
+    truth = verdict(clip, result)
+    rec = new_recording(name)
+    rec.connect_grpc(grpc_url, default_blueprint=blueprint(result, truth))
+    log_result(rec, result, clip.video, truth)
+    rec.flush(timeout_sec=30)
+    rec.disconnect()
+
+
+def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
+    """An 18,000-frame clip (``random_clip(18000, persons=2, objects=12)`` saved
+    as a detections file) in a ``TuningSession`` with a real Rerun web viewer:
+    opening it (first time, then again from the detections cache), ``changes``
+    panel changes through the incremental path, and the same changes through the
+    old full path, in the same run. ``memory_changes`` > 0 adds that many more
+    changes and the resident memory of this process and the viewer before/after."""
+    import os
+    import statistics
+    import tempfile
+    from pathlib import Path
+    import pipeline
+    from pipeline.synthetic import random_clip
+    from .session import TuningSession
+    from .viewer import RerunWebViewer
+    cases = []
+    with tempfile.TemporaryDirectory() as tmp:
+        old_cache = os.environ.get("COLLABVIZ_CACHE_DIR")
+        os.environ["COLLABVIZ_CACHE_DIR"] = str(Path(tmp) / "cache")  # the first open is a real first open
+        try:
+            path = Path(tmp) / "long.json"
+            path.write_text(json.dumps(random_clip(LONG_FRAMES, persons=2, objects=12, seed=LONG_FRAMES).to_dict()))
+            with RerunWebViewer() as viewer:
+                opened = {}
+                for kind in ("fast_s", "cached_s"):
+                    session = TuningSession({"long": path}, viewer.grpc_url)
+                    t = time.perf_counter()
+                    session.request("long", pipeline.Params())
+                    session.wait_idle(300)
+                    opened[kind] = time.perf_counter() - t
+                    if kind == "fast_s":
+                        session.close()
+                cases.append({"name": "open", "frames": LONG_FRAMES, **opened, "target_s": OPEN_TARGET_S,
+                              "cached_target_s": REOPEN_TARGET_S,
+                              "meets_target": opened["fast_s"] <= OPEN_TARGET_S
+                              and opened["cached_s"] <= REOPEN_TARGET_S})
+                try:
+                    sequence = long_clip_changes(changes)
+                    fast = []
+                    for params in sequence:
+                        session.request("long", params)
+                        fast.append(session.wait_idle(60).latency_s)
+                    clip, model = session.clip("long"), session.model
+                    full = []
+                    for i, params in enumerate(sequence[: max(3, changes // 4)]):
+                        t = time.perf_counter()
+                        full_rerun(viewer.grpc_url, clip, params, model, f"long full #{i}")
+                        full.append(time.perf_counter() - t)
+                    median = statistics.median(fast)
+                    cases.append({"name": "tune", "frames": LONG_FRAMES, "fast_s": median, "max_s": max(fast),
+                                  "full_s": statistics.median(full), "changes": len(fast), "full_changes": len(full),
+                                  "target_s": 0.150, "max_target_s": TUNE_MAX_S,
+                                  "meets_target": median <= 0.150 and max(fast) <= TUNE_MAX_S})
+                    cases += pipeline_stage_cases(session.clip("long").detections, model)
+                    if memory_changes:
+                        cases.append(memory_case(session, viewer, memory_changes))
+                finally:
+                    session.close()
+        finally:
+            if old_cache is None:
+                os.environ.pop("COLLABVIZ_CACHE_DIR", None)
+            else:
+                os.environ["COLLABVIZ_CACHE_DIR"] = old_cache
+    return cases
+
+
+def pipeline_stage_cases(det, model) -> list[dict]:
+    """``Incremental.run`` after one kind of change, at 18,000 frames: q1/q2 or the
+    grammar (target 50 ms) and a threshold (target 100 ms); medians of 5."""
+    import statistics
+    from pipeline import Params
+    from pipeline.incremental import Incremental
+    inc = Incremental(det, model)
+    inc.run(Params())
+    cases = []
+    for kind, target, make in (("q", 0.050, lambda i: Params(q1=11 + i, q2=11 + i)),
+                               ("grammar", 0.050, lambda i: Params(q1=11 + i, q2=11 + i, grammar="collab")),
+                               ("threshold", 0.100, lambda i: Params(q1=11 + i, q2=11 + i,
+                                                                     hand_object_threshold=0.021 + 0.001 * i))):
+        times = []
+        for i in range(5):
+            params = make(i)
+            t = time.perf_counter()
+            inc.run(params)
+            times.append(time.perf_counter() - t)
+        median = statistics.median(times)
+        cases.append({"name": f"incremental {kind}", "frames": det.num_frames, "fast_s": median,
+                      "target_s": target, "meets_target": median <= target})
+    return cases
+
+
+def rss_mb(pid: int) -> float:
+    from pathlib import Path
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def memory_case(session, viewer, changes: int) -> dict:
+    """Resident memory of this process (the panel's) and of the viewer child
+    before and after ``changes`` more changes on the long clip."""
+    import os
+    from pipeline import Params
+    before = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
+    for i in range(changes):
+        session.request("long", Params(k1=1 + i % 40, q1=1 + i % 37))
+        session.wait_idle(60)
+    after = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
+    return {"name": "memory", "frames": LONG_FRAMES, "changes": changes,
+            "panel_mb_before": before[0], "panel_mb_after": after[0],
+            "viewer_mb_before": before[1], "viewer_mb_after": after[1]}
+
+
 def perception_cases(quick: bool) -> list[dict]:
     """Frames per second per backend on 640×360 frames of the real street video
     in ../shared (skipped when it is absent), and end to end (objects + poses)."""

@@ -17,19 +17,29 @@ Entity tree (one function below per branch):
 Per-frame data goes out with ``send_columns``: one call per entity for the
 whole clip. Frame ``f`` is the ``frame`` sequence timeline; an empty batch
 at a frame clears what the previous frame showed.
+
+What is logged splits by what it depends on (``log_result`` writes all of it):
+``log_clip`` — the video and the detected boxes, the same for every parameter
+set; ``log_pairing_layers`` — what Alg. 1's parameters decide (links,
+ownership, distances); ``log_sentence`` per sentence; ``log_run``. Each takes
+a ``root`` entity prefix, so the live tuning session (``session.py``) can send
+the clip once and each run's layers under ``runs/<n>/``, re-using the layers an
+earlier run already sent; ``blueprint(..., roots=...)`` points the views there.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
 from pipeline.atomic import atomic_path
+from pipeline.detections import Detections
 from pipeline.grammar import bracket
 from pipeline.pairing import NONE
 from pipeline.result import Result
@@ -69,13 +79,24 @@ def new_recording(name: str) -> rr.RecordingStream:
 
 def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = None,
                truth: Truth | None = None) -> None:
-    log_video(rec, result.detections.num_frames, video)
-    log_detections(rec, result)
-    log_links(rec, result)
-    log_ownership(rec, result)
-    log_distances(rec, result)
+    """One complete, self-contained recording of a run."""
+    log_clip(rec, result.detections, video)
+    log_pairing_layers(rec, result)
     log_sentences(rec, result)
     log_run(rec, result, truth)
+
+
+def log_clip(rec: rr.RecordingStream, det: Detections, video: Path | None = None) -> None:
+    """What no parameter changes: the video and the detections (once per clip)."""
+    log_video(rec, det.num_frames, video)
+    log_detections(rec, det)
+
+
+def log_pairing_layers(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    """What Alg. 1's parameters decide: links, ownership lanes, distances."""
+    log_links(rec, result, root)
+    log_ownership(rec, result, root)
+    log_distances(rec, result, root)
 
 
 # --- detections -------------------------------------------------------------
@@ -89,8 +110,7 @@ def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, c
     return cols.partition(present.sum(axis=1))
 
 
-def log_detections(rec: rr.RecordingStream, result: Result) -> None:
-    det = result.detections
+def log_detections(rec: rr.RecordingStream, det: Detections) -> None:
     F = det.num_frames
     if det.hands:
         tokens = np.array([f"P{h.person + 1} {h.side.letter}H" for h in det.hands], dtype=object)
@@ -127,11 +147,23 @@ def _links_columns(start: np.ndarray, end: np.ndarray, mask: np.ndarray, colours
     """One two-point line strip per masked (frame, hand), coloured ``colours[hand]``."""
     f_idx, h_idx = np.nonzero(mask)
     strips = np.stack([start[f_idx, h_idx], end[f_idx, h_idx]], axis=1)
-    cols = rr.LineStrips2D.columns(strips=list(strips), colors=colours[h_idx])
+    cols = rr.LineStrips2D.columns(strips=_two_point_strips(strips), colors=colours[h_idx])
     return cols.partition(mask.sum(axis=1))
 
 
-def log_links(rec: rr.RecordingStream, result: Result) -> None:
+_STRIPS = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+
+
+def _two_point_strips(strips: np.ndarray) -> pa.Array:
+    """``[n, 2, 2]`` points as the Arrow line-strip array, built directly: the SDK's
+    own conversion walks the strips in Python (76 ms for 40,000 links, this 2 ms)."""
+    points = pa.FixedSizeListArray.from_arrays(pa.array(strips.reshape(-1), type=pa.float32()),
+                                               type=_STRIPS.value_type)
+    offsets = pa.array(np.arange(0, 2 * len(strips) + 1, 2, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, points, type=_STRIPS)
+
+
+def log_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     det, p = result.detections, result.pairing
     F, H = p.raw_object.shape
     if not H or not det.tracks:
@@ -145,22 +177,22 @@ def log_links(rec: rr.RecordingStream, result: Result) -> None:
     raw, kept = p.raw_object, p.kept_object
     to_obj = obj_centre[rows, np.maximum(raw, 0)]
     for name, mask, colour in (("kept", kept != NONE, colours), ("dropped", (raw != NONE) & (kept == NONE), dim)):
-        rec.send_columns(f"scene/links/hand_object/{name}", indexes=frame_index(F),
+        rec.send_columns(f"{root}scene/links/hand_object/{name}", indexes=frame_index(F),
                          columns=_links_columns(hand_centre, to_obj, mask, colour))
     tool_centre = obj_centre[rows, np.maximum(kept, 0)]
     to_target = obj_centre[rows, np.maximum(p.raw_target, 0)]
     raw_t = p.raw_target != NONE
     for name, mask, colour in (("kept", p.kept_target != NONE, colours), ("dropped", raw_t & (p.kept_target == NONE), dim)):
-        rec.send_columns(f"scene/links/tool_object/{name}", indexes=frame_index(F),
+        rec.send_columns(f"{root}scene/links/tool_object/{name}", indexes=frame_index(F),
                          columns=_links_columns(tool_centre, to_target, mask, colour))
     for path, radius in (("scene/links/hand_object/kept", 2.5), ("scene/links/tool_object/kept", 2.0),
                          ("scene/links/hand_object/dropped", 1.0), ("scene/links/tool_object/dropped", 1.0)):
-        rec.log(path, rr.LineStrips2D.from_fields(radii=radius), static=True)
+        rec.log(root + path, rr.LineStrips2D.from_fields(radii=radius), static=True)
 
 
 # --- ownership and distances ------------------------------------------------
 
-def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
+def log_ownership(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """One lane per object: the hand(s) holding it, set only where it changes."""
     det, kept = result.detections, result.pairing.kept_object
     F = det.num_frames
@@ -176,7 +208,7 @@ def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
         held = sorted(c for c in state if c)
         first_hand = [det.hands[int(c & -c).bit_length() - 1] for c in held]  # lowest set bit
         label = det.labels[int(result.pairing.belief[t].argmax())]
-        path = f"ownership/{label.replace(' ', '_')}_{track}"
+        path = f"{root}ownership/{label.replace(' ', '_')}_{track}"
         rec.log(path, rr.StateConfiguration(
             values=[state[c] for c in held], labels=[state[c] for c in held],
             colors=np.array([_rgba(person_colour(h.person)) for h in first_hand], dtype=np.uint32)),
@@ -190,7 +222,7 @@ def _rgba(rgb: Sequence[int]) -> int:
     return (r << 24) | (g << 16) | (b << 8) | 0xFF
 
 
-def log_distances(rec: rr.RecordingStream, result: Result) -> None:
+def log_distances(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """Each hand's (and held tool's) nearest-object distance, in frame-diagonal
     units like the thresholds, with the threshold drawn as a line."""
     det, p, params = result.detections, result.pairing, result.params
@@ -202,11 +234,11 @@ def log_distances(rec: rr.RecordingStream, result: Result) -> None:
             frames = np.flatnonzero(np.isfinite(d))
             if not len(frames):
                 continue
-            path = f"distance/{branch}/{hand.token}"
+            path = f"{root}distance/{branch}/{hand.token}"
             rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
             rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
                              columns=rr.Scalars.columns(scalars=d[frames]))
-        path = f"distance/{branch}/threshold"
+        path = f"{root}distance/{branch}/threshold"
         rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
         rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
                          columns=rr.Scalars.columns(scalars=[threshold, threshold]))
@@ -238,29 +270,98 @@ def tree_layout(tree) -> tuple[list[str], list[str], list[tuple[float, float]], 
     return ids, labels, positions, edges
 
 
-def log_sentences(rec: rr.RecordingStream, result: Result) -> None:
-    actions = result.actions.actions
-    starts, events = [], []
+def log_sentences(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     for n, s in enumerate(result.sentences, 1):
-        text = " ".join(s.tokens)
-        lane = f"sentences/lanes/{n}"
-        rec.log(lane, rr.StateConfiguration(values=[text], labels=[f"[{n}] {text}"],
-                                            colors=np.array([_rgba(person_colour(s.hands[0].person))],
-                                                            dtype=np.uint32)), static=True)
-        rec.send_columns(lane, indexes=[rr.TimeColumn(TIMELINE, sequence=[s.start, s.end + 1])],
-                         columns=rr.StateChange.columns(state=[text, ""]))
-        starts.append(s.start)
-        events.append(f"[{n}] {s.kind.value}: {text} (frames {s.start}-{s.end})")
-        if s.parse is not None:
-            ids, labels, positions, edges = tree_layout(s.parse.tree)
-            rec.log(f"sentences/{n}/tree", rr.GraphNodes(ids, labels=labels, positions=positions),
-                    rr.GraphEdges(edges, graph_type="directed"), static=True)
-        if s.action_probs is not None:
-            rec.log(f"sentences/{n}/actions", rr.BarChart(s.action_probs.astype(np.float32)), static=True)
-        rec.log(f"sentences/{n}/summary", rr.TextDocument(sentence_markdown(n, s, actions),
-                                                          media_type="text/markdown"), static=True)
+        log_sentence(rec, sentence_view(n, s, result.actions.actions), root)
+    log_sentence_events(rec, result, root)
+
+
+@dataclass(frozen=True)
+class SentenceView:
+    """What one sentence looks like in a recording; equal views log the same
+    entities, so the tuning session sends a sentence only when its view is new."""
+
+    n: int
+    text: str
+    start: int
+    end: int
+    person: int
+    markdown: str
+    tree: tuple | None = field(compare=False, default=None)  # (ids, labels, positions, edges)
+    bracketed: str | None = None
+    probs: bytes | None = None  # float32 action distribution
+
+    @property
+    def lane(self) -> LaneView:
+        return LaneView(self.n, self.text, self.start, self.end, self.person)
+
+
+def sentence_view(n: int, s, actions: Sequence[str]) -> SentenceView:
+    tree = tree_layout(s.parse.tree) if s.parse is not None else None
+    probs = s.action_probs.astype(np.float32).tobytes() if s.action_probs is not None else None
+    return SentenceView(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person,
+                        sentence_markdown(n, s, actions), tree,
+                        s.parse.bracketed if s.parse is not None else None, probs)
+
+
+def log_sentence(rec: rr.RecordingStream, v: SentenceView, root: str = "") -> None:
+    """Sentence ``v.n``: its lane on the timeline, tree, eq. (1) bars and summary."""
+    log_sentence_lane(rec, v.lane, root)
+    log_sentence_details(rec, v, root)
+
+
+@dataclass(frozen=True)
+class LaneView:
+    n: int
+    text: str
+    start: int
+    end: int
+    person: int
+
+
+def lane_view(n: int, s) -> LaneView:
+    return LaneView(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person)
+
+
+def log_sentence_lane(rec: rr.RecordingStream, v: LaneView, root: str = "") -> None:
+    """Sentence ``v.n``'s frame span on the sentences timeline."""
+    lane = f"{root}sentences/lanes/{v.n}"
+    rec.log(lane, rr.StateConfiguration(values=[v.text], labels=[f"[{v.n}] {v.text}"],
+                                        colors=np.array([_rgba(person_colour(v.person))], dtype=np.uint32)),
+            static=True)
+    rec.send_columns(lane, indexes=[rr.TimeColumn(TIMELINE, sequence=[v.start, v.end + 1])],
+                     columns=rr.StateChange.columns(state=[v.text, ""]))
+
+
+def log_sentence_details(rec: rr.RecordingStream, v: SentenceView, root: str = "") -> None:
+    """Sentence ``v.n``'s parse tree, eq. (1) bars and summary."""
+    if v.tree is not None:
+        ids, labels, positions, edges = v.tree
+        rec.log(f"{root}sentences/{v.n}/tree", rr.GraphNodes(ids, labels=labels, positions=positions),
+                rr.GraphEdges(edges, graph_type="directed"), static=True)
+    if v.probs is not None:
+        rec.log(f"{root}sentences/{v.n}/actions", rr.BarChart(np.frombuffer(v.probs, dtype=np.float32)),
+                static=True)
+    rec.log(f"{root}sentences/{v.n}/summary", rr.TextDocument(v.markdown, media_type="text/markdown"),
+            static=True)
+
+
+def log_sentences_document(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    """Every sentence's summary in one scrollable document (the live layout gives
+    only the first few sentences tabs of their own)."""
+    actions = result.actions.actions
+    parts = [sentence_markdown(n, s, actions) for n, s in enumerate(result.sentences, 1)]
+    rec.log(f"{root}sentences/all", rr.TextDocument("\n\n---\n\n".join(parts) or "no sentences",
+                                                    media_type="text/markdown"), static=True)
+
+
+def log_sentence_events(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    """A log line at each sentence's start (one column for the whole run)."""
+    starts = [s.start for s in result.sentences]
+    events = [f"[{n}] {s.kind.value}: {' '.join(s.tokens)} (frames {s.start}-{s.end})"
+              for n, s in enumerate(result.sentences, 1)]
     if events:
-        rec.send_columns("sentences/events", indexes=[rr.TimeColumn(TIMELINE, sequence=starts)],
+        rec.send_columns(f"{root}sentences/events", indexes=[rr.TimeColumn(TIMELINE, sequence=starts)],
                          columns=rr.TextLog.columns(text=events, level=["INFO"] * len(events)))
 
 
@@ -280,14 +381,14 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> None:
+def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None, root: str = "") -> None:
     from pipeline import params as params_mod
     rows = ["| parameter | value | unit |", "|---|---|---|"]
     for f in params_mod.fields():
         rows.append(f"| {f.name} | {getattr(result.params, f.name)} | {f.metadata['unit']} |")
     det = result.detections
     head = f"**{det.clip.name}** — {det.num_frames} frames, {len(result.sentences)} sentences\n\n"
-    rec.log("run/params", rr.TextDocument(head + "\n".join(rows), media_type="text/markdown"), static=True)
+    rec.log(f"{root}run/params", rr.TextDocument(head + "\n".join(rows), media_type="text/markdown"), static=True)
     if truth is None:
         return
     verdict = "correct" if truth.correct else "**incorrect**"
@@ -298,38 +399,99 @@ def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> Non
         lines += ["", "missing:", ""] + [f"* `{' '.join(t)}`" for t in truth.missing]
     if truth.extra:
         lines += ["", "not in the truth:", ""] + [f"* `{' '.join(t)}`" for t in truth.extra]
-    rec.log("run/verdict", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
+    rec.log(f"{root}run/verdict", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
 
 
 # --- layout and files -------------------------------------------------------
 
-def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
-    n = len(result.sentences)
+@dataclass(frozen=True)
+class Roots:
+    """Where one run's layers live in a live recording that holds many runs.
+
+    ``pairing``: the root of its links, ownership and distances; ``lanes[n - 1]``
+    and ``sentences[n - 1]``: the roots of sentence n's lane and of its details
+    (tree, bars, summary); ``run``: its parameters, verdict, events and the
+    all-sentences document. A one-run recording (``write_rrd``) has every layer
+    at the top (``Roots()``)."""
+
+    label: str = ""
+    pairing: str = ""
+    lanes: tuple[str, ...] = ()
+    sentences: tuple[str, ...] = ()
+    run: str = ""
+
+    def sentence(self, n: int) -> str:
+        return self.sentences[n - 1] if self.sentences else self.run
+
+    def lane(self, n: int) -> str:
+        return self.lanes[n - 1] if self.lanes else self.run
+
+
+def blueprint(result: Result, truth: Truth | None = None, roots: Roots | None = None,
+              previous: tuple[Result, Roots] | None = None, sentence_tabs: int | None = None) -> rrb.Blueprint:
+    """The default layout. With ``roots`` (a live recording), the views point at
+    that run's layers, at most ``sentence_tabs`` sentences get tree/command tabs
+    (a blueprint costs ~0.5 ms per view to send), and ``previous`` — the run
+    before — gets a compact tab of its own, one click away."""
+    layout = _layout(result, truth, roots or Roots(), sentence_tabs)
+    if previous is not None:
+        before, before_roots = previous
+        layout = rrb.Tabs(layout, _compact_layout(before, before_roots), active_tab=0)
+    return rrb.Blueprint(layout, rrb.TimePanel(state="expanded"), collapse_panels=False)
+
+
+def _scene_view(roots: Roots) -> rrb.Spatial2DView:
+    if not roots.pairing:
+        return rrb.Spatial2DView(origin="scene", name="detections and pairs")
+    return rrb.Spatial2DView(origin="/", name="detections and pairs",
+                             contents=["+ /scene/**", f"+ /{roots.pairing}scene/**"])
+
+
+def _lanes_view(result: Result, roots: Roots) -> rrb.StateTimelineView:
+    if not roots.lanes:
+        return rrb.StateTimelineView(origin=f"{roots.run}sentences/lanes", name="sentences")
+    lanes = [f"+ /{roots.lane(n)}sentences/lanes/{n}" for n in range(1, len(result.sentences) + 1)]
+    return rrb.StateTimelineView(origin="/", name="sentences", contents=lanes or ["- /**"])
+
+
+def _pairing_views(result: Result, roots: Roots) -> list:
+    return [rrb.StateTimelineView(origin=f"{roots.pairing}ownership", name="who holds what"),
+            rrb.TimeSeriesView(origin=f"{roots.pairing}distance", name="distance to nearest object (× diagonal)",
+                               # zoomed on the thresholds: far-away hands would flatten them
+                               axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params))))]
+
+
+def _layout(result: Result, truth: Truth | None, roots: Roots, sentence_tabs: int | None):
+    shown = result.sentences[:sentence_tabs] if sentence_tabs is not None else result.sentences
     trees = []
-    for i, s in enumerate(result.sentences, 1):
-        trees.append(rrb.GraphView(origin=f"sentences/{i}/tree", name=f"[{i}] tree"))
+    for i, s in enumerate(shown, 1):
+        at = roots.sentence(i)
+        trees.append(rrb.GraphView(origin=f"{at}sentences/{i}/tree", name=f"[{i}] tree"))
         if s.action_probs is not None:  # bars in ACTIONS order: Cut, Pour, Transfer, ...
-            trees.append(rrb.BarChartView(origin=f"sentences/{i}/actions", name=f"[{i}] P(action)"))
-    texts = ([rrb.TextDocumentView(origin="run/verdict", name="verdict")] if truth else []) + \
-        [rrb.TextDocumentView(origin=f"sentences/{i}/summary", name=f"[{i}] commands") for i in range(1, n + 1)] + \
-        [rrb.TextDocumentView(origin="run/params", name="parameters")]
-    right = [rrb.StateTimelineView(origin="sentences/lanes", name="sentences")]
+            trees.append(rrb.BarChartView(origin=f"{at}sentences/{i}/actions", name=f"[{i}] P(action)"))
+    texts = ([rrb.TextDocumentView(origin=f"{roots.run}run/verdict", name="verdict")] if truth else []) + \
+        ([rrb.TextDocumentView(origin=f"{roots.run}sentences/all", name="all sentences")] if roots.sentences else []) + \
+        [rrb.TextDocumentView(origin=f"{roots.sentence(i)}sentences/{i}/summary", name=f"[{i}] commands")
+         for i in range(1, len(shown) + 1)] + \
+        [rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters")]
+    right = [_lanes_view(result, roots)]
     if trees:
         right.append(rrb.Tabs(*trees, name="trees"))
     right.append(rrb.Tabs(*texts, name="results"))
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial2DView(origin="scene", name="detections and pairs"),
-                rrb.StateTimelineView(origin="ownership", name="who holds what"),
-                rrb.TimeSeriesView(origin="distance", name="distance to nearest object (× diagonal)",
-                                   # zoomed on the thresholds: far-away hands would flatten them
-                                   axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params)))),
-                row_shares=[3, 1.3, 1.3]),
-            rrb.Vertical(*right, row_shares=[1, 2.2, 1.6][: len(right)]),
-            column_shares=[3, 2]),
-        rrb.TimePanel(state="expanded"),
-        collapse_panels=False)
+    return rrb.Horizontal(
+        rrb.Vertical(_scene_view(roots), *_pairing_views(result, roots), row_shares=[3, 1.3, 1.3]),
+        rrb.Vertical(*right, row_shares=[1, 2.2, 1.6][: len(right)]),
+        column_shares=[3, 2], **({"name": roots.label} if roots.label else {}))
+
+
+def _compact_layout(result: Result, roots: Roots):
+    """A run to compare against: the scene, its lanes and timelines, its parameters."""
+    return rrb.Horizontal(
+        rrb.Vertical(_scene_view(roots), *_pairing_views(result, roots), row_shares=[3, 1.3, 1.3]),
+        rrb.Vertical(_lanes_view(result, roots),
+                     rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters"),
+                     row_shares=[1, 1]),
+        column_shares=[3, 2], name=roots.label or "previous run")
 
 
 def _distance_axis_top(params) -> float:

@@ -4,23 +4,41 @@ newest outcome, and one worker thread.
 Requests are debounced, the worker always takes the newest, and an outcome
 that a newer request has overtaken is dropped, never shown. The GUI
 (``panel.py``) only calls ``request`` and shows what ``on_outcome`` hands it.
+
+What a change costs is what it changes. Runs are incremental
+(``pipeline.incremental``: a q1 change re-uses the pairing, a grammar change
+the interactions, every unchanged sentence its parse). The viewer gets *one
+recording per clip* (``LiveRecording``): the video and boxes once, then each
+run's layers under ``runs/<n>/``, and only those an earlier run has not sent
+already (a q1 change sends no links; an unchanged sentence is not re-sent),
+with a blueprint pointing at them and, one tab away, at the run before. After
+``RUNS_PER_RECORDING`` runs the next run starts a fresh recording, so neither
+the viewer nor this process holds more than that many runs of a clip.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import pipeline
 from pipeline import Params
+from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
 
 if TYPE_CHECKING:  # rerun loads only when a run is recorded
-    from .recording import Truth
+    import rerun as rr
+
+    from .recording import Roots, Truth
+
+RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
+SENTENCE_TABS = 12        # per-sentence tree/command tabs in the live layout (the rest: streams panel)
+OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 
 
 @dataclass(frozen=True)
@@ -31,19 +49,47 @@ class Outcome:
     result: pipeline.Result
     truth: Truth | None
     latency_s: float          # request → recording sent
+    roots: Roots | None = None  # where its layers are in the live recording
+
+
+@dataclass
+class OpenClip:
+    """A clip loaded once: its input files and its memoised pipeline."""
+
+    input: ClipInput
+    runs: Incremental
+
+
+@dataclass
+class LiveRecording:
+    """One clip's recording in the viewer, and which layers it already holds."""
+
+    clip: str
+    rec: rr.RecordingStream
+    runs: int = 0
+    pairing_roots: dict[tuple, str] = field(default_factory=dict)   # pairing key → its root
+    lane_roots: dict[object, str] = field(default_factory=dict)      # LaneView → its root
+    detail_roots: dict[object, str] = field(default_factory=dict)    # SentenceView → its root
+    previous: tuple[pipeline.Result, Roots] | None = None
 
 
 class TuningSession:
     def __init__(self, clips: dict[str, Path], grpc_url: str | None = None,
                  export_dir: Path = Path("collabviz-exports"), debounce_s: float = 0.03,
-                 on_outcome: Callable[[Outcome, Outcome | None], None] | None = None):
+                 on_outcome: Callable[[Outcome, Outcome | None], None] | None = None,
+                 on_progress: Callable[[str], None] | None = None,
+                 connect: Callable[[rr.RecordingStream], None] | None = None):
         self.clip_paths = clips
         self.grpc_url = grpc_url
         self.export_dir = Path(export_dir)
         self.debounce_s = debounce_s
         self.on_outcome = on_outcome
+        self.on_progress = on_progress
+        # how a live recording reaches the viewer: gRPC to ``grpc_url``, or (tests) any sink
+        self.connect = connect or (None if grpc_url is None else (lambda rec: rec.connect_grpc(grpc_url)))  # "opening …" messages while a clip loads (first open of a long file)
         self.model = pipeline.ActionModel.default()
-        self._clips: dict[str, ClipInput] = {}
+        self._clips: OrderedDict[str, OpenClip] = OrderedDict()
+        self._live: LiveRecording | None = None
         self._lock = threading.Condition()
         self._pending: tuple[int, str, Params, float] | None = None
         self._generation = 0
@@ -55,9 +101,22 @@ class TuningSession:
         self._worker.start()
 
     def clip(self, name: str) -> ClipInput:
-        if name not in self._clips:  # detections load once per clip, then every re-run is cached
-            self._clips[name] = open_clip(self.clip_paths[name])
+        return self._open(name).input
+
+    def _open(self, name: str) -> OpenClip:
+        if name in self._clips:  # detections load once per clip, then every re-run is incremental
+            self._clips.move_to_end(name)
+            return self._clips[name]
+        self._progress(f"opening `{name}`: reading and validating its detections…")
+        clip = open_clip(self.clip_paths[name])
+        self._clips[name] = OpenClip(clip, Incremental(clip.detections, self.model))
+        while len(self._clips) > OPEN_CLIPS:
+            self._clips.popitem(last=False)
         return self._clips[name]
+
+    def _progress(self, message: str) -> None:
+        if self.on_progress is not None:
+            self.on_progress(message)
 
     def request(self, clip: str, params: Params) -> int:
         with self._lock:
@@ -82,6 +141,10 @@ class TuningSession:
             self._closed = True
             self._lock.notify_all()
         self._worker.join(timeout=5)
+        if self._live is not None:
+            self._live.rec.flush(timeout_sec=5)
+            self._live.rec.disconnect()
+            self._live = None
 
     def _loop(self) -> None:
         while True:
@@ -116,20 +179,69 @@ class TuningSession:
                 self.on_outcome(outcome, previous)
 
     def _run(self, generation: int, clip_name: str, params: Params, asked: float) -> Outcome:
-        from .recording import blueprint, log_result, new_recording
-        clip = self.clip(clip_name)
-        result = pipeline.run(clip.detections, params, self.model)
-        truth = verdict(clip, result)
+        opened = self._open(clip_name)
+        first = opened.runs.pairings.misses == 0
+        if first:
+            self._progress(f"opening `{clip_name}`: running the pipeline…")
+        result = opened.runs.run(params)
+        truth = verdict(opened.input, result)
         with self._lock:
             overtaken = self._pending is not None  # a newer change waits: its run will send instead
-        if self.grpc_url is not None and not overtaken:
-            rec = new_recording(f"{clip_name} #{generation}")
-            rec.connect_grpc(self.grpc_url, default_blueprint=blueprint(result, truth))
-            log_result(rec, result, clip.video, truth)
-            rec.flush(timeout_sec=10)
-            rec.disconnect()
+        roots = None
+        if self.connect is not None and not overtaken:
+            roots = self._send(generation, clip_name, opened, result, truth)
         self.runs += not overtaken
-        return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked)
+        return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked, roots)
+
+    def _send(self, generation: int, clip_name: str, opened: OpenClip, result: pipeline.Result,
+              truth: Truth | None) -> Roots:
+        """Send what this run changed to the clip's live recording; return where its layers are."""
+        from . import recording as rec_mod
+        live = self._live
+        if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
+            live = self._start_recording(clip_name, opened, generation)
+        rec, live.runs = live.rec, live.runs + 1
+        root = f"runs/{generation}/"
+        pairing_key = opened.runs.pairing_key(result.params)
+        if pairing_key not in live.pairing_roots:
+            rec_mod.log_pairing_layers(rec, result, root)
+            live.pairing_roots[pairing_key] = root
+        lane_roots = []
+        for n, s in enumerate(result.sentences, 1):  # every sentence's lane ...
+            lane = rec_mod.lane_view(n, s)
+            if lane not in live.lane_roots:
+                rec_mod.log_sentence_lane(rec, lane, root)
+                live.lane_roots[lane] = root
+            lane_roots.append(live.lane_roots[lane])
+        detail_roots = []
+        for n, s in enumerate(result.sentences[:SENTENCE_TABS], 1):  # ... the first few their tabs
+            view = rec_mod.sentence_view(n, s, result.actions.actions)
+            if view not in live.detail_roots:
+                rec_mod.log_sentence_details(rec, view, root)
+                live.detail_roots[view] = root
+            detail_roots.append(live.detail_roots[view])
+        rec_mod.log_sentences_document(rec, result, root)
+        rec_mod.log_sentence_events(rec, result, root)
+        rec_mod.log_run(rec, result, truth, root)
+        roots = rec_mod.Roots(f"run #{generation}", live.pairing_roots[pairing_key], tuple(lane_roots),
+                              tuple(detail_roots), root)
+        rec.send_blueprint(rec_mod.blueprint(result, truth, roots, live.previous, SENTENCE_TABS),
+                           make_active=True, make_default=True)
+        rec.flush(timeout_sec=10)
+        live.previous = (result, roots)
+        return roots
+
+    def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
+        """A new recording for the clip, holding the layers no parameter changes."""
+        from .recording import log_clip, new_recording
+        if self._live is not None:
+            self._live.rec.disconnect()
+        self._progress(f"opening `{clip_name}`: sending the video and boxes to the viewer…")
+        rec = new_recording(f"{clip_name} (runs from #{generation})")
+        self.connect(rec)
+        log_clip(rec, opened.input.detections, opened.input.video)
+        self._live = LiveRecording(clip_name, rec)
+        return self._live
 
     def export(self) -> Path:
         from .recording import write_rrd

@@ -145,5 +145,13 @@ class Incremental:
             held = pairing.kept_object[s.start:s.end + 1, slots]
             digest.update(np.ascontiguousarray(held).tobytes())
             grasp_span = (s.start, s.end)
-        return (params.grammar, s.kind, s.tokens, tuple(h.token for h in s.hands),
+        return (self.grammar_key(params), s.kind, s.tokens, tuple(h.token for h in s.hands),
                 s.tool, s.target, grasp_span, digest.digest())
+
+    def grammar_key(self, params: Params) -> str:
+        """``auto`` picks Yang et al.'s grammar only for hands that carry grasp
+        types (``Params.grammar``); on a clip without any, it parses exactly as
+        ``collab`` does, so switching between the two re-uses every parse."""
+        if params.grammar == "auto" and self.detections.hand_grasp is None:
+            return "collab"
+        return params.grammar

@@ -1,0 +1,118 @@
+"""The tuning session's live recording: the clip once, each run's new layers
+under runs/<n>/, and exports equal to a fresh run's. Real Rerun recordings,
+read back with RrdReader (the live one written to a file instead of a viewer)."""
+
+import json
+
+import pytest
+from rerun.chunk import RrdReader
+
+import pipeline
+from pipeline import Params
+from pipeline.synthetic import random_clip
+from collabviz import session as session_mod
+from collabviz.recording import write_rrd
+from collabviz.session import TuningSession
+
+from conftest import ROOT
+
+CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
+
+
+def content(path) -> list:
+    """A recording's data, chunk by chunk, without the ids that differ per write."""
+    out = []
+    for chunk in RrdReader(str(path)).store().stream().to_chunks():
+        batch = chunk.to_record_batch()
+        cols = tuple((name, tuple(map(repr, batch.column(name).to_pylist())))
+                     for name in batch.schema.names if name != "rerun.controls.RowId")
+        out.append((chunk.entity_path, chunk.is_static, cols))
+    return sorted(out)
+
+
+def entities(path) -> set[str]:
+    return {c.entity_path for c in RrdReader(str(path)).store().stream().to_chunks()}
+
+
+@pytest.fixture
+def long_clip(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLLABVIZ_CACHE_DIR", str(tmp_path / "cache"))
+    path = tmp_path / "long.json"
+    path.write_text(json.dumps(random_clip(400, seed=11).to_dict()))
+    return path
+
+
+def live_session(clips, tmp_path, **kw):
+    files = []
+
+    def to_file(rec):
+        files.append(tmp_path / f"live-{len(files)}.rrd")
+        rec.save(files[-1])
+    session = TuningSession(clips, export_dir=tmp_path / "exports", connect=to_file, **kw)
+    return session, files
+
+
+def run(session, clip, params):
+    session.request(clip, params)
+    return session.wait_idle(60)
+
+
+def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path):
+    progress = []
+    session, files = live_session({"long": long_clip}, tmp_path, on_progress=progress.append)
+    try:
+        first = run(session, "long", Params())
+        q = run(session, "long", Params(q1=14))
+        k = run(session, "long", Params(q1=14, k1=8))
+    finally:
+        session.close()
+    assert len(files) == 1 and any("opening" in m for m in progress)
+    paths = entities(files[0])
+    assert {"/scene/hands", "/scene/objects"} <= paths
+    assert not [p for p in paths if p.startswith("/runs/") and "/scene/hands" in p]  # boxes: once per clip
+    links = lambda o: f"/runs/{o.generation}/scene/links/hand_object/kept"  # noqa: E731
+    assert links(first) in paths and links(q) not in paths and links(k) in paths
+    assert q.roots.pairing == first.roots.pairing == f"runs/{first.generation}/"
+    assert f"/runs/{q.generation}/run/params" in paths and f"/runs/{q.generation}/sentences/all" in paths
+    assert first.result.sentences and all(f"/{r}sentences/lanes/{n}" in paths
+                                          for n, r in enumerate(q.roots.lanes, 1))
+
+
+def test_old_runs_are_evicted_into_a_fresh_recording(long_clip, tmp_path, monkeypatch):
+    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 3)
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        outcomes = [run(session, "long", Params(k1=k)) for k in range(2, 9)]
+        assert len(session._live.pairing_roots) == 1         # the panel side forgets old runs too
+    finally:
+        session.close()
+    assert len(files) == 3                                   # 3 + 3 + 1 runs
+    last = entities(files[-1])
+    assert "/scene/hands" in last                            # each recording complete on its own
+    assert not [p for p in last if p.startswith(f"/runs/{outcomes[0].generation}/")]
+
+
+def test_the_export_after_changes_equals_a_fresh_export(long_clip, tmp_path):
+    session, _ = live_session({"long": long_clip}, tmp_path)
+    final = Params(k1=3, q1=7, hand_object_threshold=0.03, grammar="collab")
+    try:
+        for params in (Params(k1=3), Params(k1=3, q1=7), Params(k1=3, q1=7, hand_object_threshold=0.03), final):
+            run(session, "long", params)
+        exported = session.export()
+        clip = session.clip("long")
+    finally:
+        session.close()
+    fresh = write_rrd(pipeline.run(clip.detections, final), tmp_path / "fresh.rrd", clip.video)
+    assert content(exported) == content(fresh)
+    assert content(exported) != content(write_rrd(pipeline.run(clip.detections, Params()), tmp_path / "d.rrd"))
+
+
+def test_switching_clips_starts_the_other_clips_recording(long_clip, tmp_path):
+    session, files = live_session({"long": long_clip, "l": CLIP_L}, tmp_path)
+    try:
+        run(session, "long", Params())
+        outcome = run(session, "l", Params())
+    finally:
+        session.close()
+    assert len(files) == 2 and "/scene/video" in entities(files[1])
+    assert outcome.truth is not None and outcome.roots.run == f"runs/{outcome.generation}/"
