@@ -1,5 +1,11 @@
 """``collabviz bench``: the speed targets, measured.
 
+Long-clip cases (``long_clip_cases``): an 18,000-frame clip in a tuning
+session with a real viewer: ``open`` (first and cached), ``tune`` (median and
+max of 20 changes, and the old full re-run path in the same run), the
+incremental pipeline per kind of change; ``--memory`` adds resident memory over
+1,000 changes.
+
 Pipeline cases: synthetic clips (2 persons, 4 hands, 12 objects) of 100 and
 18,000 frames, full ``pipeline.run`` with the vectorised stages and with the
 literal reference loops. Targets: 100 frames <= 20 ms, 18,000 frames <= 1.5 s,
@@ -120,6 +126,7 @@ def tune_cases() -> list[dict]:
     median = statistics.median(latencies)
     return [{"name": "tune", "frames": 100, "fast_s": median, "max_s": max(latencies),
              "target_s": 0.150, "meets_target": median <= 0.150}]
+
 
 
 LONG_FRAMES = 18_000
@@ -313,9 +320,10 @@ def perception_cases(quick: bool) -> list[dict]:
     return cases
 
 
-def run_bench(as_json: bool = False, quick: bool = False) -> int:
+def run_bench(as_json: bool = False, quick: bool = False, memory: int = 0) -> int:
     cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick)
-             + ([] if quick else tune_cases()) + perception_cases(quick))
+             + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
+             + perception_cases(quick))
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
@@ -329,6 +337,21 @@ def run_bench(as_json: bool = False, quick: bool = False) -> int:
             print(f"{c['name']:<12} {c['backend']:<45} {c['fps']:6.1f} frames/s (640x360){target}{ok}")
             continue
         verdict = "" if "meets_target" not in c else ("  ok" if c["meets_target"] else "  MISSED")
+        if c["name"] == "memory":
+            print(f"{'memory':<12} {c['frames']:>6} frames  {c['changes']} changes: panel "
+                  f"{c['panel_mb_before']:.0f} -> {c['panel_mb_after']:.0f} MB, viewer "
+                  f"{c['viewer_mb_before']:.0f} -> {c['viewer_mb_after']:.0f} MB")
+            continue
+        if c["name"] == "open":
+            print(f"{'open':<12} {c['frames']:>6} frames  first {c['fast_s']:.2f} s  target {c['target_s']:.0f} s;"
+                  f"  reopened {c['cached_s']:.2f} s  target {c['cached_target_s']:.0f} s{verdict}")
+            continue
+        if "full_s" in c:
+            print(f"{c['name']:<12} {c['frames']:>6} frames  median {c['fast_s'] * 1e3:.0f} ms  max "
+                  f"{c['max_s'] * 1e3:.0f} ms  (full re-run {c['full_s'] * 1e3:.0f} ms, "
+                  f"{c['full_s'] / c['fast_s']:.1f}x)  target {c['target_s'] * 1e3:.0f} ms median, "
+                  f"{c['max_target_s'] * 1e3:.0f} ms max{verdict}")
+            continue
         ref = (f"  reference {c['reference_s'] * 1e3:9.1f} ms  ratio {c['ratio']:6.1f}x"
                if "reference_s" in c else "")
         size = f"{c['frames']:>6} frames" if "frames" in c else f"{c['labels']:>6} labels"

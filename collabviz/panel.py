@@ -115,6 +115,10 @@ class Panel:
         except Exception as exc:  # noqa: BLE001
             self.status.content = f"**refused:** {exc}"
 
+    def progress(self, message: str) -> None:
+        """The session's progress while a clip opens (a long file takes seconds)."""
+        self.results.content = f"_{message}_"
+
     def show(self, outcome, previous) -> None:
         if isinstance(outcome, Exception):
             self.status.content = f"**run failed:** {outcome}"

@@ -55,6 +55,7 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
         server = viser.ViserServer(host=host, port=port, verbose=False)
         panel = Panel(server, session, start, viewer.web_url if viewer else None)
         session.on_outcome = panel.show
+        session.on_progress = panel.progress
         panel.changed()
     except BaseException:
         if viewer:
