@@ -78,7 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("parse", help="parse one visual sentence and print its tree and commands")
     p.add_argument("tokens", nargs="+", metavar="TOKEN")
-    p.add_argument("--grammar", choices=("collab", "yang"), default="collab")
+    from pipeline.grammars import REGISTRY
+    p.add_argument("--grammar", choices=tuple(REGISTRY), default="collab",
+                   help="; ".join(f"{g.name}: {g.summary}" for g in REGISTRY.values()))
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=cmd_parse)
 
@@ -128,9 +130,10 @@ def cmd_run(args) -> int:
 
 
 def cmd_parse(args) -> int:
-    from pipeline.grammar import parse, uniform_lexicon
+    from pipeline.grammar import get
     from .report import print_parse
-    result = parse(args.tokens, args.grammar, uniform_lexicon(args.tokens, args.grammar))
+    grammar = get(args.grammar)
+    result = grammar.parse(args.tokens, grammar.bare_lexicon(args.tokens))
     if args.json:
         print(json.dumps({"tokens": args.tokens, "grammar": result.grammar, "tree": result.bracketed,
                           "log_prob": result.log_prob, "commands": list(result.commands)}))

@@ -16,23 +16,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.atomic import write_text_atomic
+from pipeline.sentences import kind_of, slots
 from pipeline.types import COLLABORATIONS, is_hand_token
 
 
 def action_slot(tokens: list[str]) -> int | None:
-    if "Handover" in tokens:
-        return None
-    return {4: 2, 5: 2, 7: 5}.get(len(tokens))
+    found = slots(tokens, "action")
+    return found[0] if found else None
 
 
 def object_slots(tokens: list[str]) -> list[int]:
-    act = action_slot(tokens)
-    return [i for i, t in enumerate(tokens)
-            if i != act and not is_hand_token(t) and t not in COLLABORATIONS]
+    return slots(tokens, "tool_label", "target_label")
 
 
 def skeleton(tokens: list[str]) -> tuple:
-    return (len(tokens), tuple(t for t in tokens if is_hand_token(t) or t in COLLABORATIONS))
+    """A sentence's form and hands: what two sentences must share to be compared slot by slot."""
+    return (kind_of(tokens), tuple(t for t in tokens if is_hand_token(t) or t in COLLABORATIONS))
 
 
 def matches(expected: dict, generated: list[str]) -> bool:

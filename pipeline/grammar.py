@@ -1,51 +1,167 @@
-"""The two probabilistic action grammars, parsed with nltk's ViterbiParser.
+"""Probabilistic action grammars, parsed with nltk's ViterbiParser.
 
-* ``collab`` — Zhang et al. Fig. 3: HP → H O | HP AP | HP CP (1/3 each),
-  AP → A O | A HP (1/2), CP → C HP (1), H → one of the clip's hands
-  (uniform), C/O/A → terminals weighted by the beliefs.
-* ``yang`` — Yang et al. Table 3: AP → G1 O1 | G2 O2 | A O2 | A HP (1/4),
-  HP → H AP | HP AP (1/2), H → the person's two hands (1/2), G1/G2/O1/O2/A
-  weighted by the beliefs.
+A grammar is a named part (``pipeline/grammars/<name>.py``, one file each):
+its structural rules, each carrying the reader that turns that phrase back
+into robot commands, and how it spells a visual sentence as terminals plus
+a lexicon weighted by the sentence's beliefs. This module is the machinery
+they share: building the PCFG, Viterbi parsing, reverse parsing.
 
-Each sentence gets its own grammar whose lexical rules carry that sentence's
+Each sentence gets its own PCFG whose lexical rules carry that sentence's
 beliefs. Only the tokens that occur in the sentence are spelled out; the
 remaining mass of each distribution goes to one ``<other>`` terminal, which
 keeps every rule set summing to 1 (a valid PCFG) while the parser only
 ever considers rules that can match. Tree probabilities are unchanged by this.
 
-Reverse parsing (``commands``) reads each hand phrase's *head* — the hand and
-object that act next. For HP → HP CP the head is the collaborator inside the
-CP: in Fig. 3 a Holding sentence has two equally probable trees (the action
-phrase attached inside or outside the collaboration phrase) and this rule
-reads the same commands from both, in the same order.
+Reverse parsing reads each hand phrase's *head* — the hand and object that
+act next — bottom-up, and groups the commands grasp → collaborate → act
+(Yang et al. Table 4's order; it also makes the two equally probable
+Holding trees of Fig. 3 read back the same plan).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import TYPE_CHECKING, Mapping, Sequence
+from functools import cached_property
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
-from .types import COLLABORATIONS, GRASP_TYPES, is_hand_token
+from .types import COLLABORATIONS, GRASP_TYPES, Hand, Side, is_hand_token
 
 if TYPE_CHECKING:  # nltk's package import costs ~0.5 s: loaded on the first parse only
     from nltk import PCFG
-    from nltk.grammar import ProbabilisticProduction
     from nltk.tree import Tree
 
+    from .detections import Detections
+    from .pairing import Pairing
+    from .sentences import Sentence
+
 OTHER = "<other>"
-GRAMMARS = ("collab", "yang")
 _FLOOR = 1e-12  # a token the beliefs give 0 still parses, at a tiny probability
 
-_COLLAB_RULES = [("HP", ("H", "O"), 1 / 3), ("HP", ("HP", "AP"), 1 / 3), ("HP", ("HP", "CP"), 1 / 3),
-                 ("AP", ("A", "O"), 0.5), ("AP", ("A", "HP"), 0.5), ("CP", ("C", "HP"), 1.0)]
-_YANG_RULES = [("AP", ("G1", "O1"), 0.25), ("AP", ("G2", "O2"), 0.25), ("AP", ("A", "O2"), 0.25),
-               ("AP", ("A", "HP"), 0.25), ("HP", ("H", "AP"), 0.5), ("HP", ("HP", "AP"), 0.5)]
+Distribution = Mapping[str, float]
+Lexicon = Mapping[str, Distribution]
 
 
 class ParseError(ValueError):
     pass
+
+
+# --- reverse parsing --------------------------------------------------------
+
+@dataclass(frozen=True)
+class Head:
+    """What a hand phrase is about: the hand, and the object it holds (if named)."""
+
+    hand: str
+    obj: str | None
+
+
+Commands = list[str]
+#: Reads one phrase back: (the phrase, ``walk(child, head=None)`` reading a
+#: child phrase, the command list to append to, the head this phrase
+#: continues or None) → the head of what it read.
+Reader = Callable[["Tree", Callable[..., Head], Commands, "Head | None"], Head]
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A structural rule ``lhs → rhs`` with its probability and its reader."""
+
+    lhs: str
+    rhs: tuple[str, ...]
+    prob: float
+    read: Reader
+
+
+def rule(lhs: str, rhs: str, prob: float, read: Reader) -> Rule:
+    return Rule(lhs, tuple(rhs.split()), prob, read)
+
+
+def leaf(t: Tree | str) -> str:
+    return t if isinstance(t, str) else leaf(t[0])
+
+
+_PHASE = {"Grasp": 0, "HoldFor": 1, "HandOver": 1, "Action": 2}
+
+
+@dataclass(frozen=True)
+class GrammarInput:
+    """A sentence as one grammar spells it: terminals and their beliefs."""
+
+    tokens: tuple[str, ...]
+    lexicon: Lexicon
+    grasps: Mapping[str, object] | None = None  # hand token -> grasp belief, when the grammar uses them
+
+
+class Grammar:
+    """A named grammar: subclasses set ``name``, ``summary``, ``rules`` and
+    the two spellings below; everything else is shared."""
+
+    name: str = ""
+    summary: str = ""
+    start: str = "HP"
+    rules: tuple[Rule, ...] = ()
+    #: ``auto`` tries the grammars in increasing ``auto_rank``; the first that
+    #: can spell a sentence parses it.
+    auto_rank: int = 0
+
+    def sentence_input(self, s: Sentence, det: Detections, pairing: Pairing,
+                       action_names: Sequence[str]) -> GrammarInput | None:
+        """The sentence as this grammar's terminals and lexicon, or None if
+        this grammar cannot express it."""
+        raise NotImplementedError
+
+    def bare_lexicon(self, tokens: Sequence[str]) -> dict[str, dict[str, float]]:
+        """Each category's distinct tokens equally likely: parsing with no beliefs."""
+        raise NotImplementedError
+
+    @cached_property
+    def _readers(self) -> dict[tuple[str, tuple[str, ...]], Reader]:
+        return {(r.lhs, r.rhs): r.read for r in self.rules}
+
+    @cached_property
+    def _structure(self):
+        from nltk import Nonterminal
+        from nltk.grammar import ProbabilisticProduction
+        return tuple(ProbabilisticProduction(Nonterminal(r.lhs), [Nonterminal(x) for x in r.rhs],
+                                             prob=r.prob) for r in self.rules)
+
+    def pcfg(self, lexicon: Lexicon) -> PCFG:
+        """The structural rules plus one distribution per preterminal."""
+        from nltk import PCFG, Nonterminal
+        productions = list(self._structure)
+        for preterminal, dist in lexicon.items():
+            productions += _lexical(preterminal, dist)
+        # ViterbiParser never reads left corners; computing them was a third of the cost
+        return PCFG(Nonterminal(self.start), productions, calculate_leftcorners=False)
+
+    def parse(self, tokens: Sequence[str], lexicon: Lexicon) -> Parse:
+        """The Viterbi tree of ``tokens`` and the commands read back from it."""
+        from nltk.parse import ViterbiParser
+        lexicon = {k: _restrict(v, tokens) for k, v in lexicon.items()}
+        known = {tok for dist in lexicon.values() for tok in dist}
+        unknown = [t for t in dict.fromkeys(tokens) if t not in known]
+        if unknown:  # nltk would raise a bare ValueError from its coverage check
+            raise ParseError(f"the {self.name} grammar has no terminal for "
+                             f"{', '.join(map(repr, unknown))} in: {' '.join(tokens)}")
+        trees = list(ViterbiParser(self.pcfg(lexicon)).parse(list(tokens)))
+        if not trees:
+            raise ParseError(f"the {self.name} grammar has no parse for: {' '.join(tokens)}")
+        tree = trees[0]
+        return Parse(self.name, tree, math.log(tree.prob()), tuple(self.commands(tree)))
+
+    def commands(self, tree: Tree) -> list[str]:
+        """The tree's post-order commands, stably grouped grasp → collaborate → act."""
+        out: Commands = []
+        self.read(tree, out, None)
+        return sorted(out, key=lambda c: _PHASE[c.split("(")[0].split()[0]])
+
+    def read(self, t: Tree, out: Commands, head: Head | None) -> Head:
+        key = (t.label(), tuple(k.label() for k in t))
+        reader = self._readers.get(key)
+        if reader is None:
+            raise ParseError(f"the {self.name} grammar has no phrase {key[0]} -> {' '.join(key[1])}")
+        return reader(t, lambda child, inner=None: self.read(child, out, inner), out, head)
 
 
 @dataclass(frozen=True)
@@ -67,29 +183,7 @@ def bracket(tree: Tree | str) -> str:
     return f"({tree.label()} {' '.join(bracket(k) for k in tree)})"
 
 
-Distribution = Mapping[str, float]
-
-
-@lru_cache(maxsize=None)
-def _structure(name: str) -> tuple[ProbabilisticProduction, ...]:
-    from nltk import Nonterminal
-    from nltk.grammar import ProbabilisticProduction
-    rules = {"collab": _COLLAB_RULES, "yang": _YANG_RULES}[name]
-    return tuple(ProbabilisticProduction(Nonterminal(lhs), [Nonterminal(x) for x in rhs], prob=p)
-                 for lhs, rhs, p in rules)
-
-
-def build_grammar(name: str, lexicon: Mapping[str, Distribution]) -> PCFG:
-    """A PCFG from the structural rules of ``name`` plus one distribution per preterminal."""
-    from nltk import PCFG, Nonterminal
-    productions = list(_structure(name))
-    for preterminal, dist in lexicon.items():
-        productions += _lexical(preterminal, dist)
-    # ViterbiParser never reads left corners; computing them was a third of the cost
-    return PCFG(Nonterminal("HP"), productions, calculate_leftcorners=False)
-
-
-def _lexical(preterminal: str, dist: Distribution) -> list[ProbabilisticProduction]:
+def _lexical(preterminal: str, dist: Distribution):
     from nltk import Nonterminal
     from nltk.grammar import ProbabilisticProduction
     lhs = Nonterminal(preterminal)
@@ -107,23 +201,15 @@ def _lexical(preterminal: str, dist: Distribution) -> list[ProbabilisticProducti
     return out
 
 
-def parse(tokens: Sequence[str], grammar: str, lexicon: Mapping[str, Distribution]) -> Parse:
-    """The Viterbi tree of ``tokens`` and the commands read back from it."""
-    from nltk.parse import ViterbiParser
-    pcfg = build_grammar(grammar, {k: _restrict(v, tokens) for k, v in lexicon.items()})
-    trees = list(ViterbiParser(pcfg).parse(list(tokens)))
-    if not trees:
-        raise ParseError(f"the {grammar} grammar has no parse for: {' '.join(tokens)}")
-    tree = trees[0]
-    return Parse(grammar, tree, math.log(tree.prob()), tuple(commands(tree)))
-
-
 def _restrict(dist: Distribution, tokens: Sequence[str]) -> dict[str, float]:
     wanted = set(tokens)
     return {tok: p for tok, p in dist.items() if tok in wanted}
 
 
-# --- parsing bare token sequences (no beliefs) ------------------------------
+# --- bare token sequences (no beliefs) --------------------------------------
+
+PLAIN_HANDS = {"LH": "RH", "RH": "LH", "LeftHand": "RightHand", "RightHand": "LeftHand"}
+
 
 def categorize(tokens: Sequence[str]) -> list[str]:
     """Lexical category of each token of a bare sentence.
@@ -134,7 +220,7 @@ def categorize(tokens: Sequence[str]) -> list[str]:
     """
     cats: list[str] = []
     for tok in tokens:
-        if is_hand_token(tok) or tok in ("LH", "RH", "LeftHand", "RightHand"):
+        if is_hand_token(tok) or tok in PLAIN_HANDS:
             cats.append("H")
         elif tok in GRASP_TYPES:
             cats.append("G")
@@ -147,117 +233,68 @@ def categorize(tokens: Sequence[str]) -> list[str]:
     return cats
 
 
-def uniform_lexicon(tokens: Sequence[str], grammar: str,
-                    hands: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
-    """Each category's distinct tokens equally likely — parsing with no beliefs.
+def by_category(tokens: Sequence[str]) -> dict[str, list[str]]:
+    """Each category's distinct tokens, in order of appearance."""
+    out: dict[str, list[str]] = {}
+    for tok, cat in zip(tokens, categorize(tokens)):
+        if tok not in out.setdefault(cat, []):
+            out[cat].append(tok)
+    return out
 
-    ``hands`` is the hand inventory H ranges over; by default the hands of
-    every person the sentence names, and at least two persons for ``collab``
-    (Fig. 3's four hands).
+
+def uniform(items: Sequence[str]) -> dict[str, float]:
+    return {t: 1.0 / len(items) for t in items}
+
+
+def hand_inventory(persons: Sequence[int], min_persons: int = 1) -> list[str]:
+    """Both hands of each person (0-based ids), plus the hands of the lowest
+    unused ids until there are ``min_persons`` persons.
+
+    Sized by the persons that exist, never by the largest id: a hand of
+    person 10**9 adds two hands, not two billion.
     """
-    cats = categorize(tokens)
-    by_cat: dict[str, list[str]] = {}
-    for tok, cat in zip(tokens, cats):
-        by_cat.setdefault(cat, [])
-        if tok not in by_cat[cat]:
-            by_cat[cat].append(tok)
-    if hands is None:
-        hands = hand_inventory(by_cat.get("H", []), min_persons=2 if grammar == "collab" else 1)
-
-    def uniform(items):
-        return {t: 1.0 / len(items) for t in items}
-
-    lex = {"H": uniform(list(hands))}
-    if grammar == "collab":
-        for cat in ("O", "A", "C"):
-            if by_cat.get(cat):
-                lex[cat] = uniform(by_cat[cat])
-    else:
-        for cat, pre in (("O", ("O1", "O2")), ("G", ("G1", "G2")), ("A", ("A",))):
-            for p in pre:
-                if by_cat.get(cat):
-                    lex[p] = uniform(by_cat[cat])
-        if by_cat.get("C"):
-            raise ParseError("Yang's grammar has no collaboration terminals; use --grammar collab")
-    return lex
+    chosen = sorted(set(persons))
+    spare = 0
+    while len(chosen) < min_persons:
+        if spare not in chosen:
+            chosen.append(spare)
+        spare += 1
+    return [Hand(p, side).token for p in sorted(chosen) for side in (Side.LEFT, Side.RIGHT)]
 
 
-def hand_inventory(hand_tokens: Sequence[str], min_persons: int = 1) -> list[str]:
-    """All hands of the persons named (LH/RH style tokens are kept as they are)."""
-    persons: set[int] = set()
-    plain = []
-    for tok in hand_tokens:
-        if is_hand_token(tok):
-            persons.add(int(tok[4:]))
-        else:
-            plain.append(tok)
+def bare_hands(hand_tokens: Sequence[str], min_persons: int = 1) -> list[str]:
+    """The hand inventory for a bare sentence: all hands of the persons named
+    (``LH``/``RH``-style tokens are kept as they are, with their other side)."""
+    persons = [Hand.from_token(t).person for t in hand_tokens if is_hand_token(t)]
+    plain = [t for t in hand_tokens if not is_hand_token(t)]
     if plain and not persons:
-        pair = {"LH": "RH", "RH": "LH", "LeftHand": "RightHand", "RightHand": "LeftHand"}
-        return sorted(set(plain) | {pair[t] for t in plain})
-    top = max(persons | {min_persons})
-    return [f"{s}H_P{p}" for p in range(1, top + 1) for s in "LR"] + plain
+        return sorted(set(plain) | {PLAIN_HANDS[t] for t in plain})
+    return hand_inventory(persons, min_persons) + plain
 
 
-# --- reverse parsing --------------------------------------------------------
+# --- the registry ------------------------------------------------------------
 
-@dataclass(frozen=True)
-class _Head:
-    hand: str
-    obj: str | None
-
-
-_PHASE = {"Grasp": 0, "HoldFor": 1, "HandOver": 1, "Action": 2}
+def grammars() -> dict[str, Grammar]:
+    """Every registered grammar by name (``pipeline/grammars/``)."""
+    from .grammars import REGISTRY
+    return REGISTRY
 
 
-def commands(tree: Tree) -> list[str]:
-    """The tree's post-order commands, stably grouped grasp → collaborate → act.
-
-    The grouping is what makes the two tied Holding trees read back the same
-    plan (the holder holds before the user acts), and it is Table 4's order.
-    """
-    out: list[str] = []
-    _walk(tree, out)
-    return sorted(out, key=lambda c: _PHASE[c.split("(")[0].split()[0]])
+def get(name: str) -> Grammar:
+    table = grammars()
+    if name not in table:
+        raise ParseError(f"unknown grammar {name!r}; known: {', '.join(table)}")
+    return table[name]
 
 
-def _leaf(t: Tree) -> str:
-    return t[0] if isinstance(t[0], str) else _leaf(t[0])
+def parse(tokens: Sequence[str], grammar: str, lexicon: Lexicon) -> Parse:
+    """Parse with the grammar named ``grammar``."""
+    return get(grammar).parse(tokens, lexicon)
 
 
-def _walk(t: Tree, out: list[str]) -> _Head:
-    kids = [k.label() for k in t]
-    if t.label() != "HP":
-        raise ParseError(f"unexpected phrase {t.label()} at the top of a hand phrase")
-    if kids == ["H", "O"]:  # collab: a hand grasps an object
-        head = _Head(_leaf(t[0]), _leaf(t[1]))
-        out.append(f"Grasp({head.hand}, {head.obj})")
-        return head
-    if kids == ["H", "AP"]:  # yang: a hand with its grasp or action phrase
-        return _action_phrase(_Head(_leaf(t[0]), None), t[1], out)
-    if kids == ["HP", "AP"]:
-        return _action_phrase(_walk(t[0], out), t[1], out)
-    if kids == ["HP", "CP"]:
-        giver = _walk(t[0], out)
-        collaboration, other = t[1][0], t[1][1]
-        taker = _walk(other, out)
-        verb = "HoldFor" if _leaf(collaboration) == "Holding" else "HandOver"
-        out.append(f"{verb}({giver.hand}, {giver.obj}, {taker.hand})")
-        return taker
-    raise ParseError(f"unexpected hand phrase HP -> {' '.join(kids)}")
+def uniform_lexicon(tokens: Sequence[str], grammar: str) -> dict[str, dict[str, float]]:
+    return get(grammar).bare_lexicon(tokens)
 
 
-def _action_phrase(head: _Head, ap: Tree, out: list[str]) -> _Head:
-    kids = [k.label() for k in ap]
-    if kids[0] in ("G1", "G2"):
-        obj = _leaf(ap[1])
-        out.append(f"Grasp {_leaf(ap[0])}({head.hand}, {obj})")
-        return _Head(head.hand, obj)
-    verb = _leaf(ap[0])
-    subject = head.obj if head.obj is not None else head.hand
-    if kids[1] == "HP":
-        target = _walk(ap[1], out)
-        patient = target.obj if target.obj is not None else target.hand
-    else:
-        patient = _leaf(ap[1])
-    out.append(f"Action {verb}({subject}, {patient})")
-    return head
+def commands(tree: Tree, grammar: str = "collab") -> list[str]:
+    return get(grammar).commands(tree)

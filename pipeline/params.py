@@ -89,6 +89,11 @@ class Knobs:
 
 
 
+def _grammar_names() -> tuple[str, ...]:
+    from .grammars import REGISTRY
+    return tuple(REGISTRY)
+
+
 @dataclass(frozen=True)
 class Params(Knobs):
     hand_object_threshold: float = knob(
@@ -114,9 +119,10 @@ class Params(Knobs):
     min_object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
                                    help="objects scored below this are ignored")
     grammar: str = knob(
-        "auto", choices=("auto", "collab"),
+        "auto", choices=("auto", *_grammar_names()),
         help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
-             "carry grasp types, the collaborative grammar otherwise; collab: always the latter")
+             "carry grasp types, the collaborative grammar otherwise; a grammar's name: "
+             "always that one (pipeline/grammars/)")
 
 
 def fields(cls=None) -> tuple[dataclasses.Field, ...]:

@@ -19,6 +19,7 @@ Rules where the pseudocode is loose (docs/pipeline.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -27,24 +28,83 @@ from .detections import Detections
 from .grammar import Parse
 from .interactions import Interaction
 from .pairing import Pairing
-from .types import TOOL_STRENGTH, Hand, SentenceKind
+from .types import COLLABORATIONS, TOOL_STRENGTH, Hand, SentenceKind, is_hand_token
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Sentence:
+    """One visual sentence of Alg. 2, by its parts; ``tokens`` are spelled from them.
+
+    ``actor`` is the hand that acts: the tool's hand (Holding, two hands,
+    one hand) or the giver (Handover). ``partner`` is the other hand: the
+    one holding the acted-on object (Holding, two hands) or the taker
+    (Handover); None for a one-hand action. ``tool``/``target`` are track
+    ids (no tool in a handover: the target is the object handed over).
+    """
+
     kind: SentenceKind
-    tokens: tuple[str, ...]
     start: int
     end: int
-    hands: tuple[Hand, ...]
-    tool: int | None            # track id of the tool (None for a handover)
-    target: int                 # track id of the object acted on / handed over
-    beliefs: dict[int, np.ndarray]  # track id -> normalised label belief
+    actor: Hand
+    partner: Hand | None
+    tool: int | None
+    target: int
+    tool_label: str | None
+    target_label: str
+    action: str | None
+    beliefs: Mapping[int, np.ndarray]   # track id -> normalised label belief
     action_probs: np.ndarray | None
+    # filled in by parsing (``pipeline.run.parse_sentence``)
     parse: Parse | None = None
     parse_tokens: tuple[str, ...] = ()
     parse_error: str | None = None
-    grasps: dict[str, np.ndarray] = field(default_factory=dict)
+    grasps: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def hands(self) -> tuple[Hand, ...]:
+        """The sentence's hands in the order its tokens name them."""
+        if self.kind is SentenceKind.HOLDING:
+            return (self.partner, self.actor)
+        return (self.actor,) if self.partner is None else (self.actor, self.partner)
+
+    @property
+    def tokens(self) -> tuple[str, ...]:
+        """The paper's spelling of the sentence (Alg. 2 items 1–4, ``LAYOUT``)."""
+        return tuple(_spell(self, part) for part in LAYOUT[self.kind])
+
+
+#: How Alg. 2 spells each form: the part of the sentence in each token slot
+#: (a collaboration word stands for itself). The one place token positions mean anything.
+LAYOUT: dict[SentenceKind, tuple[str, ...]] = {
+    SentenceKind.HOLDING: ("partner", "target_label", "Holding", "actor", "tool_label", "action", "target_label"),
+    SentenceKind.HANDOVER: ("actor", "target_label", "Handover", "partner", "target_label"),
+    SentenceKind.TWO_HANDS: ("actor", "tool_label", "action", "partner", "target_label"),
+    SentenceKind.ONE_HAND: ("actor", "tool_label", "action", "target_label"),
+}
+
+
+def _spell(s: "Sentence", part: str) -> str:
+    if part in COLLABORATIONS:
+        return part
+    value = getattr(s, part)
+    return value.token if isinstance(value, Hand) else value
+
+
+def kind_of(tokens: Sequence[str]) -> SentenceKind | None:
+    """The form a spelled sentence has (as truth files and users write them), or None."""
+    for kind, layout in LAYOUT.items():
+        if len(layout) == len(tokens) and all(
+                (t == part) if part in COLLABORATIONS else
+                (is_hand_token(t) if part in ("actor", "partner") else t not in COLLABORATIONS)
+                for part, t in zip(layout, tokens)):
+            return kind
+    return None
+
+
+def slots(tokens: Sequence[str], *parts: str) -> list[int]:
+    """Positions of the named parts in a spelled sentence ([] if it has no known form)."""
+    kind = kind_of(tokens)
+    return [] if kind is None else [i for i, p in enumerate(LAYOUT[kind]) if p in parts]
 
 
 def tool_strength(belief: np.ndarray, labels: tuple[str, ...]) -> float:
@@ -76,11 +136,14 @@ def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
     def label(obj_slot: int) -> str:  # the normalised belief's top label (Alg. 1, line 38)
         return det.labels[int(np.argmax(pairing.belief[obj_slot]))]
 
-    def token(hand_slot: int) -> str:
-        return det.hands[hand_slot].token
-
-    def track(obj_slot: int) -> int:
-        return det.tracks[obj_slot]
+    def tool_sentence(it: Interaction, user: int, holder: int | None, tool: int, obj: int) -> Sentence:
+        probs = actions.predict(pairing.belief[tool], pairing.belief[obj])
+        return Sentence(it.kind, it.start, it.end, det.hands[user],
+                        None if holder is None else det.hands[holder],
+                        det.tracks[tool], det.tracks[obj], label(tool), label(obj),
+                        action_token(probs, actions.actions),
+                        {det.tracks[tool]: pairing.belief[tool], det.tracks[obj]: pairing.belief[obj]},
+                        probs)
 
     chosen: dict[tuple, tuple[tuple, Sentence]] = {}
     covered: set[tuple[int, frozenset]] = set()  # (hand slot, {objects}) already told
@@ -98,40 +161,26 @@ def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
         if it.kind is SentenceKind.HANDOVER:
             giver, taker = it.hands
             obj = it.objects[0]
-            s = Sentence(it.kind, (token(giver), label(obj), "Handover", token(taker), label(obj)),
-                         it.start, it.end, (det.hands[giver], det.hands[taker]), None, track(obj),
-                         {track(obj): pairing.belief[obj]}, None)
+            s = Sentence(it.kind, it.start, it.end, det.hands[giver], det.hands[taker], None,
+                         det.tracks[obj], None, label(obj), None, {det.tracks[obj]: pairing.belief[obj]},
+                         None)
             offer(("handover", obj, det.hands[giver].person, det.hands[taker].person), it, s)
             continue
         t_side, o_side = orient(det, pairing, actions, it)
         user, holder = it.hands[t_side], it.hands[o_side]
         tool, obj = it.objects[t_side], it.objects[o_side]
-        probs = actions.predict(pairing.belief[tool], pairing.belief[obj])
-        act = action_token(probs, actions.actions)
         covered.update({(user, frozenset(it.objects)), (holder, frozenset(it.objects))})
-        beliefs = {track(tool): pairing.belief[tool], track(obj): pairing.belief[obj]}
+        s = tool_sentence(it, user, holder, tool, obj)
         if it.kind is SentenceKind.HOLDING:
-            tokens = (token(holder), label(obj), "Holding", token(user), label(tool), act, label(obj))
-            s = Sentence(it.kind, tokens, it.start, it.end, (det.hands[holder], det.hands[user]),
-                         track(tool), track(obj), beliefs, probs)
             offer(("holding", tool, obj, det.hands[holder].person, det.hands[user].person), it, s)
         else:
-            tokens = (token(user), label(tool), act, token(holder), label(obj))
-            s = Sentence(it.kind, tokens, it.start, it.end, (det.hands[user], det.hands[holder]),
-                         track(tool), track(obj), beliefs, probs)
             offer(("two_hands", user, holder, tool, obj), it, s)
 
     sentences = [s for _, s in chosen.values()]
     for it in one_hand:
         (h,), (tool, obj) = it.hands, it.objects
-        if (h, frozenset(it.objects)) in covered:
-            continue
-        probs = actions.predict(pairing.belief[tool], pairing.belief[obj])
-        tokens = (token(h), label(tool), action_token(probs, actions.actions), label(obj))
-        sentences.append(Sentence(it.kind, tokens, it.start, it.end, (det.hands[h],),
-                                  track(tool), track(obj),
-                                  {track(tool): pairing.belief[tool], track(obj): pairing.belief[obj]},
-                                  probs))
+        if (h, frozenset(it.objects)) not in covered:
+            sentences.append(tool_sentence(it, h, None, tool, obj))
     order = {k: i for i, k in enumerate(SentenceKind)}
     sentences.sort(key=lambda s: (s.start, order[s.kind], s.end, s.tokens))
     return sentences

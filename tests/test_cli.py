@@ -39,3 +39,15 @@ def test_bench_quick_json():
     d = json.loads(cli("bench", "--quick", "--json").stdout)
     case = d["cases"][0]
     assert case["frames"] == 100 and case["fast_s"] > 0 and case["ratio"] > 1
+
+
+def test_parse_with_a_terminal_the_grammar_lacks_is_one_line():
+    r = cli("parse", "LH_P1", "PoS", "pot", check=False)
+    assert r.returncode == 2 and r.stderr.strip() == \
+        "collabviz: the collab grammar has no terminal for 'PoS' in: LH_P1 PoS pot"
+
+
+def test_parse_a_huge_person_number_without_listing_every_hand():
+    r = cli("parse", "RH_P99999999999", "spoon", "Stir", "pot", "--json")
+    d = json.loads(r.stdout)
+    assert d["commands"] == ["Grasp(RH_P99999999999, spoon)", "Action Stir(spoon, pot)"]

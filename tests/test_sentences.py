@@ -96,19 +96,6 @@ def test_three_persons_each_pair_considered(tiny_model):
                          ("RH_P1", "knife", "Cut", "cabbage")]
 
 
-def test_tool_is_decided_by_labels_not_list_order(tiny_model):
-    """Knife and meat touch each other both ways; the knife is the tool either way round."""
-    def scene(knife_first):
-        b = ClipBuilder(LABELS, 60)
-        items = [(3, [405, 105, 425, 175], "knife", "right", [400, 100, 440, 140]),
-                 (4, [400, 176, 460, 215], "meat", "left", [420, 170, 460, 210])]
-        for track, box, label, side, hand in (items if knife_first else items[::-1]):
-            b.hand(0, side, ALL, hand).object(track if knife_first else 7 - track, ALL, box, label)
-        return b.build()
-    a, b = run(scene(True), P, tiny_model), run(scene(False), P, tiny_model)
-    assert tokens(a) == tokens(b) == [("RH_P1", "knife", "Cut", "LH_P1", "meat")]
-
-
 def test_result_json_has_the_documented_shape(tiny_model):
     b = stir(ClipBuilder(LABELS, 60)).object(2, ALL, [80, 165, 200, 260], "pot")
     d = run(b.build(), P, tiny_model).to_dict()

@@ -1,0 +1,54 @@
+"""The layout rules of the code: imports point down, commands load what they use."""
+
+import ast
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+HEAVY = ("rerun", "viser", "cv2", "av", "onnxruntime", "torch")
+
+
+def imported_modules(path):
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative: resolve against the file's package
+                package = path.relative_to(ROOT).with_suffix("").parts[:-node.level]
+                base = ".".join([*package, *([base] if base else [])])
+            yield base
+            yield from (f"{base}.{a.name}" for a in node.names)
+
+
+def test_nothing_imports_back_from_the_command_line():
+    offenders = [str(p.relative_to(ROOT)) for p in [*(ROOT / "collabviz").rglob("*.py"), *(ROOT / "pipeline").rglob("*.py")]
+                 if p.name not in ("cli.py", "__main__.py")
+                 and any(m == "collabviz.cli" or m.startswith("collabviz.cli.") for m in imported_modules(p))]
+    assert offenders == []
+
+
+def test_the_pipeline_never_imports_a_viewer_or_the_tool():
+    offenders = {str(p.relative_to(ROOT)): m for p in (ROOT / "pipeline").rglob("*.py")
+                 for m in imported_modules(p) if m.split(".")[0] in ("rerun", "viser", "collabviz")}
+    assert offenders == {}
+
+
+def test_run_without_rrd_loads_no_viewer_or_video_library():
+    code = ("import sys, json; from collabviz.cli import main; "
+            "main(['run', 'sample_clips/quickstart.json', '--quiet']); "
+            f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & set({list(HEAVY)!r}))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_grammar_choices_come_from_the_registry():
+    from pipeline import Params
+    from pipeline import params as params_mod
+    from pipeline.grammars import REGISTRY
+    (field,) = [f for f in params_mod.fields() if f.name == "grammar"]
+    assert field.metadata["choices"] == ("auto", *REGISTRY) and set(REGISTRY) == {"collab", "yang"}
+    assert Params(grammar="yang").grammar == "yang"
