@@ -162,12 +162,10 @@ def log_links(rec: rr.RecordingStream, result: Result) -> None:
 
 def log_ownership(rec: rr.RecordingStream, result: Result) -> None:
     """One lane per object: the hand(s) holding it, set only where it changes."""
-    det, kept = result.detections, result.pairing.kept_object
-    F = det.num_frames
+    det = result.detections
     hand_tokens = [h.token for h in det.hands]
-    bits = 1 << np.arange(len(det.hands), dtype=np.int64)
     for t, track in enumerate(det.tracks):
-        codes = (kept == t) @ bits if det.hands else np.zeros(F, np.int64)  # which hands hold it
+        codes = result.holders[:, t]
         if not np.any(codes):
             continue
         change = np.flatnonzero(np.diff(codes, prepend=-1))

@@ -129,8 +129,14 @@ class Detections:
                                     if not np.isnan(self.person_score[f, p])]
             if hands or objects or entry.get("persons"):
                 frames.append(entry)
-        return {"format": FORMAT, "version": VERSION, "clip": clip,
-                "labels": list(self.labels), "frames": frames}
+        return document(clip, list(self.labels), frames)
+
+
+def document(clip: dict[str, Any], labels: list[str], frames: list[dict[str, Any]],
+             **extra: Any) -> dict[str, Any]:
+    """A v1 document: the one place its header is written, for every writer."""
+    return {"format": FORMAT, "version": VERSION, "clip": clip, "labels": list(labels),
+            "frames": frames, **extra}
 
 
 def load_detections(path: str | Path) -> Detections:

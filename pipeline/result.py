@@ -45,6 +45,11 @@ class Result:
     timings: dict[str, float] = field(default_factory=dict)
 
     @cached_property
+    def holders(self) -> np.ndarray:
+        """``[frame, track]`` bitmask of the hand slots holding each track."""
+        return holders(self.pairing.kept_object, len(self.detections.tracks))
+
+    @cached_property
     def ownership(self) -> dict[int, list[OwnershipSpan]]:
         """Per track id, the runs of frames in which each hand holds it (kept round 1)."""
         return ownership(self.detections, self.pairing.kept_object)
@@ -112,14 +117,23 @@ def _top(labels, belief, n: int = 5) -> dict[str, float]:
     return {labels[i]: round(float(belief[i]), 6) for i in order if belief[i] > 0}
 
 
+def holders(kept_object: np.ndarray, num_tracks: int) -> np.ndarray:
+    """Who holds what: ``[frame, track]`` bitmask of the hand slots holding
+    each track in the kept round-1 pairs (bit h: hand slot h)."""
+    F, H = kept_object.shape
+    bits = 1 << np.arange(H, dtype=np.int64)
+    return np.einsum("fht,h->ft", kept_object[:, :, None] == np.arange(num_tracks), bits)
+
+
 def ownership(det: Detections, kept_object: np.ndarray) -> dict[int, list[OwnershipSpan]]:
+    """Per track id, the runs of frames in which each hand holds it."""
+    codes = holders(kept_object, len(det.tracks))
     spans: dict[int, list[OwnershipSpan]] = {}
-    F = kept_object.shape[0]
-    for h, hand in enumerate(det.hands):
-        col = kept_object[:, h]
-        starts = np.flatnonzero(np.diff(col, prepend=NONE - 1))
-        ends = np.append(starts[1:], F) - 1
-        for s, e in zip(starts.tolist(), ends.tolist()):
-            if col[s] != NONE:
-                spans.setdefault(det.tracks[col[s]], []).append(OwnershipSpan(s, e, hand.token))
+    for t, track in enumerate(det.tracks):
+        for h, hand in enumerate(det.hands):
+            held = np.concatenate([[0], (codes[:, t] >> h) & 1, [0]])
+            edges = np.flatnonzero(np.diff(held))
+            spans_h = [OwnershipSpan(int(s), int(e) - 1, hand.token) for s, e in zip(edges[::2], edges[1::2])]
+            if spans_h:
+                spans.setdefault(track, []).extend(spans_h)
     return {t: sorted(v, key=lambda x: (x.start, x.hand)) for t, v in sorted(spans.items())}

@@ -13,7 +13,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from .detections import Clip, Detections, parse_detections
+from .detections import Clip, Detections, document, parse_detections
 from .types import Hand, Side
 
 Box = Sequence[float]
@@ -56,9 +56,7 @@ class ClipBuilder:
         return [float(spec.get(l, 0.0)) for l in self.labels]
 
     def document(self) -> dict:
-        return {"format": "collabviz.detections", "version": 1, "clip": dict(self.clip),
-                "labels": list(self.labels),
-                "frames": [self.frames[f] for f in sorted(self.frames)]}
+        return document(dict(self.clip), self.labels, [self.frames[f] for f in sorted(self.frames)])
 
     def build(self) -> Detections:
         return parse_detections(self.document(), source=self.clip["name"])

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.detections import document
+
 from .model import Scene
 
 #: Look-alike classes a detector confuses each label with.
@@ -68,10 +70,9 @@ def detect(scene: Scene, labels: tuple[str, ...], seed: int, noise: bool = True)
                 "score": round(float(rng.uniform(0.5, 0.95)) if noise else 0.9, 3),
                 "probs": _probs(rng, thing.label, labels) if noise else
                 [1.0 if l == thing.label else 0.0 for l in labels]})
-    return {"format": "collabviz.detections", "version": 1,
-            "clip": {"name": scene.name, "fps": 30.0, "width": 640, "height": 360,
+    return document({"name": scene.name, "fps": 30.0, "width": 640, "height": 360,
                      "num_frames": scene.frames, "video": "video.mp4"},
-            "labels": list(labels), "frames": [fr for fr in frames if fr["hands"] or fr["objects"]]}
+                    list(labels), [fr for fr in frames if fr["hands"] or fr["objects"]])
 
 
 def _dropouts(rng: np.random.Generator, frames: int) -> np.ndarray:

@@ -24,6 +24,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..atomic import write_text_atomic
+from ..detections import document
 from ..params import Knobs, knob
 from .hands import hand_boxes
 from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names
@@ -206,9 +207,8 @@ def detect(source: FrameSource, settings: DetectSettings,
             "height": source.height, "num_frames": max(count, 1)}
     if video_ref is not None:
         clip["video"] = video_ref
-    return {"format": "collabviz.detections", "version": 1, "clip": clip,
-            "labels": list(detector.labels), "frames": frames,
-            "detector": {k: v for k, v in settings.to_dict().items() if v is not None}}
+    return document(clip, list(detector.labels), frames,
+                    detector={k: v for k, v in settings.to_dict().items() if v is not None})
 
 
 def _sha1(path: Path) -> str:
