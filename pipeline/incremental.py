@@ -8,8 +8,11 @@ at a time. Most knobs reach only part of the pipeline:
 * interactions (Alg. 2) read the pairing, q1, q2 and K2; sentences are built
   from them (cheap, rebuilt every run: ``parse_sentence`` fills them in place);
 * a parse depends only on what its sentence says (tokens, beliefs, action
-  probabilities, the grasps under its span) and the grammar, and most
-  sentences survive most changes, so each parse is looked up, not redone.
+  probabilities, the grasps under its span) and the grammar it is parsed
+  with, and most sentences survive most changes (all of them survive a q1/q2
+  change that does not move them, and a grammar switch that picks the same
+  grammar), so each parse is looked up, not redone. A threshold or K change
+  moves every track's belief a little, and so re-parses nearly every sentence.
 
 Which knobs a stage *ignores* is listed, not which it reads: a knob added to
 ``Params`` later is taken to affect every stage until it is listed here, so
@@ -34,6 +37,7 @@ import numpy as np
 
 from .actions import ActionModel
 from .detections import Detections
+from .grammars import auto_order
 from .interactions import find_interactions
 from .pairing import Pairing, pair
 from .params import Params
@@ -117,17 +121,15 @@ class Incremental:
         lap("interactions")
         sentences = build_sentences(det, pairing, self.aligned, list(found))
         lap("sentences")
-        for s in sentences:
-            self._parse(s, pairing, params)
+        sentences = [self._parse(s, pairing, params) for s in sentences]
         lap("parsing")
         return Result(params, det, pairing, list(found), sentences, self.model, timings)
 
-    def _parse(self, s: Sentence, pairing: Pairing, params: Params) -> None:
+    def _parse(self, s: Sentence, pairing: Pairing, params: Params) -> Sentence:
         def fresh() -> dict:
-            parse_sentence(s, self.detections, pairing, params, self.aligned.actions)
-            return {name: getattr(s, name) for name in PARSED_FIELDS}
-        for name, value in self.parses.get_or_make(self.parse_key(s, pairing, params), fresh).items():
-            setattr(s, name, value)
+            parsed = parse_sentence(s, self.detections, pairing, params, self.aligned.actions)
+            return {name: getattr(parsed, name) for name in PARSED_FIELDS}
+        return dataclasses.replace(s, **self.parses.get_or_make(self.parse_key(s, pairing, params), fresh))
 
     def parse_key(self, s: Sentence, pairing: Pairing, params: Params) -> tuple:
         """Everything ``parse_sentence`` reads: the grammar, the sentence's tokens,
@@ -145,13 +147,16 @@ class Incremental:
             held = pairing.kept_object[s.start:s.end + 1, slots]
             digest.update(np.ascontiguousarray(held).tobytes())
             grasp_span = (s.start, s.end)
-        return (self.grammar_key(params), s.kind, s.tokens, tuple(h.token for h in s.hands),
+        return (self.grammar_of(s, pairing, params), s.kind, s.tokens, tuple(h.token for h in s.hands),
                 s.tool, s.target, grasp_span, digest.digest())
 
-    def grammar_key(self, params: Params) -> str:
-        """``auto`` picks Yang et al.'s grammar only for hands that carry grasp
-        types (``Params.grammar``); on a clip without any, it parses exactly as
-        ``collab`` does, so switching between the two re-uses every parse."""
-        if params.grammar == "auto" and self.detections.hand_grasp is None:
-            return "collab"
-        return params.grammar
+    def grammar_of(self, s: Sentence, pairing: Pairing, params: Params) -> str | None:
+        """The grammar ``parse_sentence`` will use: the one named, or for ``auto``
+        the first by rank that can spell the sentence (its documented rule). A
+        switch between ``auto`` and the grammar it picks anyway re-uses the parses."""
+        if params.grammar != "auto":
+            return params.grammar
+        for grammar in auto_order():
+            if grammar.sentence_input(s, self.detections, pairing, self.aligned.actions) is not None:
+                return grammar.name
+        return None
