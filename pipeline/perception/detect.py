@@ -188,9 +188,11 @@ def _probs(p: np.ndarray) -> list[float]:
 
 
 def detect(source: FrameSource, settings: DetectSettings,
-           progress: Callable[[int, float], None] | None = None, video_ref: str | None = None) -> dict:
-    """Run the detectors over every frame; the v1 document."""
-    detector = Detector(settings)
+           progress: Callable[[int, float], None] | None = None, video_ref: str | None = None,
+           detector: Detector | None = None) -> dict:
+    """Run the detectors over every frame; the v1 document. ``detector``: models
+    already loaded for ``settings`` (a batch worker loads them once)."""
+    detector = detector or Detector(settings)
     object_tracker, person_tracker = IoUTracker(), IoUTracker()
     frames, start, count = [], time.perf_counter(), 0
     for image in source.frames():
@@ -247,7 +249,8 @@ def cache_path(source: Path, settings: DetectSettings) -> Path:
 
 
 def cached_detections(source: str | Path, settings: DetectSettings,
-                      progress: Callable[[int, float], None] | None = None) -> tuple[Path, bool]:
+                      progress: Callable[[int, float], None] | None = None,
+                      detector: Detector | None = None) -> tuple[Path, bool]:
     """The cached detections file for ``source``; detects first if there is none.
     Returns (path, whether it was already cached)."""
     import os
@@ -256,7 +259,7 @@ def cached_detections(source: str | Path, settings: DetectSettings,
     if path.exists():
         return path, True
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
-    doc = detect(src, settings, progress, video_ref=ref)
+    doc = detect(src, settings, progress, video_ref=ref, detector=detector)
     write_text_atomic(path, json.dumps(doc, separators=(",", ":")))
     return path, False
 

@@ -58,6 +58,18 @@ class Poses:
     scores: np.ndarray     # [n]
 
 
+THREADS = {"intra_op": 0}  # 0: onnxruntime's default, one thread per core
+
+
+def set_threads(n: int) -> None:
+    """Inference threads of sessions created from now on (0: one per core).
+    Parallel batch workers each take their share of the cores instead of all of them."""
+    import cv2
+    THREADS["intra_op"] = max(0, int(n))
+    if n > 0:  # OpenCV's 0 would mean "no threads", not its default
+        cv2.setNumThreads(int(n))
+
+
 def _onnx_session(path: Path):
     import onnxruntime as ort
     if not path.is_file():
@@ -67,6 +79,7 @@ def _onnx_session(path: Path):
     # object and pose sessions alternate every frame; spinning worker threads of
     # the idle one would steal the cores from the busy one (halved throughput)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    options.intra_op_num_threads = THREADS["intra_op"]
     try:
         return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types
