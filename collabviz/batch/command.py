@@ -5,6 +5,7 @@ aggregates. Only this process writes into ``--out``; every file atomically."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import signal
@@ -69,7 +70,7 @@ def expand_inputs(items: list[str]) -> list[str]:
             out.append(item)
     seen, unique = set(), []
     for item in out:
-        key = Path(item).resolve()
+        key = os.path.abspath(item)  # symlinks stay apart: each has its own detection cache
         if key not in seen:
             seen.add(key)
             unique.append(item)
@@ -82,7 +83,7 @@ def input_names(inputs: list[str]) -> list[str]:
     """DIR/<name>/ per input: the video's or clip folder's name, made unique by -2, -3, ..."""
     names, used = [], set()
     for item in inputs:
-        path = Path(item).resolve()
+        path = Path(os.path.abspath(item))
         base = path.name if path.is_dir() else path.parent.name if path.name == "detections.json" else path.stem
         base = re.sub(r"[^A-Za-z0-9._-]+", "_", base).strip("._") or "input"
         name, n = base, 1

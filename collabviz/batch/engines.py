@@ -179,6 +179,10 @@ class RayEngine:
 
     def __init__(self, config: WorkerConfig, workers: int | None, address: str | None, threads: int):
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports over the network
+        if not address:
+            # Ray's single-machine mode: every Ray service binds 127.0.0.1 and the node's
+            # address is not probed through an outside host (read when ray is imported)
+            os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
         try:
             import ray
         except ImportError:
@@ -192,8 +196,7 @@ class RayEngine:
         if address:
             ray.init(address=address, **common)
         else:
-            ray.init(num_cpus=max(cores(), (workers or 1) * threads), _node_ip_address="127.0.0.1",
-                     **common)
+            ray.init(num_cpus=max(cores(), (workers or 1) * threads), **common)
         self.started = not address
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = workers or max(1, cpus // threads)
