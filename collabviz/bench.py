@@ -162,15 +162,83 @@ def perception_cases(quick: bool) -> list[dict]:
     return cases
 
 
-def run_bench(as_json: bool = False, quick: bool = False) -> int:
+BATCH_INPUTS, BATCH_FRAMES, BATCH_RATIO_TARGET = 4, 50, 1.6
+
+
+def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
+    """``collabviz batch`` frames per second with 1 and 2 workers on the same four
+    short inputs (the street video, 50 frames each, detected afresh: each input
+    is its own link, so its own cache), with the workers started and warm
+    (Ray's start-up and the workers' imports excluded; model loading included).
+    1 worker gets every core's thread, 2 workers one each, as the command does."""
+    import tempfile
+    from pathlib import Path
+    from pipeline import Params
+    from pipeline.perception.detect import DetectSettings
+    from .batch.engines import LocalEngine, Outcome, RayEngine, cores
+    from .batch.work import Task, WorkerConfig
+    shared = Path(__file__).resolve().parent.parent.parent / "shared"
+    video, models = shared / "videos" / "street-people.mp4", shared / "models"
+    warmup = Path(__file__).resolve().parent.parent / "sample_clips" / "quickstart.json"
+    if not video.exists():
+        return [{"name": "batch", "skipped": f"{video} is absent"}]
+    settings = DetectSettings(objects=str(models / "yolox_nano.onnx"), poses=str(models / "movenet-multipose.onnx"),
+                              max_frames=BATCH_FRAMES)
+    cases = []
+    for engine_name in engines:
+        if engine_name == "ray":
+            try:
+                import ray  # noqa: F401
+            except ImportError:
+                cases.append({"name": "batch", "engine": "ray", "skipped": "ray is not installed"})
+                continue
+        fps = {}
+        for workers in (1, 2):
+            threads = max(1, cores() // workers)
+            config = WorkerConfig(settings, Params(), threads=threads)
+            engine = (RayEngine(config, workers, None, threads) if engine_name == "ray"
+                      else LocalEngine(config, workers))
+            try:
+                list(engine.run([Task(i, str(warmup), f"w{i}", None) for i in range(workers)]))
+                with tempfile.TemporaryDirectory() as tmp:
+                    tasks = []
+                    for i in range(BATCH_INPUTS):
+                        (Path(tmp) / f"v{i}.mp4").symlink_to(video)
+                        tasks.append(Task(i, str(Path(tmp) / f"v{i}.mp4"), f"v{i}", None))
+                    t = time.perf_counter()
+                    done = [e for e in engine.run(tasks) if isinstance(e, Outcome)]
+                    seconds = time.perf_counter() - t
+            finally:
+                engine.close()
+            failed = [o.error for o in done if o.status != "ok"]
+            if failed:
+                raise RuntimeError(f"batch bench: {failed[0]}")
+            fps[workers] = sum(o.frames for o in done) / seconds
+        ratio = fps[2] / fps[1]
+        import os
+        cases.append({"name": "batch", "engine": engine_name, "inputs": BATCH_INPUTS, "cores": cores(),
+                      "load_average": round(os.getloadavg()[0], 1),
+                      "frames": BATCH_INPUTS * BATCH_FRAMES, "fps_1": fps[1], "fps_2": fps[2], "ratio": ratio,
+                      "target_ratio": BATCH_RATIO_TARGET, "meets_target": ratio >= BATCH_RATIO_TARGET})
+    return cases
+
+
+def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False) -> int:
     cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick)
-             + ([] if quick else tune_cases()) + perception_cases(quick))
+             + ([] if quick else tune_cases()) + perception_cases(quick) + (batch_cases() if batch else []))
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
         if "skipped" in c:
             print(f"{c['name']:<12} skipped: {c['skipped']}")
+            continue
+        if c["name"] == "batch":
+            ok = "  ok" if c["meets_target"] else "  MISSED"
+            print(f"{c['name']:<12} {c['engine']:<6} {c['inputs']} inputs × {c['frames'] // c['inputs']} frames: "
+                  f"1 worker {c['fps_1']:5.1f}, 2 workers {c['fps_2']:5.1f} frames/s, "
+                  f"ratio {c['ratio']:.2f}x  target >= {c['target_ratio']}x{ok} (load average {c['load_average']} "
+                  f"on {c['cores']} cores)")
             continue
         if "fps" in c:
             target = f"  target >= {c['target_fps']:.0f} frames/s" if "target_fps" in c else ""

@@ -90,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time every stage on synthetic clips")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
+    p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
+                   "(about a minute)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -146,7 +148,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch)
 
 
 if __name__ == "__main__":
