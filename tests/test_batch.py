@@ -166,6 +166,9 @@ def test_sigterm_stops_the_workers_and_leaves_no_partial_file(tmp_path):
     assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
     assert not (tmp_path / "out" / "sentences.parquet").exists()
     assert not list(tmp_path.glob(".collabviz-cache/*.json"))  # detection did not finish: no cache entry
+    deadline = time.monotonic() + 15   # the pool's resource tracker exits once the driver is gone
+    while _processes_marked(mark) and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert _processes_marked(mark) == []
 
 
@@ -174,7 +177,7 @@ def _processes_marked(mark):
     for env in Path("/proc").glob("[0-9]*/environ"):
         try:
             if f"COLLABVIZ_TEST_MARK={mark}".encode() in env.read_bytes():
-                found.append(env.parent.name)
+                found.append((env.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:200])
         except OSError:
             pass
     return found
