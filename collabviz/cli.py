@@ -94,6 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
     p.add_argument("--memory", type=int, default=0, metavar="N",
                    help="also measure resident memory over N changes on the 18,000-frame clip")
+    p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
+                   "(about a minute)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -103,10 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, language_cli, tune
+    from . import batch, detect_cli, evaluate, language_cli, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands]
+            detect_cli.add_commands, batch.add_commands]
 
 
 def cmd_run(args) -> int:
@@ -151,7 +153,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick, memory=args.memory)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch, memory=args.memory)
 
 
 if __name__ == "__main__":
