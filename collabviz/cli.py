@@ -78,7 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("parse", help="parse one visual sentence and print its tree and commands")
     p.add_argument("tokens", nargs="+", metavar="TOKEN")
-    p.add_argument("--grammar", choices=("collab", "yang"), default="collab")
+    from pipeline.grammars import REGISTRY
+    p.add_argument("--grammar", choices=tuple(REGISTRY), default="collab",
+                   help="; ".join(f"{g.name}: {g.summary}" for g in REGISTRY.values()))
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=cmd_parse)
 
@@ -90,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time every stage on synthetic clips")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
+    p.add_argument("--memory", type=int, default=0, metavar="N",
+                   help="also measure resident memory over N changes on the 18,000-frame clip")
+    p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
+                   "(about a minute)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -99,10 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, explain_cli, language_cli, tune
+    from . import batch, detect_cli, evaluate, explain_cli, language_cli, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands, explain_cli.add_commands]
+            detect_cli.add_commands, batch.add_commands, explain_cli.add_commands]
 
 
 def cmd_run(args) -> int:
@@ -128,9 +134,10 @@ def cmd_run(args) -> int:
 
 
 def cmd_parse(args) -> int:
-    from pipeline.grammar import parse, uniform_lexicon
+    from pipeline.grammar import get
     from .report import print_parse
-    result = parse(args.tokens, args.grammar, uniform_lexicon(args.tokens, args.grammar))
+    grammar = get(args.grammar)
+    result = grammar.parse(args.tokens, grammar.bare_lexicon(args.tokens))
     if args.json:
         print(json.dumps({"tokens": args.tokens, "grammar": result.grammar, "tree": result.bracketed,
                           "log_prob": result.log_prob, "commands": list(result.commands)}))
@@ -146,7 +153,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch, memory=args.memory)
 
 
 if __name__ == "__main__":
