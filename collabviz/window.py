@@ -158,6 +158,28 @@ class Window:
         self._broadcast("focus", chosen.to_dict())
         return chosen
 
+    def highlight(self, store_id: str, generation: int, sentence: int) -> bool:
+        """Draw sentence ``sentence``'s hands and objects in the viewer's recording ``store_id``
+        (as the viewer names it: ``Recording:<app>:<recording id>``), a stream of its own."""
+        with self._lock:
+            outcome = self.outcome
+        kind, _, rest = store_id.partition(":")
+        app, _, recording_id = rest.partition(":")
+        if (outcome is None or outcome.generation != generation or self.grpc_url is None
+                or kind != "Recording" or not recording_id or not 1 <= sentence <= len(outcome.result.sentences)):
+            return False
+        import rerun as rr
+        from .recording import log_focus
+        rec = rr.RecordingStream(app, recording_id=recording_id, send_properties=False)
+        rec.set_log_time_enabled(False)
+        rec.connect_grpc(self.grpc_url)
+        try:
+            log_focus(rec, outcome.result, sentence)
+            rec.flush(timeout_sec=10)
+        finally:
+            rec.disconnect()
+        return True
+
     # --- events ----------------------------------------------------------------
     def subscribe(self) -> queue.Queue:
         q: queue.Queue = queue.Queue()
@@ -278,16 +300,21 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(404, b"not found", "text/plain")
 
     def do_POST(self) -> None:  # noqa: N802
-        if self.path != "/focus":
+        if self.path not in ("/focus", "/highlight"):
             self._send(404, b"not found", "text/plain")
             return
         try:
             request = json.loads(self.rfile.read(int(self.headers.get("Content-Length") or 0)) or b"{}")
-            chosen = self.window.focus(request)
+            if self.path == "/highlight":
+                answer = self.window.highlight(str(request["store_id"]), int(request["generation"]),
+                                               int(request["sentence"]))
+            else:
+                chosen = self.window.focus(request)
+                answer = chosen.to_dict() if chosen else None
         except (ValueError, TypeError, KeyError) as exc:
             self._send(400, json.dumps({"error": str(exc)}).encode(), "application/json")
             return
-        self._send(200, json.dumps(chosen.to_dict() if chosen else None).encode(), "application/json")
+        self._send(200, json.dumps(answer).encode(), "application/json")
 
     def _events(self) -> None:
         self.send_response(200)

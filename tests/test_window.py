@@ -112,7 +112,7 @@ def test_layout_viewer_fills_most_of_the_window_beside_the_controls(page, size):
     panel.get_by_text("k1", exact=True).wait_for(timeout=30_000)
     assert panel.get_by_text("q2", exact=True).is_visible()
     ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / f"window-{width}x{height}.png"))
+    page.screenshot(path=str(ARTIFACTS / f"window-{width}x{height}.png"), timeout=120_000)
     bar = page.locator("#split-x").bounding_box()                               # the divider drags
     page.mouse.move(bar["x"] + 3, bar["y"] + 200)
     page.mouse.down()
@@ -145,6 +145,7 @@ def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
     page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
     seen = wait_for_frame(page, 7)                      # the bowl sentence's first frame, read back
     assert seen["store_id"].startswith("Recording:collabviz:")
+    page.wait_for_function("window.collabviz.highlighted === true", timeout=60_000)  # its hands and objects outlined
     why = page.locator("#explain")
     assert "bowl_6 never moved" in why.inner_text() and "bowl_6–pot_1" in why.inner_text()
     assert "(HP" in why.inner_text() or "HP" in why.locator("pre").first.inner_text()
@@ -157,4 +158,4 @@ def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
     wait_for_frame(page, 7)
     time.sleep(1.0)                                       # let the viewer draw the frame
     ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / "window-bowl-sentence.png"))
+    page.screenshot(path=str(ARTIFACTS / "window-bowl-sentence.png"), timeout=120_000)

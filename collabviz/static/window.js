@@ -170,6 +170,12 @@ async function onFocus(focus) {
   if (focus.frame !== null && focus.frame !== undefined) {
     const ok = await cv.seek(focus.frame);
     document.getElementById("frame").textContent = ok ? `frame ${focus.frame}` : `frame ${focus.frame} (viewer not moved)`;
+    const seen = ok ? cv.viewerTime() : null;
+    if (seen && seen.store_id && focus.sentence !== null) {   // outline its hands and objects in that recording
+      const body = { store_id: seen.store_id, generation: focus.generation, sentence: focus.sentence };
+      cv.highlighted = await (await fetch("highlight", { method: "POST", body: JSON.stringify(body),
+                                                         headers: { "Content-Type": "application/json" } })).json();
+    }
   }
 }
 
