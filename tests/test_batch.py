@@ -131,6 +131,18 @@ def test_rerun_skips_finished_inputs_and_redoes_failed_ones(local_run, inputs):
     assert json.loads((out / "failures.json").read_text())["failures"] == []
 
 
+def test_rrd_per_input(tmp_path):
+    from rerun.chunk import RrdReader
+    clip = ROOT / "sample_clips" / CLIPS[1]
+    r = cli("batch", clip, "--out", tmp_path, "--rrd", "--workers", 1, "--quiet")
+    assert r.returncode == 0, r.stderr
+    summary = RrdReader(str(tmp_path / CLIPS[1] / "result.rrd")).store().summary()
+    assert "/scene/video" in summary and "/sentences/1/tree" in summary
+    (tmp_path / CLIPS[1] / "result.rrd").unlink()                         # a missing recording is redone
+    assert cli("batch", clip, "--out", tmp_path, "--rrd", "--workers", 1, "--quiet").returncode == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["inputs"][0]["status"] == "ok"
+
+
 def test_ray_engine_gives_the_same_table(local_run, inputs, tmp_path):
     pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'collabviz[ray]' (CI installs it)")
     out, _, rows = local_run

@@ -165,8 +165,9 @@ class Progress:
         elapsed = max(time.monotonic() - self.start, 1e-9)
         failed = f", {self.failed} failed" if self.failed else ""
         frames = f" · {sum(self.done)}/{sum(self.totals)} frames" if sum(self.totals) else ""
+        rate = f" · {self.detected / elapsed:.1f} frames/s" if self.detected else ""
         return (f"batch [{'#' * filled}{'.' * (width - filled)}] {self.finished}/{self.inputs} inputs{failed}"
-                f"{frames} · {self.detected / elapsed:.1f} frames/s")
+                f"{frames}{rate}")
 
     def draw(self, force: bool = False) -> None:
         if not self.enabled:
@@ -240,6 +241,9 @@ def cmd_batch(args) -> int:
     engine = None
     with interrupts_as_keyboard_interrupt():
         try:
+            if args.engine == "ray" and not args.quiet:
+                print(f"batch: {'joining the Ray cluster at ' + args.address if args.address else 'starting Ray'}"
+                      f" ...", file=sys.stderr, flush=True)
             engine = make_engine(args, config, workers, threads)
             for event in engine.run(tasks):
                 if isinstance(event, Outcome):
