@@ -221,7 +221,8 @@ def cmd_batch(args) -> int:
     names = input_names(inputs)
     params = params_mod.from_arguments(args)
     settings = settings_from(args)
-    preset = getattr(args, "preset", None)
+    # the rule set the parameters start from (``--preset``, where params.add_arguments has it)
+    preset = getattr(args, "preset", None) or ("paper" if hasattr(args, "preset") else None)
     phash = params_hash(params)
     tasks = [Task(i, item, name, previous_key(out / name, args.rrd))
              for i, (item, name) in enumerate(zip(inputs, names))]
