@@ -229,3 +229,15 @@ def test_one_line_errors_name_the_file():
     line = one_line(DetectionsError(["x.json: frame 3: box: bad", "x.json: frame 4: box: bad"]), "x.json")
     assert line == "x.json: frame 3: box: bad (and 1 more problem)"
     assert one_line(RuntimeError("boom\ndetails"), "v.mp4") == "v.mp4: internal error: RuntimeError: boom"
+
+
+def test_outputs_never_land_in_an_input(tmp_path, capsys):
+    clip = tmp_path / "a-stir-and-cut"
+    clip.mkdir()
+    (clip / "detections.json").write_text((ROOT / "sample_clips" / "quickstart.json").read_text())
+    for out in (tmp_path, clip, clip / "detections.json"):          # DIR/<name>/ would be the clip folder
+        assert main(["batch", str(clip), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith(f"collabviz: {clip}") or "--out must be a folder" in line
+                                 for line in err)
+    assert sorted(p.name for p in clip.iterdir()) == ["detections.json"]

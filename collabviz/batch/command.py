@@ -22,6 +22,7 @@ from .aggregate import InputRecord, sentence_rows, summary_doc, write_failures, 
 from .work import Outcome, Task, WorkerConfig, is_media, params_hash
 
 RESULT, RECORDING, META = "result.json", "result.rrd", "batch.json"
+AGGREGATES = ("sentences.parquet", "summary.md", "summary.json", "failures.json")
 EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
 
 
@@ -95,13 +96,19 @@ def input_names(inputs: list[str]) -> list[str]:
     return names
 
 
-def check_out(out: Path, inputs: list[str]) -> None:
+def check_out(out: Path, inputs: list[str], names: list[str]) -> None:
+    """Refuse an output folder whose writing would land in or on an input: a clip
+    folder that is also DIR/<name>/, say (``--out .`` beside plain videos is fine)."""
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: --out must be a folder, and this is a file")
+    root = Path(os.path.realpath(out))
+    written = [root / n for n in names] + [root / f for f in AGGREGATES]
     for item in inputs:
-        path = Path(item).resolve()
-        if path == out.resolve() or out.resolve() in path.parents and path.name in (RESULT, META):
-            raise UserError(f"{item}: an input cannot be the output folder or one of its results")
+        path = Path(os.path.realpath(item))
+        for target in written:
+            if path == target or target in path.parents or path == root:
+                raise UserError(f"{item}: --out {out} would write into this input ({target.name}); "
+                                f"give another output folder")
 
 
 def previous_key(folder: Path, rrd: bool) -> str | None:
@@ -199,10 +206,10 @@ def interrupts_as_keyboard_interrupt():
 
 # --- the command ---------------------------------------------------------------------------
 
-def make_engine(args, config: WorkerConfig, workers: int | None, threads: int):
+def make_engine(args, config: WorkerConfig, workers: int | None, threads: int, tasks: list[Task]):
     if args.engine == "ray":
         from .engines import RayEngine
-        return RayEngine(config, workers, args.address, threads)
+        return RayEngine(config, workers, args.address, threads, most=len(tasks))
     from .engines import LocalEngine
     return LocalEngine(config, workers)
 
@@ -217,8 +224,8 @@ def cmd_batch(args) -> int:
             raise UserError(f"--{flag} must be at least 1")
     out = Path(args.out)
     inputs = expand_inputs(args.inputs)
-    check_out(out, inputs)
     names = input_names(inputs)
+    check_out(out, inputs, names)
     params = params_mod.from_arguments(args)
     settings = settings_from(args)
     # the rule set the parameters start from (``--preset``, where params.add_arguments has it)
@@ -245,7 +252,7 @@ def cmd_batch(args) -> int:
             if args.engine == "ray" and not args.quiet:
                 print(f"batch: {'joining the Ray cluster at ' + args.address if args.address else 'starting Ray'}"
                       f" ...", file=sys.stderr, flush=True)
-            engine = make_engine(args, config, workers, threads)
+            engine = make_engine(args, config, workers, threads, tasks)
             for event in engine.run(tasks):
                 if isinstance(event, Outcome):
                     task = tasks[event.index]

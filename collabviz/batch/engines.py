@@ -177,7 +177,8 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, config: WorkerConfig, workers: int | None, address: str | None, threads: int):
+    def __init__(self, config: WorkerConfig, workers: int | None, address: str | None, threads: int,
+                 most: int | None = None):
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage reports over the network
         if not address:
             # Ray's single-machine mode: every Ray service binds 127.0.0.1 and the node's
@@ -199,7 +200,7 @@ class RayEngine:
             ray.init(num_cpus=max(cores(), (workers or 1) * threads), **common)
         self.started = not address
         cpus = int(ray.cluster_resources().get("CPU", 1))
-        self.workers = workers or max(1, cpus // threads)
+        self.workers = min(workers or max(1, cpus // threads), most or cpus)  # no idle actors
         if self.workers * threads > cpus:
             print(f"collabviz: warning: {self.workers} workers × {threads} CPUs exceeds the cluster's "
                   f"{cpus} CPUs; some workers will wait for others", file=sys.stderr)

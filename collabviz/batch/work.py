@@ -155,10 +155,12 @@ class Worker:
                     raise InputError(f"{path}: no detections yet; pass --objects/--poses "
                                      f"(or run `collabviz detect` on it first)")
                 source = "cache:" + sha1_file(cached)
-        else:
+        else:  # the detections, the truth beside them and a clip folder's video
+            from pipeline.perception.detect import VIDEO_SUFFIXES
             det = detections_file(path)
-            files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else \
-                [det] + [p for p in (det.parent / "truth.json",) if p.is_file()]
+            files = [det, *(p for p in (det.parent / "truth.json",) if p.is_file())]
+            if path.is_dir():
+                files += sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
             source = "clip:" + ",".join(sha1_file(p) for p in files)
         doc = {"batch": BATCH_VERSION, "input": source, "params": self.config.params.to_dict(),
                "actions": self.actions_key}
