@@ -183,7 +183,8 @@ class Progress:
         if now - self.last_draw < (0.1 if self.tty else 5.0) and not force:
             return
         self.last_draw = now
-        print(self.line(), end="\r" if self.tty else "\n", file=self.stream, flush=True)
+        print(self.line() + ("\x1b[K" if self.tty else ""), end="\r" if self.tty else "\n",  # K: erase the rest
+              file=self.stream, flush=True)
 
     def close(self) -> None:
         if self.enabled and self.tty:
