@@ -99,10 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, language_cli, tune
+    from . import detect_cli, evaluate, language_cli, sweep, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands]
+            detect_cli.add_commands, sweep.add_commands]
 
 
 def cmd_run(args) -> int:

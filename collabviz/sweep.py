@@ -1,0 +1,776 @@
+"""Parameter sweeps: how the verdict of one clip, or of a whole set of clips,
+changes along each parameter's range.
+
+``collabviz sweep DIR|CLIP --param NAME [--values ...|--range LO:HI:N]`` runs
+the pipeline over every clip with truth for every value (one parameter, or the
+grid of two) and reports, per value, how many clips are correct and which,
+sentence precision and recall, the best values, and what fixes and breaks
+what; ``--out`` writes a PNG plot (drawn with OpenCV), JSON and Markdown.
+The tuning panel's bands (``bands.py``) use ``clip_bands``/``set_bands``.
+
+Names, types and valid ranges all come from ``pipeline.Params`` metadata: a
+value is checked by building the Params it makes.
+
+Why it is fast enough to be exhaustive (a 30-value sweep of 12 clips, or a
+band for every slider of a clip, in well under a second):
+
+* A verdict depends only on the sentences' tokens, never on their parse
+  trees, so sweeps stop before nltk (about 1 ms a sentence).
+* Each stage is memoised on the parameter fields it actually *read* in that
+  call (recorded by a tracing proxy, not listed by hand): a stage is a pure
+  function, so an equal value of every field it read means the same path
+  through it and the same output. Sweeping q1 re-runs Alg. 1 once, not per
+  value; sweeping ``grammar`` runs nothing at all.
+* Downstream stages are keyed by their input's *content* (a fingerprint of
+  the pairing arrays), so the many K1 values that keep the same pairs share
+  one Alg. 2 and one scoring.
+* Clips are split across both cores (forked workers, when no other thread runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+import pipeline
+from pipeline import Params, ParamsError
+from pipeline import params as params_mod
+from pipeline.interactions import find_interactions
+from pipeline.pairing import pair
+from pipeline.result import Result
+from pipeline.sentences import build_sentences
+
+from .evaluate import ClipScore, clip_dirs, score_clip, summarise
+
+MAX_GRID_POINTS = 20_000
+
+
+# --- axes: which values of which parameter ----------------------------------
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter and its values, in sweep order."""
+
+    name: str
+    values: tuple
+
+
+def field(name: str) -> dataclasses.Field:
+    known = {f.name: f for f in params_mod.fields()}
+    if name not in known:
+        raise ParamsError(f"--param {name}: unknown parameter; known: {', '.join(known)}")
+    return known[name]
+
+
+def slider_values(f: dataclasses.Field, max_frames: int | None = None) -> tuple:
+    """Every value the panel's control for ``f`` can take: the choices, or
+    min..max by step. A frame count above the clip's length behaves exactly
+    like length + 1 (no run is that long), so with ``max_frames`` such ranges
+    stop there."""
+    meta = f.metadata
+    if meta["choices"]:
+        return tuple(meta["choices"])
+    lo, hi, step = meta["min"], meta["max"], meta["step"]
+    if meta["unit"] == "frames" and max_frames is not None:
+        hi = min(hi, max_frames + 1)
+    n = int(round((hi - lo) / step)) + 1
+    if isinstance(f.default, int):
+        return tuple(int(lo + i * step) for i in range(n))
+    digits = _decimals(step)
+    return tuple(round(lo + i * step, digits) for i in range(n))
+
+
+def _decimals(step: float) -> int:
+    return max(0, -math.floor(math.log10(step)) + 1) if step < 1 else 0
+
+
+def axis(name: str, values: str | None = None, range_: str | None = None,
+         max_frames: int | None = None) -> Axis:
+    """An axis from the command line's ``--values V1,V2`` or ``--range LO:HI:N``
+    (default: the panel slider's whole range). Bad values raise ParamsError."""
+    f = field(name)
+    if values is not None and range_ is not None:
+        raise ParamsError(f"--param {name}: give --values or --range, not both")
+    if values is not None:
+        raw = [v.strip() for v in values.split(",") if v.strip()]
+        if not raw:
+            raise ParamsError(f"--param {name}: --values is empty")
+        out = [_checked(f, v, "--values") for v in raw]
+    elif range_ is not None:
+        out = _range(f, range_)
+    else:
+        out = list(slider_values(f, max_frames))
+    return Axis(name, tuple(dict.fromkeys(out)))
+
+
+def _checked(f: dataclasses.Field, value: Any, flag: str) -> Any:
+    try:
+        v = params_mod.coerce(f, value)
+        params_mod.check_value(f, v)
+    except ParamsError as exc:
+        raise ParamsError(f"{flag} for {f.name}: {exc}") from None
+    return v
+
+
+def _range(f: dataclasses.Field, text: str) -> list:
+    if f.metadata["choices"]:
+        raise ParamsError(f"--range for {f.name}: it takes one of {', '.join(f.metadata['choices'])}; "
+                          f"use --values")
+    parts = text.split(":")
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+        if len(parts) != 3:
+            raise ValueError
+    except (ValueError, IndexError):
+        raise ParamsError(f"--range for {f.name}: expected LO:HI:N (e.g. 0:0.1:30), got {text!r}") from None
+    if n < 1 or (n == 1 and lo != hi):
+        raise ParamsError(f"--range for {f.name}: N must be >= 2 (or 1 with LO = HI), got {n}")
+    raw = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+    if isinstance(f.default, int):
+        raw = np.round(raw)
+    else:
+        raw = np.round(raw, 10)
+    return [_checked(f, v.item(), "--range") for v in raw]
+
+
+def points(axes: Sequence[Axis], base: Params) -> list[Params]:
+    """The Params of every point of the grid (first axis slowest)."""
+    out = []
+    for combo in itertools.product(*(a.values for a in axes)):
+        changes = {a.name: v for a, v in zip(axes, combo)}
+        out.append(base.replace(**changes))
+    return out
+
+
+# --- one clip, memoised by what each stage read ----------------------------
+
+class _Reads:
+    """A Params stand-in that records which fields a stage reads."""
+
+    def __init__(self, params: Params):
+        self._params = params
+        self._names: set[str] = set()
+
+    def __getattr__(self, name: str):
+        self._names.add(name)
+        return getattr(self._params, name)
+
+
+class _Memo:
+    """Outputs of one pure stage, keyed by (upstream key, the values of the
+    fields that call read). A few distinct read-sets at most."""
+
+    def __init__(self):
+        self._tables: dict[tuple[str, ...], dict] = {}
+
+    def get(self, params: Params, upstream, compute: Callable[[Any], Any]):
+        for names, table in self._tables.items():
+            hit = table.get((upstream, tuple(getattr(params, n) for n in names)), _MISSING)
+            if hit is not _MISSING:
+                return hit
+        reads = _Reads(params)
+        out = compute(reads)
+        names = tuple(sorted(reads._names))
+        table = self._tables.setdefault(names, {})
+        if len(table) > 20_000:  # a long tuning session: forget, do not grow without bound
+            table.clear()
+        table[(upstream, tuple(getattr(params, n) for n in names))] = out
+        return out
+
+
+_MISSING = object()
+
+
+def fingerprint(pairing) -> bytes:
+    """Content key of a Pairing (one clip's arrays always share shapes and dtypes)."""
+    h = hashlib.blake2b(digest_size=16)
+    for f in dataclasses.fields(pairing):
+        h.update(np.ascontiguousarray(getattr(pairing, f.name)).data)
+    return h.digest()
+
+
+@dataclass
+class ClipEvaluator:
+    """One clip with truth: its verdict and sentences at any Params, without
+    parsing, memoised stage by stage (see the module docstring)."""
+
+    name: str
+    detections: pipeline.Detections
+    truth: dict
+    model: pipeline.ActionModel
+    clip_set: str = ""
+
+    def __post_init__(self):
+        self._aligned = self.model.aligned(self.detections.labels)
+        self._pairings = _Memo()
+        self._interactions = _Memo()
+        self._scores: dict[tuple, ClipScore] = {}
+        self.runs = 0  # how many times Alg. 1 actually ran
+
+    @property
+    def frames(self) -> int:
+        return self.detections.num_frames
+
+    def score(self, params: Params) -> ClipScore:
+        det = self.detections
+
+        def do_pair(p):
+            self.runs += 1
+            pairing = pair(det, p)
+            return pairing, fingerprint(pairing)
+
+        pairing, fp = self._pairings.get(params, None, do_pair)
+        interactions = self._interactions.get(params, fp, lambda p: tuple(find_interactions(det, pairing, p)))
+        key = (fp, interactions)
+        score = self._scores.get(key)
+        if score is None:
+            if len(self._scores) > 20_000:
+                self._scores.clear()
+            sentences = build_sentences(det, pairing, self._aligned, list(interactions))
+            result = Result(params, det, pairing, list(interactions), sentences, self.model)
+            score = self._scores[key] = score_clip(self.truth, result)
+        return score
+
+
+def load_clips(target: Path, model: pipeline.ActionModel | None = None) -> list[ClipEvaluator]:
+    """Every clip with truth at or below ``target`` (a clip directory or a
+    directory of clips); the clip set is the folder holding the clip."""
+    from .clip import open_clip
+    from .errors import UserError
+    target = Path(target)
+    model = model or pipeline.ActionModel.default()
+    if (target / "detections.json").exists() and (target / "truth.json").exists():
+        dirs, root = [target], target.parent
+    elif target.is_dir():
+        dirs, root = clip_dirs(target), target
+    else:
+        raise UserError(f"{target}: not a clip directory or a directory of clips")
+    if not dirs:
+        raise UserError(f"{target}: no clip directories (detections.json + truth.json) at or below it")
+    out = []
+    for d in dirs:
+        clip = open_clip(d)
+        parent = d.parent.relative_to(root) if d.parent != root else Path(root.name or ".")
+        out.append(ClipEvaluator(d.name, clip.detections, clip.truth, model, str(parent)))
+    return out
+
+
+# --- sweeps over many clips ------------------------------------------------
+
+@dataclass(frozen=True)
+class Point:
+    values: dict[str, Any]
+    correct: int
+    total: int
+    clips: dict[str, bool]
+    precision: float | None
+    recall: float | None
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    axes: tuple[Axis, ...]
+    base: Params
+    points: tuple[Point, ...]
+    clip_sets: dict[str, str]          # clip name -> clip set
+    seconds: float = 0.0
+
+    def to_json(self) -> dict:
+        """The ``--json`` shape of issue 11, nothing more."""
+        return {"params": [a.name for a in self.axes], "points": [p.to_dict() for p in self.points]}
+
+    @property
+    def base_point(self) -> Point | None:
+        base = {a.name: getattr(self.base, a.name) for a in self.axes}
+        return next((p for p in self.points if p.values == base), None)
+
+    def best(self) -> list[Point]:
+        """The points with the most clips correct, ties broken by precision then recall."""
+        if not self.points:
+            return []
+        key = lambda p: (p.correct, p.precision or 0.0, p.recall or 0.0)  # noqa: E731
+        top = max(key(p) for p in self.points)
+        return [p for p in self.points if key(p) == top]
+
+
+def _score_group(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params]) -> list[list[ClipScore]]:
+    return [[ev.score(p) for p in grid] for ev in evaluators]
+
+
+_FORKED: tuple | None = None  # what forked workers inherit: (evaluators, grid)
+
+
+def _forked_group(indices: list[int]) -> list[list[ClipScore]]:
+    evaluators, grid = _FORKED
+    return _score_group([evaluators[i] for i in indices], grid)
+
+
+def _groups(evaluators: Sequence[ClipEvaluator], n: int) -> list[list[int]]:
+    """Clip indices in ``n`` groups of about equal frames (whole clips per core
+    keep each clip's memo on one core)."""
+    groups: list[list[int]] = [[] for _ in range(n)]
+    load = [0] * n
+    for i in sorted(range(len(evaluators)), key=lambda i: -evaluators[i].frames):
+        g = load.index(min(load))
+        groups[g].append(i)
+        load[g] += evaluators[i].frames
+    return [g for g in groups if g]
+
+
+def workers() -> int:
+    try:
+        return max(1, min(2, len(os.sched_getaffinity(0))))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, min(2, os.cpu_count() or 1))
+
+
+def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
+               jobs: int | None = None) -> list[list[ClipScore]]:
+    """``scores[clip][point]``. Forks one worker per core when it pays and is
+    safe (fork with other threads running is not: then it runs here)."""
+    global _FORKED
+    jobs = workers() if jobs is None else jobs
+    work = sum(ev.frames for ev in evaluators) * len(grid)
+    if jobs < 2 or len(evaluators) < 2 or work < 20_000 or threading.active_count() > 1:
+        return _score_group(evaluators, grid)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    groups = _groups(evaluators, jobs)
+    _FORKED = (list(evaluators), list(grid))
+    try:
+        with ProcessPoolExecutor(len(groups), mp_context=multiprocessing.get_context("fork")) as pool:
+            parts = list(pool.map(_forked_group, groups))
+    finally:
+        _FORKED = None
+    out: list[list[ClipScore] | None] = [None] * len(evaluators)
+    for group, part in zip(groups, parts):
+        for i, scores in zip(group, part):
+            out[i] = scores
+    return out  # type: ignore[return-value]
+
+
+def sweep(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Params | None = None,
+          jobs: int | None = None) -> Sweep:
+    base = base or Params()
+    if not 1 <= len(axes) <= 2:
+        raise ParamsError("sweep one parameter or the grid of two")
+    if len(axes) == 2 and axes[0].name == axes[1].name:
+        raise ParamsError(f"--param {axes[0].name} given twice")
+    size = math.prod(len(a.values) for a in axes)
+    if size > MAX_GRID_POINTS:
+        raise ParamsError(f"the grid has {size} points (at most {MAX_GRID_POINTS}); "
+                          f"narrow it with --values or --range")
+    started = time.perf_counter()
+    grid = points(axes, base)
+    scores = score_grid(evaluators, grid, jobs)
+    out = []
+    for j, p in enumerate(grid):
+        column = [scores[i][j] for i in range(len(evaluators))]
+        summary = summarise(column, p)
+        out.append(Point({a.name: getattr(p, a.name) for a in axes}, summary["correct"], summary["total"],
+                         {s.name: s.correct for s in column}, summary["sentence_precision"],
+                         summary["sentence_recall"]))
+    return Sweep(tuple(axes), base, tuple(out), {ev.name: ev.clip_set for ev in evaluators},
+                 time.perf_counter() - started)
+
+
+# --- fixes and breaks ------------------------------------------------------
+
+@dataclass(frozen=True)
+class Change:
+    """A clip wrong at the base values and the values that fix it, and which
+    clips correct at the base those values break."""
+
+    clip: str
+    fixed_by: tuple[dict, ...]
+    breaks: dict[str, int]   # clip -> at how many of the fixing values it breaks
+
+
+def changes(s: Sweep) -> list[Change]:
+    base = s.base_point
+    if base is None:
+        return []
+    out = []
+    for clip, ok in base.clips.items():
+        if ok:
+            continue
+        fixing = [p for p in s.points if p.clips[clip]]
+        broken: dict[str, int] = {}
+        for p in fixing:
+            for other, was in base.clips.items():
+                if was and not p.clips[other]:
+                    broken[other] = broken.get(other, 0) + 1
+        out.append(Change(clip, tuple(p.values for p in fixing), broken))
+    return out
+
+
+# --- per-slider bands for the panel ----------------------------------------
+
+@dataclass(frozen=True)
+class Band:
+    """One parameter's values (others fixed) and, per value, the clip's verdict
+    and which of the current sentences exist; or, over a set of clips, how many
+    are correct. ``hi`` is the slider's maximum (frame counts stop early)."""
+
+    param: str
+    values: tuple
+    hi: Any
+    current: Any
+    correct: tuple[bool, ...] = ()
+    sentences: dict[str, tuple[bool, ...]] = dataclasses.field(default_factory=dict)
+    clips_correct: tuple[int, ...] = ()
+    clips_total: int = 0
+
+
+class Cancelled(Exception):
+    """A newer change made this sweep pointless."""
+
+
+def _sweepable(names: Iterable[str] | None) -> list[dataclasses.Field]:
+    fields = params_mod.fields()
+    wanted = set(names) if names is not None else None
+    return [f for f in fields if wanted is None or f.name in wanted]
+
+
+def clip_bands(ev: ClipEvaluator, params: Params, names: Iterable[str] | None = None,
+               cancelled: Callable[[], bool] = lambda: False) -> dict[str, Band]:
+    """For each parameter, its slider range with the others at ``params``:
+    where the clip's verdict is correct, and where each sentence generated at
+    ``params`` is generated."""
+    current = [" ".join(t) for t in ev.score(params).generated]
+    out = {}
+    for f in _sweepable(names):
+        values = slider_values(f, ev.frames)
+        correct, present = [], {s: [] for s in current}
+        for v in values:
+            if cancelled():
+                raise Cancelled
+            score = ev.score(params.replace(**{f.name: v}))
+            correct.append(score.correct)
+            texts = {" ".join(t) for t in score.generated}
+            for s in current:
+                present[s].append(s in texts)
+        out[f.name] = Band(f.name, values, _slider_max(f), getattr(params, f.name), tuple(correct),
+                           {s: tuple(m) for s, m in present.items()})
+    return out
+
+
+def set_bands(evaluators: Sequence[ClipEvaluator], params: Params, names: Iterable[str] | None = None,
+              cancelled: Callable[[], bool] = lambda: False) -> dict[str, Band]:
+    """For each parameter along its slider range (others at ``params``): how
+    many of the clips are correct."""
+    frames = max((ev.frames for ev in evaluators), default=None)
+    out = {}
+    for f in _sweepable(names):
+        values = slider_values(f, frames)
+        counts = []
+        for v in values:
+            p = params.replace(**{f.name: v})
+            n = 0
+            for ev in evaluators:
+                if cancelled():
+                    raise Cancelled
+                n += ev.score(p).correct
+            counts.append(n)
+        out[f.name] = Band(f.name, values, _slider_max(f), getattr(params, f.name),
+                           clips_correct=tuple(counts), clips_total=len(evaluators))
+    return out
+
+
+def _slider_max(f: dataclasses.Field):
+    return f.metadata["choices"][-1] if f.metadata["choices"] else f.metadata["max"]
+
+
+def intervals(values: Sequence, mask: Sequence[bool]) -> list[tuple[Any, Any]]:
+    """Runs of consecutive values where ``mask`` holds, as (first, last)."""
+    out, start = [], None
+    for i, m in enumerate(mask):
+        if m and start is None:
+            start = i
+        if not m and start is not None:
+            out.append((values[start], values[i - 1]))
+            start = None
+    if start is not None:
+        out.append((values[start], values[-1]))
+    return out
+
+
+def describe(runs: list[tuple[Any, Any]], hi: Any = None, last: Any = None) -> str:
+    """``0–0.015, 0.3`` style text; a run that reaches the last computed value
+    of a frame-count range extends to the slider's maximum."""
+    if not runs:
+        return "nowhere"
+    parts = []
+    for a, b in runs:
+        if hi is not None and b == last and b != hi and not isinstance(b, str):
+            b = hi
+        parts.append(_fmt(a) if a == b else f"{_fmt(a)}–{_fmt(b)}")
+    return ", ".join(parts)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+# --- output -----------------------------------------------------------------
+
+def _groups_of_points(s: Sweep) -> list[tuple[list[Point], tuple]]:
+    """Consecutive points (one-parameter sweeps) with the same outcome merged."""
+    out: list[tuple[list[Point], tuple]] = []
+    for p in s.points:
+        key = (tuple(sorted(p.clips.items())), p.precision, p.recall)
+        if out and out[-1][1] == key and len(s.axes) == 1:
+            out[-1][0].append(p)
+        else:
+            out.append(([p], key))
+    return out
+
+
+def _values_text(s: Sweep, pts: list[Point]) -> str:
+    if len(s.axes) == 1:
+        a = s.axes[0].name
+        lo, hi = pts[0].values[a], pts[-1].values[a]
+        return _fmt(lo) if lo == hi else f"{_fmt(lo)} – {_fmt(hi)}"
+    return ", ".join(f"{k}={_fmt(v)}" for k, v in pts[0].values.items())
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.0f}%"
+
+
+def _wrong_text(wrong: list[str], total: int) -> str:
+    return "-" if not wrong else "all" if len(wrong) == total > 1 else ", ".join(wrong)
+
+
+def report_lines(s: Sweep) -> list[str]:
+    names = " × ".join(a.name for a in s.axes)
+    n_clips = len(s.clip_sets)
+    lines = [f"sweep of {names}: {len(s.points)} point(s) × {n_clips} clip(s) in {s.seconds:.2f} s", ""]
+    base = s.base_point
+    base_key = None if base is None else base.values
+    width = max([len(_values_text(s, g)) for g, _ in _groups_of_points(s)] + [12])
+    lines.append(f"{'values':<{width}}  correct  precision  recall  wrong clips")
+    for pts, _ in _groups_of_points(s):
+        p = pts[0]
+        wrong = [c for c, ok in p.clips.items() if not ok]
+        mark = "  <- base" if base_key is not None and any(q.values == base_key for q in pts) else ""
+        lines.append(f"{_values_text(s, pts):<{width}}  {p.correct:>3}/{p.total:<3}  {_pct(p.precision):>9}  "
+                     f"{_pct(p.recall):>6}  {_wrong_text(wrong, p.total)}{mark}")
+    lines.append("")
+    if base is not None:
+        base_text = ", ".join(f"{k} = {_fmt(v)}" for k, v in base.values.items())
+        lines.append(f"base ({base_text}): {base.correct}/{base.total} correct")
+    best = s.best()
+    if best:
+        if len(s.axes) == 1:
+            a = s.axes[0].name
+            best_values = describe(intervals([p.values[a] for p in s.points], [p in best for p in s.points]))
+            lines.append(f"best: {a} = {best_values}: {best[0].correct}/{best[0].total} correct, "
+                         f"precision {_pct(best[0].precision)}, recall {_pct(best[0].recall)}")
+        else:
+            shown = "; ".join(_values_text(s, [p]) for p in best[:8])
+            more = f" (and {len(best) - 8} more)" if len(best) > 8 else ""
+            lines.append(f"best ({best[0].correct}/{best[0].total} correct): {shown}{more}")
+    for c in changes(s):
+        if not c.fixed_by:
+            lines.append(f"{c.clip}: wrong at the base and at every value swept")
+            continue
+        if len(s.axes) == 1:
+            a = s.axes[0].name
+            fixed = describe(intervals([p.values[a] for p in s.points],
+                                       [p.values in c.fixed_by for p in s.points]))
+            where = f"{a} = {fixed}"
+        else:
+            where = f"{len(c.fixed_by)} of {len(s.points)} points"
+        broken = (", ".join(f"{k} ({n} of {len(c.fixed_by)})" if n < len(c.fixed_by) else k
+                            for k, n in c.breaks.items()) or "nothing")
+        lines.append(f"{c.clip}: fixed by {where}; those values break {broken}")
+    return lines
+
+
+def markdown(s: Sweep) -> str:
+    names = [a.name for a in s.axes]
+    rows = [f"# collabviz sweep: {' × '.join(names)}", "", "```", *report_lines(s), "```", "",
+            "| " + " | ".join(names) + " | correct | precision | recall | wrong clips |",
+            "|" + "---|" * (len(names) + 4)]
+    for p in s.points:
+        wrong = ", ".join(c for c, ok in p.clips.items() if not ok) or "—"
+        rows.append("| " + " | ".join(_fmt(p.values[n]) for n in names)
+                    + f" | {p.correct}/{p.total} | {_pct(p.precision)} | {_pct(p.recall)} | {wrong} |")
+    return "\n".join(rows) + "\n"
+
+
+# --- the plot (OpenCV: no plotting dependency) ------------------------------
+
+COLOURS_BGR = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148),
+               (75, 86, 140), (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23)]
+
+
+def plot_series(s: Sweep) -> tuple[str, list[tuple[str, list[float], list[float]]], list[str] | None]:
+    """What the plot draws: x axis name, one (label, xs, clips correct) line per
+    clip set (and all clips, when there are several sets; for a grid, per
+    value of the second parameter), and tick labels for a choice parameter."""
+    a = s.axes[0]
+    categorical = any(isinstance(v, str) for v in a.values)
+    xpos = {v: float(i) if categorical else float(v) for i, v in enumerate(a.values)}
+    sets = sorted(set(s.clip_sets.values()))
+    series = []
+    if len(s.axes) == 1:
+        for name in sets + (["all clips"] if len(sets) > 1 else []):
+            members = [c for c, cs in s.clip_sets.items() if name == "all clips" or cs == name]
+            ys = [float(sum(p.clips[c] for c in members)) for p in s.points]
+            series.append((f"{name} ({len(members)} clips)", [xpos[p.values[a.name]] for p in s.points], ys))
+    else:
+        b = s.axes[1]
+        for v in b.values:
+            pts = [p for p in s.points if p.values[b.name] == v]
+            series.append((f"{b.name} = {_fmt(v)}", [xpos[p.values[a.name]] for p in pts],
+                           [float(p.correct) for p in pts]))
+    return a.name, series, ([str(v) for v in a.values] if categorical else None)
+
+
+def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
+    """Clips correct against the swept value, axes labelled, one line per clip set."""
+    import cv2
+    from pipeline.atomic import atomic_path
+    xname, series, ticks = plot_series(s)
+    W, H = size
+    left, right, top, bottom = 80, 250, 50, 70
+    img = np.full((H, W, 3), 255, np.uint8)
+    xs = [x for _, sx, _ in series for x in sx]
+    x0, x1 = min(xs), max(xs)
+    if x1 == x0:
+        x0, x1 = x0 - 0.5, x1 + 0.5
+    total = max(len(s.clip_sets), 1)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+
+    def px(x: float, y: float) -> tuple[int, int]:
+        return (int(round(left + (x - x0) / (x1 - x0) * (W - left - right))),
+                int(round(H - bottom - y / total * (H - top - bottom))))
+
+    for yv in range(0, total + 1, max(1, total // 6)):
+        p, q = px(x0, yv), px(x1, yv)
+        cv2.line(img, p, q, (228, 228, 228), 1, cv2.LINE_AA)
+        cv2.putText(img, str(yv), (left - 30, p[1] + 5), font, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
+    tick_values = list(range(len(ticks))) if ticks else list(np.linspace(x0, x1, 6))
+    for i, xv in enumerate(tick_values):
+        p = px(xv, 0)
+        cv2.line(img, p, (p[0], p[1] + 5), (60, 60, 60), 1)
+        text = ticks[i] if ticks else f"{xv:g}" if abs(xv) >= 1e-9 else "0"
+        cv2.putText(img, text, (p[0] - 14, p[1] + 22), font, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
+    cv2.line(img, px(x0, 0), px(x1, 0), (0, 0, 0), 1)
+    cv2.line(img, px(x0, 0), px(x0, total), (0, 0, 0), 1)
+    base = getattr(s.base, xname)
+    if not isinstance(base, str) or ticks:
+        bx = px(ticks.index(base) if ticks else base, 0)[0]
+        cv2.line(img, (bx, top), (bx, H - bottom), (150, 150, 150), 1, cv2.LINE_AA)
+        cv2.putText(img, "base", (bx + 4, top + 14), font, 0.4, (120, 120, 120), 1, cv2.LINE_AA)
+    cv2.putText(img, xname, (left + (W - left - right) // 2 - 5 * len(xname), H - 20), font, 0.55,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    label = np.full((24, 160, 3), 255, np.uint8)
+    cv2.putText(label, "clips correct", (4, 17), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
+    rotated = cv2.rotate(label, cv2.ROTATE_90_COUNTERCLOCKWISE)
+    y = top + (H - top - bottom) // 2 - 80
+    img[y:y + 160, 8:32] = rotated
+    cv2.putText(img, f"collabviz sweep: {' x '.join(a.name for a in s.axes)}", (left, 30), font, 0.6,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    for k, (name, sx, sy) in enumerate(series):
+        colour = COLOURS_BGR[k % len(COLOURS_BGR)]
+        pts = np.array([px(x, y) for x, y in zip(sx, sy)], np.int32)
+        cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
+        for p in pts:
+            cv2.circle(img, tuple(int(c) for c in p), 3, colour, -1, cv2.LINE_AA)
+        ly = top + 10 + 22 * k
+        cv2.line(img, (W - right + 15, ly), (W - right + 40, ly), colour, 2, cv2.LINE_AA)
+        cv2.putText(img, name[:28], (W - right + 46, ly + 5), font, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        ok, data = cv2.imencode(".png", img)
+        if not ok:
+            raise OSError(f"{path}: could not encode the plot")
+        Path(tmp).write_bytes(data.tobytes())
+    return path
+
+
+# --- the command ------------------------------------------------------------
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("sweep", help="sweep one parameter (or the grid of two) over every clip with truth")
+    p.add_argument("target", metavar="DIR|CLIP", help="a clip directory with truth.json, or a directory of them")
+    p.add_argument("--param", dest="axes", action=_NewAxis, metavar="NAME", default=[],
+                   help="a parameter to sweep (pipeline.Params; twice for a grid)")
+    p.add_argument("--values", action=_AxisOption, metavar="V1,V2,...",
+                   help="the values of the preceding --param")
+    p.add_argument("--range", action=_AxisOption, metavar="LO:HI:N",
+                   help="N evenly spaced values of the preceding --param (default: its slider's range)")
+    p.add_argument("--params", metavar="P.toml", help="the fixed parameters (default: the defaults)")
+    p.add_argument("--json", action="store_true", help="print the sweep as JSON")
+    p.add_argument("--out", metavar="DIR", help="write sweep.json, sweep.md and sweep.png here")
+    params_mod.add_arguments(p, title="fixed pipeline parameters (override --params)")
+    p.set_defaults(handler=cmd_sweep)
+
+
+class _NewAxis(argparse.Action):
+    """``--param NAME``: start a new axis; ``--values``/``--range`` after it belong to it."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        setattr(namespace, self.dest, [*(getattr(namespace, self.dest) or []), {"name": value}])
+
+
+class _AxisOption(argparse.Action):
+    def __call__(self, parser, namespace, value, option_string=None):
+        axes = getattr(namespace, "axes", None) or []
+        if not axes:
+            parser.error(f"{option_string} must follow a --param NAME")
+        key = option_string.lstrip("-")
+        if key in axes[-1]:
+            parser.error(f"--param {axes[-1]['name']}: {option_string} given twice")
+        axes[-1][key] = value
+
+
+def cmd_sweep(args) -> int:
+    from pipeline.atomic import write_text_atomic
+    from .errors import UserError
+    if not args.axes:
+        raise UserError("sweep: give at least one --param NAME")
+    if len(args.axes) > 2:
+        raise UserError("sweep: at most two --param (one parameter, or the grid of two)")
+    base = params_mod.from_arguments(args)
+    target = Path(args.target)
+    if not target.exists():
+        raise UserError(f"{target}: no such file or directory")
+    for spec in args.axes:  # names first: a typo fails before any clip loads
+        field(spec["name"])
+    evaluators = load_clips(target)
+    frames = max(ev.frames for ev in evaluators)
+    axes = [axis(spec["name"], spec.get("values"), spec.get("range"), frames) for spec in args.axes]
+    result = sweep(evaluators, axes, base)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        print("\n".join(report_lines(result)))
+    if args.out:
+        out = Path(args.out)
+        write_text_atomic(out / "sweep.json", json.dumps(result.to_json(), indent=1) + "\n")
+        write_text_atomic(out / "sweep.md", markdown(result))
+        plot_png(result, out / "sweep.png")
+        if not args.json:
+            print(f"wrote {out / 'sweep.png'}, {out / 'sweep.json'} and {out / 'sweep.md'}")
+    return 0
