@@ -79,6 +79,8 @@ class Panel:
 
         for handle in [self.clip, *self.controls.values()]:
             handle.on_update(lambda _event: self.changed())
+        from .bands import add_bands  # per-slider bands, computed in their own process
+        self.bands = add_bands(gui, self.controls, self.clip, session)
         export.on_click(lambda _e: self._report(lambda: f"exported `{session.export()}`"))
         save.on_click(lambda _e: self._report(lambda: f"saved `{session.save_params()}`"))
         reset.on_click(lambda _e: self.reset())

@@ -76,6 +76,8 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     log_distances(rec, result)
     log_sentences(rec, result)
     log_run(rec, result, truth)
+    from .bands import log_known_bands  # the clip's sweep, when its bands are known
+    log_known_bands(rec, result)
 
 
 # --- detections -------------------------------------------------------------
@@ -313,6 +315,8 @@ def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
     texts = ([rrb.TextDocumentView(origin="run/verdict", name="verdict")] if truth else []) + \
         [rrb.TextDocumentView(origin=f"sentences/{i}/summary", name=f"[{i}] commands") for i in range(1, n + 1)] + \
         [rrb.TextDocumentView(origin="run/params", name="parameters")]
+    from .bands import sweep_views
+    texts += sweep_views()
     right = [rrb.StateTimelineView(origin="sentences/lanes", name="sentences")]
     if trees:
         right.append(rrb.Tabs(*trees, name="trees"))

@@ -203,12 +203,12 @@ def fingerprint(pairing) -> bytes:
 
 @dataclass
 class ClipEvaluator:
-    """One clip with truth: its verdict and sentences at any Params, without
-    parsing, memoised stage by stage (see the module docstring)."""
+    """One clip: its sentences, and its verdict when it has truth, at any
+    Params, without parsing, memoised stage by stage (see the module docstring)."""
 
     name: str
     detections: pipeline.Detections
-    truth: dict
+    truth: dict | None
     model: pipeline.ActionModel
     clip_set: str = ""
 
@@ -240,7 +240,8 @@ class ClipEvaluator:
                 self._scores.clear()
             sentences = build_sentences(det, pairing, self._aligned, list(interactions))
             result = Result(params, det, pairing, list(interactions), sentences, self.model)
-            score = self._scores[key] = score_clip(self.truth, result)
+            truth = self.truth if self.truth is not None else {"clip": self.name, "expected": []}
+            score = self._scores[key] = score_clip(truth, result)
         return score
 
 
@@ -465,7 +466,8 @@ def clip_bands(ev: ClipEvaluator, params: Params, names: Iterable[str] | None = 
             texts = {" ".join(t) for t in score.generated}
             for s in current:
                 present[s].append(s in texts)
-        out[f.name] = Band(f.name, values, _slider_max(f), getattr(params, f.name), tuple(correct),
+        out[f.name] = Band(f.name, values, _slider_max(f), getattr(params, f.name),
+                           tuple(correct) if ev.truth is not None else (),
                            {s: tuple(m) for s, m in present.items()})
     return out
 

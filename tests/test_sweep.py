@@ -1,0 +1,233 @@
+"""collabviz sweep and the panel's bands: real clips, real processes, a real browser."""
+
+import json
+import random
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pipeline
+from pipeline import Params
+from collabviz import sweep as S
+from collabviz.bands import BandWorker, band_html, log_bands, log_known_bands
+from collabviz.cli import main
+
+from conftest import ROOT
+
+CLIPS = ROOT / "sample_clips"
+L = "l-not-touching-the-bowl"
+
+
+@pytest.fixture(scope="module")
+def evaluators():
+    return S.load_clips(CLIPS)
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_defaults_give_ten_of_twelve_and_zero_fixes_l(capsys):
+    code, out, _ = run_cli(capsys, "sweep", str(CLIPS), "--param", "tool_object_threshold",
+                           "--values", "0,0.02,0.1", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["params"] == ["tool_object_threshold"]
+    assert [set(p) for p in doc["points"]] == [{"values", "correct", "total", "clips", "precision", "recall"}] * 3
+    by_value = {p["values"]["tool_object_threshold"]: p for p in doc["points"]}
+    assert by_value[0.02]["correct"] == 10 and by_value[0.02]["total"] == 12
+    assert not by_value[0.02]["clips"][L] and by_value[0.0]["clips"][L]
+    assert by_value[0.0]["correct"] == 11
+    assert by_value[0.1]["correct"] < 10 and not by_value[0.1]["clips"]["i-handover-bowl-while-stirring"]
+    assert 0 < by_value[0.02]["precision"] < by_value[0.0]["precision"] <= 1
+
+
+def test_text_report_names_the_base_the_best_and_what_fixes_and_breaks(capsys):
+    code, out, _ = run_cli(capsys, "sweep", str(CLIPS), "--param", "tool_object_threshold")
+    assert code == 0
+    assert "base (tool_object_threshold = 0.02): 10/12 correct" in out
+    assert "best: tool_object_threshold = 0: 11/12 correct" in out
+    assert f"{L}: fixed by tool_object_threshold = 0; those values break nothing" in out
+    code, out, _ = run_cli(capsys, "sweep", str(CLIPS), "--param", "k1", "--values", "5,35")
+    assert f"{L}: fixed by k1 = 35; those values break " in out  # K1 = 35 fixes (l) but breaks others
+    assert "break nothing" not in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--param", "nope"], "--param nope: unknown parameter"),
+    (["--param", "k1", "--range", "0:5:3"], "--range for k1: k1: must be >= 1, got 0"),
+    (["--param", "k1", "--values", "3,x"], "--values for k1: k1: expected an integer"),
+    (["--param", "distance", "--range", "0:1:2"], "--range for distance: it takes one of gap, centre"),
+    (["--param", "k1", "--range", "1:5"], "expected LO:HI:N"),
+    (["--param", "q1", "--param", "q1"], "--param q1 given twice"),
+    (["--param", "k1", "--param", "k2", "--param", "q1"], "at most two --param"),
+    (["--param", "tool_object_threshold", "--values", "0.7"], "must be <= 0.5"),
+])
+def test_bad_names_and_values_are_one_line_and_exit_2(capsys, argv, message):
+    code, out, err = run_cli(capsys, "sweep", str(CLIPS), *argv)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and message in err and "Traceback" not in err
+
+
+def test_not_a_clip_set_is_exit_2(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "sweep", str(tmp_path), "--param", "k1")
+    assert code == 2 and "no clip directories" in err
+
+
+def test_memoised_scores_equal_fresh_runs(evaluators):
+    """The stage memo keyed by the fields each call read must never return a
+    stale result: random parameter walks against a fresh pipeline.run."""
+    rng = random.Random(7)
+    fields = [f for f in pipeline.params.fields() if f.name != "grammar"]
+    for ev in evaluators[::3]:
+        params = Params()
+        for _ in range(40):
+            f = rng.choice(fields)
+            params = params.replace(**{f.name: rng.choice(S.slider_values(f, ev.frames))})
+            fresh = [list(s.tokens) for s in pipeline.run(ev.detections, params).sentences]
+            assert ev.score(params).generated == fresh, (ev.name, params)
+
+
+def test_a_stage_reruns_only_when_a_field_it_read_changes(evaluators):
+    ev = S.ClipEvaluator(L, evaluators[-1].detections, evaluators[-1].truth, evaluators[-1].model)
+    for q1 in range(1, 60):
+        ev.score(Params(q1=q1))
+    for grammar in ("auto", "collab"):
+        ev.score(Params(grammar=grammar))
+    assert ev.runs == 1                          # Alg. 1 reads neither q1 nor grammar
+    for k1 in (3, 4, 5):
+        ev.score(Params(k1=k1))
+    assert ev.runs == 3
+
+
+def test_grid_of_two_and_the_files_it_writes(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, "sweep", str(CLIPS), "--param", "k1", "--range", "1:41:5",
+                           "--param", "distance", "--out", str(tmp_path))
+    assert code == 0 and "wrote" in out
+    doc = json.loads((tmp_path / "sweep.json").read_text())
+    assert doc["params"] == ["k1", "distance"] and len(doc["points"]) == 10
+    assert {p["values"]["distance"] for p in doc["points"]} == {"gap", "centre"}
+    import cv2
+    img = cv2.imread(str(tmp_path / "sweep.png"))
+    assert img is not None and img.shape[1] > 600
+    assert (img != 255).any(axis=2).sum() > 5000            # axes, labels and lines were drawn
+    assert "| k1 | distance | correct |" in (tmp_path / "sweep.md").read_text()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_plot_has_one_line_per_clip_set(tmp_path, evaluators):
+    sets = [S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model, "set-a" if i % 2 else "set-b")
+            for i, ev in enumerate(evaluators)]
+    s = S.sweep(sets, [S.axis("q1", "5,10,40")], jobs=1)
+    xname, series, ticks = S.plot_series(s)
+    assert xname == "q1" and ticks is None
+    assert [name for name, _, _ in series] == ["set-a (6 clips)", "set-b (6 clips)", "all clips (12 clips)"]
+    assert series[2][2] == [float(p.correct) for p in s.points]
+    assert S.plot_png(s, tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_both_cores_give_the_same_sweep(evaluators):
+    axis = S.axis("tool_object_threshold", range_="0:0.145:30")
+    fresh = [S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model) for ev in evaluators]
+    one = S.sweep(fresh, [axis], jobs=1)
+    two = S.sweep([S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model) for ev in evaluators],
+                  [axis], jobs=2)
+    assert one.to_json() == two.to_json()
+
+
+def test_bands_of_clip_l(evaluators):
+    ev = next(e for e in evaluators if e.name == L)
+    bands = S.clip_bands(ev, Params())
+    assert set(bands) == {f.name for f in pipeline.params.fields()}
+    tool = bands["tool_object_threshold"]
+    assert S.intervals(tool.values, tool.correct) == [(0.0, 0.0)]
+    assert S.intervals(tool.values, tool.sentences["LH_P1 bowl Pour pot"]) == [(0.005, 0.5)]
+    assert all(tool.sentences["RH_P1 spoon Stir pot"])
+    k1 = bands["k1"]
+    assert k1.values[-1] == ev.frames + 1 and k1.hi == 300         # frame counts stop at the clip's length
+    assert S.describe(S.intervals(k1.values, [False] * (len(k1.values) - 1) + [True]), k1.hi, k1.values[-1]) \
+        == f"{ev.frames + 1}–300"
+    assert bands["grammar"].values == ("auto", "collab")
+    html = band_html(pipeline.params.fields()[1], tool, {"RH_P1 spoon Stir pot": 1, "LH_P1 bowl Pour pot": 2})
+    assert 'data-correct="0"' in html and 'data-s2="0.005–0.5"' in html
+
+
+def test_set_bands_count_clips_correct(evaluators):
+    bands = S.set_bands(evaluators, Params(), ["tool_object_threshold"])
+    band = bands["tool_object_threshold"]
+    counts = dict(zip(band.values, band.clips_correct))
+    assert counts[0.0] == 11 and counts[0.02] == 10 and band.clips_total == 12
+
+
+def test_cancelled_sweep_stops():
+    ev = S.load_clips(CLIPS / L)[0]
+    calls = iter(range(1000))
+    with pytest.raises(S.Cancelled):
+        S.clip_bands(ev, Params(), cancelled=lambda: next(calls) > 5)
+
+
+def test_band_worker_process_newest_request_wins():
+    got = []
+    worker = BandWorker(got.append)
+    try:
+        worker.request(CLIPS / "c-hold-pot-for-stir", Params())
+        last = worker.request(CLIPS / L, Params(k1=7))
+        deadline = time.monotonic() + 60
+        while not (got and got[-1].done) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert got and got[-1].done and got[-1].generation == last
+        assert all(m.generation == last and m.clip.endswith(L) for m in got)
+        assert got[-1].params["k1"] == 7 and len(got[-1].bands) == len(pipeline.params.fields())
+    finally:
+        worker.close()
+    assert worker._proc.poll() is not None
+
+
+def test_recording_gets_the_sweep_once_its_bands_are_known(tmp_path, evaluators):
+    from rerun.chunk import RrdReader
+    from collabviz import bands as B
+    from collabviz.recording import write_rrd
+    ev = next(e for e in evaluators if e.name == L)
+    params = Params(k1=6)
+    result = pipeline.run(ev.detections, params)
+    before = write_rrd(result, tmp_path / "before.rrd")
+    assert "/sweep/" not in RrdReader(str(before)).store().summary()
+    bands = S.clip_bands(ev, params)
+    B._KNOWN[(ev.detections.clip.name, params)] = B.Ready(1, "clip", str(CLIPS / L), params.to_dict(), bands, 0.1)
+    after = write_rrd(result, tmp_path / "after.rrd")
+    summary = RrdReader(str(after)).store().summary()
+    assert "/sweep/tool_object_threshold" in summary and "/sweep/summary" in summary
+
+
+def _tensor(chunk, column: str) -> list[float]:
+    """The numbers of a tensor column (a BarChart's values or abscissa)."""
+    buffer = chunk.to_record_batch().column(column).flatten().field("buffer")
+    for i in range(buffer.type.num_fields):
+        values = buffer.field(i).flatten() if buffer.type.field(i).type.num_fields else []
+        if len(values):
+            return values.to_pylist()
+    return []
+
+
+def test_log_bands_bar_chart_x_is_the_value(tmp_path, evaluators):
+    import rerun as rr
+    from rerun.chunk import RrdReader
+    ev = next(e for e in evaluators if e.name == L)
+    bands = S.clip_bands(ev, Params(), ["tool_object_threshold", "distance"])
+    rec = rr.RecordingStream("collabviz-test", recording_id="t")
+    path = tmp_path / "s.rrd"
+    rec.save(str(path))
+    log_bands(rec, bands)
+    rec.flush()
+    rec.disconnect()
+    chunks = {c.entity_path: c for c in RrdReader(str(path)).store().stream().to_chunks()}
+    tool = chunks["/sweep/tool_object_threshold"]
+    x, y = _tensor(tool, "BarChart:abscissa"), _tensor(tool, "BarChart:values")
+    assert x[:3] == pytest.approx([0.0, 0.005, 0.01]) and len(x) == 101
+    assert y[:3] == [1.0, 0.0, 0.0] and sum(y) == 1                   # correct only at 0
+    assert _tensor(chunks["/sweep/distance"], "BarChart:abscissa") == [0.0, 1.0]   # choices by index
