@@ -19,6 +19,7 @@ or later from the worker, sent into the same recording of the live viewer.
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import os
 import threading
@@ -75,10 +76,6 @@ def _serve(requests, results) -> None:
     waiting in the pipe means a newer change: it cancels the sweep in progress."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the panel's to handle; EOF ends us
-    try:
-        os.nice(10)  # the panel's own re-run comes first
-    except OSError:
-        pass
     import pipeline
     model = pipeline.ActionModel.default()
     cache: dict = {}
@@ -142,7 +139,8 @@ class BandWorker:
         res_r, res_w = os.pipe()
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
-        code = "import sys; from collabviz.bands import _child_main; _child_main(int(sys.argv[1]), int(sys.argv[2]))"
+        code = ("import os, sys; os.nice(10); from collabviz.bands import _child_main; "  # niced before its imports
+                "_child_main(int(sys.argv[1]), int(sys.argv[2]))")
         try:
             self._proc = subprocess.Popen([sys.executable, "-c", code, str(req_r), str(res_w)],
                                           pass_fds=(req_r, res_w), env=env, stdin=subprocess.DEVNULL)
@@ -266,7 +264,17 @@ def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | No
     return (f'<div data-band="{f.name}" data-stale="{int(stale)}" {data} '
             f'style="font-size:11px;line-height:1.25;margin:-6px 0 8px 0;{fade}">'
             f'<div style="position:relative">{"".join(rows)}{_marker(band, f)}</div>'
-            f'<div style="color:#555">{html.escape(" · ".join(text))}</div></div>')
+            f'<div style="display:flex;color:#555;gap:4px"><span style="color:#999">{_end(f, 0)}</span>'
+            f'<span style="flex-grow:1;text-align:center">{html.escape(" · ".join(text))}</span>'
+            f'<span style="color:#999">{_end(f, 1)}</span></div></div>')
+
+
+def _end(f, side: int) -> str:
+    """The slider's min or max, so the band reads as its own little axis."""
+    meta = f.metadata
+    if meta["choices"]:
+        return ""
+    return params_mod_fmt(meta["max"] if side else meta["min"])
 
 
 def params_mod_fmt(v: Any) -> str:
@@ -356,7 +364,7 @@ class BandsPanel:
         for name, handle in self.html.items():
             band, stale = clip_bands_.get(name), False
             if band is None and name in self.shown:  # not recomputed yet: the old band, dimmed
-                band, stale = self.shown[name], True
+                band, stale = dataclasses.replace(self.shown[name], sentences={}), True  # old numbering
             self.shown[name] = band
             handle.content = band_html(self.fields[name], band, self.numbers, set_.get(name), stale=stale)
 

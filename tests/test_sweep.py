@@ -231,3 +231,47 @@ def test_log_bands_bar_chart_x_is_the_value(tmp_path, evaluators):
     assert x[:3] == pytest.approx([0.0, 0.005, 0.01]) and len(x) == 101
     assert y[:3] == [1.0, 0.0, 0.0] and sum(y) == 1                   # correct only at 0
     assert _tensor(chunks["/sweep/distance"], "BarChart:abscissa") == [0.0, 1.0]   # choices by index
+
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+def test_browser_shows_bands_that_change_with_the_clip():
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    from collabviz.tune import serve
+    from collabviz.viewer import free_port
+    port = free_port()
+    server, panel, session, _ = serve(CLIPS / L, port=port, open_browser=False, with_viewer=False)
+    try:
+        session.wait_idle(30)
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page(viewport={"width": 1300, "height": 1400})
+            page.goto(f"http://127.0.0.1:{port}")
+            band = page.locator('[data-band="tool_object_threshold"][data-stale="0"]')
+            band.wait_for(timeout=90_000)
+            assert band.get_attribute("data-correct") == "0"          # (l): only at 0
+            assert band.get_attribute("data-s2") == "0.005–0.5"       # the phantom Pour, everywhere else
+            assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
+            k1 = page.locator('[data-band="k1"][data-stale="0"]')
+            k1.wait_for(timeout=90_000)
+            before = k1.get_attribute("data-correct")
+            page.get_by_role("combobox", name="clip").click()            # the clip picker, as a user would
+            page.get_by_role("option", name="c-hold-pot-for-stir").click()
+            page.wait_for_function(
+                """old => { const e = document.querySelector('[data-band="k1"][data-stale="0"]');
+                            return e && e.dataset.correct !== old && !e.dataset.s2; }""",
+                arg=before, timeout=90_000)
+            after = page.locator('[data-band="k1"]').get_attribute("data-correct")
+            assert after != before and after.startswith("1–")
+            (ROOT / "test-artifacts").mkdir(exist_ok=True)
+            page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
+            browser.close()
+    finally:
+        panel.bands.close()
+        session.close()
+        server.stop()
