@@ -321,6 +321,12 @@ class BandsPanel:
                 self.html[name] = gui.add_html(band_html(self.fields[name], None, {}, note="…"),
                                                order=h.order + 0.5)
         self.worker = BandWorker(self._ready)
+        session_close = session.close
+
+        def close_both() -> None:  # the bands live as long as the session that tune.py closes
+            self.close()
+            session_close()
+        session.close = close_both
         for h in [clip_handle, self.all_clips, *controls.values()]:
             h.on_update(lambda _event: self.changed())
         self.changed()

@@ -272,6 +272,35 @@ def test_browser_shows_bands_that_change_with_the_clip():
             page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
             browser.close()
     finally:
-        panel.bands.close()
-        session.close()
+        session.close()                                   # closes the bands' process too
         server.stop()
+    assert panel.bands.worker._proc.poll() is not None
+
+
+def test_bands_computed_after_the_run_go_into_its_recording_in_the_live_viewer(evaluators):
+    """The panel's path: the run's recording is registered by log_result, the
+    bands arrive later and are sent into that recording (same recording id)."""
+    from collabviz import bands as B
+    from collabviz.clip import open_clip
+    from collabviz.recording import log_result, new_recording
+    from collabviz.viewer import RerunWebViewer
+    params = Params(k2=9)
+    with RerunWebViewer() as viewer:
+        class Session:
+            grpc_url = viewer.grpc_url
+            clip_paths = {L: CLIPS / L}
+
+            def clip(self, name):
+                return open_clip(self.clip_paths[name])
+        result = pipeline.run(Session().clip(L).detections, params)
+        rec = new_recording("bands test")
+        rec.connect_grpc(viewer.grpc_url)
+        log_result(rec, result)
+        rec.flush(timeout_sec=10)
+        rec.disconnect()
+        key = (result.detections.clip.name, params)
+        assert B._RECORDINGS[key] == rec.get_recording_id() and key not in B._KNOWN
+        ev = next(e for e in evaluators if e.name == L)
+        ready = B.Ready(3, "clip", str(CLIPS / L), params.to_dict(), S.clip_bands(ev, params, ["k2"]), 0.1)
+        B._send_to_viewer(Session(), ready)
+        assert B._KNOWN[key] is ready
