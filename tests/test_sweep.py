@@ -152,7 +152,8 @@ def test_bands_of_clip_l(evaluators):
     assert k1.values[-1] == ev.frames + 1 and k1.hi == 300         # frame counts stop at the clip's length
     assert S.describe(S.intervals(k1.values, [False] * (len(k1.values) - 1) + [True]), k1.hi, k1.values[-1]) \
         == f"{ev.frames + 1}–300"
-    assert bands["grammar"].values == ("auto", "collab")
+    grammar = next(f for f in pipeline.params.fields() if f.name == "grammar")
+    assert bands["grammar"].values == grammar.metadata["choices"]          # every choice, from Params
     html = band_html(pipeline.params.fields()[1], tool, {"RH_P1 spoon Stir pot": 1, "LH_P1 bowl Pour pot": 2})
     assert 'data-correct="0"' in html and 'data-s2="0.005–0.5"' in html
 
