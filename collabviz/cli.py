@@ -92,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time every stage on synthetic clips")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
+    p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
+                   "(about a minute)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -101,10 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, language_cli, sweep, tune
+    from . import batch, detect_cli, evaluate, language_cli, sweep, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands, sweep.add_commands]
+            detect_cli.add_commands, batch.add_commands, sweep.add_commands]
 
 
 def cmd_run(args) -> int:
@@ -149,7 +151,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch)
 
 
 if __name__ == "__main__":
