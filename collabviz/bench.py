@@ -162,12 +162,13 @@ def perception_cases(quick: bool) -> list[dict]:
     return cases
 
 
-def sweep_cases() -> list[dict]:
+def sweep_cases(quick: bool = False) -> list[dict]:
     """``collabviz sweep``: 30 values of one parameter over the 12 sample clips
     (clips split over both cores); the panel's bands: every slider of one
     100-frame clip (one core). Cold memos each time: nothing carried over."""
     from pathlib import Path
     from pipeline import Params
+    import os
     from .sweep import ClipEvaluator, axis, clip_bands, load_clips, sweep
     root = Path(__file__).resolve().parent.parent / "sample_clips"
     if not root.exists():
@@ -177,12 +178,14 @@ def sweep_cases() -> list[dict]:
     def fresh():
         return [ClipEvaluator(c.name, c.detections, c.truth, c.model) for c in clips]
     values = axis("tool_object_threshold", range_="0:0.145:30")
-    t = best_of(lambda: sweep(fresh(), [values]), 3)
-    one = best_of(lambda: sweep(fresh(), [values], jobs=1), 3)
+    repeat = 1 if quick else 3
+    t = best_of(lambda: sweep(fresh(), [values]), repeat)
+    one = best_of(lambda: sweep(fresh(), [values], jobs=1), repeat)
     clip = next(c for c in clips if c.name == "l-not-touching-the-bowl")
-    bands = best_of(lambda: clip_bands(fresh()[clips.index(clip)], Params()), 3)
+    bands = best_of(lambda: clip_bands(fresh()[clips.index(clip)], Params()), repeat)
     return [{"name": "sweep", "frames": 100, "clips": len(clips), "values": 30, "fast_s": t,
-             "one_core_s": one, "target_s": 1.0, "meets_target": t <= 1.0},
+             "one_core_s": one, "target_s": 1.0, "meets_target": t <= 1.0,
+             "load_average": round(os.getloadavg()[0], 1)},
             {"name": "bands", "frames": clip.frames, "fast_s": bands, "target_s": 1.0,
              "meets_target": bands <= 1.0}]
 
@@ -249,7 +252,7 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
 
 
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False) -> int:
-    cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick) + sweep_cases()
+    cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick) + sweep_cases(quick)
              + ([] if quick else tune_cases()) + perception_cases(quick) + (batch_cases() if batch else []))
     if as_json:
         print(json.dumps({"cases": cases}))
