@@ -13,8 +13,9 @@ sends a request, and the newest request cancels the sweep in progress.
 In the recording: one bar chart per parameter, ``sweep/<param>``, x = the
 parameter's value, 1 where the clip is correct (``sweep_all/<param>``: clips
 correct), and ``sweep/summary``. A run's recording gets them when its bands
-are already known (``log_known_bands``, called by ``recording.log_result``),
-or later from the worker, sent into the same recording of the live viewer.
+are already known (``log_known_bands``, called by ``recording.log_result``:
+``run --rrd``, exports); the live viewer gets them when they arrive, logged
+into the session's recording of the clip.
 """
 
 from __future__ import annotations
@@ -362,6 +363,8 @@ class BandsPanel:
                 _send_to_viewer(self.session, msg)
         else:
             self.latest_set = msg
+            if msg.done and self.latest is not None and self.latest.generation == msg.generation:
+                _send_to_viewer(self.session, self.latest, msg)
             note = f"; all {next(iter(msg.bands.values())).clips_total} clips: " + (
                 f"{msg.seconds:.2f} s" if msg.done else f"computing… ({left} slider(s) to go)")
             self.legend.content = legend_markdown(list(self.numbers), self.latest, note)
@@ -404,7 +407,6 @@ def add_bands(gui, controls: dict, clip_handle, session) -> BandsPanel:
 # --- in the recording --------------------------------------------------------
 
 _KNOWN: dict[tuple, Ready] = {}        # (clip name, Params) -> its bands, newest few
-_RECORDINGS: dict[tuple, str] = {}     # (clip name, Params) -> recording id of its run
 _LOCK = threading.Lock()
 
 
@@ -446,42 +448,26 @@ def log_bands(rec, bands: dict[str, Band], set_bands_: dict[str, Band] | None = 
 
 
 def log_known_bands(rec, result) -> None:
-    """For ``recording.log_result``: log this run's sweep if its bands are
-    known already, and remember the recording so bands computed later reach it."""
-    key = _key(result.detections.clip.name, result.params)
+    """For ``recording.log_result`` (``run --rrd``, the panel's export): the
+    run's sweep, if the panel has computed its bands already."""
     with _LOCK:
-        _RECORDINGS[key] = rec.get_recording_id()
-        while len(_RECORDINGS) > 64:
-            _RECORDINGS.pop(next(iter(_RECORDINGS)))
-        known = _KNOWN.get(key)
+        known = _KNOWN.get(_key(result.detections.clip.name, result.params))
     if known is not None:
         log_bands(rec, known.bands)
 
 
-def _send_to_viewer(session, msg: Ready) -> None:
-    """Remember ``msg``'s bands, and send them into the live viewer's recording
-    of the same clip and parameters, if that run has been recorded."""
-    try:
-        clip = session.clip(_clip_name(session, msg.clip))
-        key = _key(clip.detections.clip.name, Params.from_dict(msg.params))
-    except Exception:  # noqa: BLE001 - the clip vanished: nothing to attach the bands to
+def _send_to_viewer(session, msg: Ready, set_msg: Ready | None = None) -> None:
+    """Remember ``msg``'s bands (for exports), and log them into the session's
+    live recording of that clip, where they replace the previous sweep (static)."""
+    name = next((n for n, p in session.clip_paths.items() if str(p) == msg.clip), None)
+    if name is None:
         return
+    params = Params.from_dict(msg.params)
+    clip = session.clip(name)
     with _LOCK:
-        _KNOWN[key] = msg
+        _KNOWN[_key(clip.detections.clip.name, params)] = msg
         while len(_KNOWN) > 16:
             _KNOWN.pop(next(iter(_KNOWN)))
-        recording_id = _RECORDINGS.get(key)
-    if recording_id is None or getattr(session, "grpc_url", None) is None:
-        return
-    import rerun as rr
-    from .recording import APP_ID
-    rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
-    rec.set_log_time_enabled(False)
-    rec.connect_grpc(session.grpc_url)
-    log_bands(rec, msg.bands)
-    rec.flush(timeout_sec=5)
-    rec.disconnect()
-
-
-def _clip_name(session, path: str) -> str:
-    return next(n for n, p in session.clip_paths.items() if str(p) == path)
+    live = getattr(session, "_live", None)  # TuningSession's one recording per clip (session.py)
+    if live is not None and live.clip == name:
+        log_bands(live.rec, msg.bands, set_msg.bands if set_msg is not None else None)
