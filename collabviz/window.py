@@ -67,13 +67,22 @@ class Window:
         self._listeners: list[queue.Queue] = []
         self.on_focus: list = []          # callables(Focus): the viser panel shows the explanation too
         self._assets: dict[str, bytes] = {}
+        self._newest = 0
 
     # --- state ---------------------------------------------------------------
     def show(self, outcome: Outcome) -> None:
-        """A new run: explain it, keep the chosen sentence if it still exists, tell the page."""
+        """A new run: explained in a thread of its own (the session's worker goes on with the
+        next change), then shown; a run overtaken meanwhile is dropped."""
+        with self._lock:
+            self._newest = outcome.generation
+        threading.Thread(target=self._explain, args=(outcome,), name="collabviz-explain", daemon=True).start()
+
+    def _explain(self, outcome: Outcome) -> None:
         truth = outcome.truth
         expl = explain(outcome.result, truth.missing if truth else (), truth.extra if truth else ())
         with self._lock:
+            if outcome.generation != self._newest:
+                return
             previous = self.current
             self.outcome, self.explanation = outcome, expl
             self.current = None

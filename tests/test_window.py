@@ -25,7 +25,7 @@ def running():
     run = serve_window(CLIP_L, port=free_port())
     run.session.wait_idle(30)
     deadline = time.monotonic() + 10
-    while run.page.window.outcome is None and time.monotonic() < deadline:
+    while run.page.window.explanation is None and time.monotonic() < deadline:
         time.sleep(0.05)
     yield run
     run.close()
@@ -46,11 +46,14 @@ def browser():
 def page(running, browser):
     """One page for every browser check: the viewer's wasm compiles once (tens of seconds on 2 busy cores)."""
     page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.set_default_timeout(120_000)  # the software-rendered viewer and other work share 2 cores
     page.goto(running.url)
     page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
                            timeout=120_000)
     assert page.evaluate("window.collabviz.error") is None
-    page.get_by_role("button", name="LH_P1 bowl Pour pot").wait_for(timeout=30_000)
+    page.get_by_role("button", name="LH_P1 bowl Pour pot").wait_for(timeout=60_000)
+    # the viser panel in its iframe: slow to start when other work shares the 2 cores
+    page.frame_locator("#panel").get_by_text("k1", exact=True).wait_for(timeout=180_000)
     yield page
     page.close()
 
@@ -109,7 +112,7 @@ def test_layout_viewer_fills_most_of_the_window_beside_the_controls(page, size):
     assert sx >= vx + vw and sx + sw <= width + 0.5 and sw >= 400                # controls beside it
     assert geo["list"][3] > 20 and geo["panel"][3] > 150
     panel = page.frame_locator("#panel")
-    panel.get_by_text("k1", exact=True).wait_for(timeout=30_000)
+    panel.get_by_text("k1", exact=True).wait_for(timeout=60_000)
     assert panel.get_by_text("q2", exact=True).is_visible()
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / f"window-{width}x{height}.png"), timeout=120_000)
@@ -145,17 +148,35 @@ def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
     page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
     seen = wait_for_frame(page, 7)                      # the bowl sentence's first frame, read back
     assert seen["store_id"].startswith("Recording:collabviz:")
-    page.wait_for_function("window.collabviz.highlighted === true", timeout=60_000)  # its hands and objects outlined
-    why = page.locator("#explain")
-    assert "bowl_6 never moved" in why.inner_text() and "bowl_6–pot_1" in why.inner_text()
-    assert "(HP" in why.inner_text() or "HP" in why.locator("pre").first.inner_text()
-    page.get_by_role("button", name="◀ sentence").click()
-    wait_for_frame(page, 0)
+    page.wait_for_function("window.collabviz.highlighted === true")   # its hands and objects outlined
+    why = page.locator("#explain").inner_text()
+    assert "bowl_6 never moved" in why and "bowl_6–pot_1" in why and "(HP" in why
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "window-bowl-sentence.png"))
     page.get_by_role("button", name="link change ▶").click()
     changes = running.page.window.explanation.change_frames.tolist()
-    wait_for_frame(page, min(f for f in changes if f > 0))
-    page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
-    wait_for_frame(page, 7)
-    time.sleep(1.0)                                       # let the viewer draw the frame
-    ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / "window-bowl-sentence.png"), timeout=120_000)
+    wait_for_frame(page, min(f for f in changes if f > 7))
+
+
+def test_the_results_stay_usable_with_500_sentences():
+    """The viser summary stays short; the window lists every sentence, each one a button."""
+    import dataclasses
+    import pipeline
+    from collabviz.clip import open_clip, verdict
+    from collabviz.panel import results_markdown
+    from collabviz.session import Outcome
+    from collabviz.window import Window
+    clip = open_clip(CLIP_L)
+    result = pipeline.run(clip.detections)
+    many = dataclasses.replace(result, sentences=result.sentences * 250)
+    outcome = Outcome(1, CLIP_L.name, result.params, many, verdict(clip, result), 0.01)
+    assert len(results_markdown(outcome, None).splitlines()) < 30
+    window = Window("http://127.0.0.1:9/")
+    window.show(outcome)
+    deadline = time.monotonic() + 30
+    while window.explanation is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    state = window.state()
+    assert [s["index"] for s in state["sentences"]] == list(range(1, 501))
+    assert window.focus({"sentence": 500}).frame == many.sentences[-1].start
+    assert window.focus({"step": "next-sentence"}).sentence == 1

@@ -222,5 +222,7 @@ async function main() {
   events.addEventListener("focus", (ev) => onFocus(JSON.parse(ev.data)));
   await refresh();
   await startViewer(cfg);
+  // the first screen shows the clip, not the empty frame after its end that "follow" lands on
+  if (cv.handle && !(state && state.focus)) await cv.seek(0);
 }
 main();
