@@ -107,10 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, language_cli, tune
+    from . import detect_cli, evaluate, importers, language_cli, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands]
+            detect_cli.add_commands, importers.add_commands]
 
 
 def load_action_model(path: str | None):

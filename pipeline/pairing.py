@@ -9,14 +9,23 @@ lies inside a run of at least K consecutive frames in which the hand is paired
 with the *same* object (round 2: the same tool and the same acted-on object).
 The pseudocode's "consecutive K frames starting from f", read literally,
 would also drop the last K-1 frames of every run.
+
+Which objects a hand (round 1) or a held tool (round 2) may pair with is
+decided by the *cues* (``pipeline/cues/``): the papers' box distance within
+a threshold, and, when a preset or the user turns them on, further contact
+evidence (co-motion, tool motion, overlap). Among the admitted objects the
+nearest by box distance wins, so with only the distance cue this is the
+papers' rule exactly.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import cues as cue_registry
+from .cues import Cells, Pairs
 from .detections import Detections
 from .geometry import box_distance, centre_distance, nearest
 from .params import Params
@@ -31,6 +40,12 @@ class Pairing:
     ``target`` pairs are (hand, tool = ``kept_object``, target). ``belief`` is
     the time-normalised label distribution of every track (over the frames in
     which it is part of a kept pair when it ever is, else over all its frames).
+
+    ``cues`` maps every cue's name to its value ``[frame, hand]``: round 1
+    cues between the hand and its round 1 object (its nearest object when
+    unpaired), round 2 cues between the hand's kept tool and its round 2
+    target (the tool's nearest other object when unpaired); NaN where there is
+    none. Values are measured whether or not the cue is active.
     """
 
     raw_object: np.ndarray
@@ -41,6 +56,7 @@ class Pairing:
     tool_distance: np.ndarray
     belief: np.ndarray
     paired_track: np.ndarray
+    cues: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -67,36 +83,61 @@ def keep_runs(values: np.ndarray, min_length: int) -> np.ndarray:
     return np.where((values != NONE) & (run_lengths(values) >= min_length), values, NONE)
 
 
+def _choose(valid: np.ndarray, primary: np.ndarray, tiebreak: np.ndarray, pairs: Pairs,
+            anchor_of: np.ndarray, params: Params, round: int):
+    """The nearest admitted object per ``[frame, hand]``, the nearest distance
+    (admitted or not), the object the cue values are reported for, and them."""
+    f, h, t = np.nonzero(valid)
+    cells = Cells(pairs, f, anchor_of[f, h], t)
+    admitted = np.zeros(valid.shape, dtype=bool)
+    admitted[f, h, t] = cue_registry.admit(cells, params, round)
+    chosen, _ = nearest(np.where(admitted, primary, np.nan), tiebreak, np.inf)
+    closest, distance = nearest(primary, tiebreak, np.inf)
+    shown = np.where(chosen != NONE, chosen, closest)
+    fh = np.nonzero(shown != NONE)
+    report = Cells(pairs, fh[0], anchor_of[fh], shown[fh])
+    values = {}
+    for name, v in cue_registry.measure(report, params, round).items():
+        out = np.full(shown.shape, np.nan)
+        out[fh] = v
+        values[name] = out
+    return chosen, distance, values
+
+
 def pair(det: Detections, params: Params) -> Pairing:
     hand_ok, object_ok = usable(det, params)
-    diag = det.clip.diagonal
+    diag, fps = det.clip.diagonal, det.clip.fps
     F, H, T = det.num_frames, len(det.hands), len(det.tracks)
+    hands = np.broadcast_to(np.arange(H)[None, :], (F, H))
 
-    # Round 1: nearest object to each hand (Alg. 1, lines 4-9).
+    # Round 1: nearest admitted object to each hand (Alg. 1, lines 4-9).
     valid = hand_ok[:, :, None] & object_ok[:, None, :]
     hb, ob = det.hand_box[:, :, None, :], det.object_box[:, None, :, :]
     primary = np.where(valid, box_distance(hb, ob, params.distance), np.nan)
     tiebreak = centre_distance(hb, ob)
-    raw_object, hand_distance = nearest(primary, tiebreak, params.hand_object_threshold * diag)
+    round1 = Pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
+    raw_object, hand_distance, cues1 = _choose(valid, primary, tiebreak, round1, hands, params, 1)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
 
-    # Round 2: nearest other object to each held tool (lines 17-28).
+    # Round 2: nearest admitted other object to each held tool (lines 17-28).
     held = kept_object != NONE
-    tool_box = (np.take_along_axis(det.object_box, np.maximum(kept_object, 0)[:, :, None], axis=1)
+    tool = np.maximum(kept_object, 0)
+    tool_box = (np.take_along_axis(det.object_box, tool[:, :, None], axis=1)
                 if T else np.full((F, H, 4), np.nan))
     tb = tool_box[:, :, None, :]
     not_tool = np.arange(T)[None, None, :] != kept_object[:, :, None]
     valid2 = held[:, :, None] & object_ok[:, None, :] & not_tool
     primary2 = np.where(valid2, box_distance(tb, ob, params.distance), np.nan)
-    raw_target, tool_distance = nearest(primary2, centre_distance(tb, ob),
-                                        params.tool_object_threshold * diag)
+    round2 = Pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
+    raw_target, tool_distance, cues2 = _choose(valid2, primary2, centre_distance(tb, ob), round2,
+                                               tool, params, 2)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
     kept_triple = keep_runs(triple, params.k2)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)
 
     belief, paired_track = normalise_beliefs(det, kept_object, kept_target)
     return Pairing(raw_object, kept_object, raw_target, kept_target,
-                   hand_distance, tool_distance, belief, paired_track)
+                   hand_distance, tool_distance, belief, paired_track, {**cues1, **cues2})
 
 
 def normalise_beliefs(det: Detections, kept_object: np.ndarray,

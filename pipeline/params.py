@@ -61,7 +61,8 @@ class Knobs:
             raise ParamsError(f"{source}: {exc}") from None
 
     @classmethod
-    def load_toml(cls, path: str | Path):
+    def load_toml(cls, path: str | Path, base=None):
+        """The file's keys over ``base`` (default: the defaults)."""
         path = Path(path)
         try:
             doc = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -69,7 +70,10 @@ class Knobs:
             raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ParamsError(f"{path}: not TOML: {exc}") from None
-        return cls.from_dict(doc.get("params", doc), source=str(path))
+        values = doc.get("params", doc)
+        if base is not None and isinstance(values, dict):
+            values = {**base.to_dict(), **values}
+        return cls.from_dict(values, source=str(path))
 
     def to_toml(self) -> str:
         lines = ["# collabviz parameters (pipeline.Params)", "[params]"]
@@ -90,7 +94,9 @@ class Knobs:
 
 
 @dataclass(frozen=True)
-class Params(Knobs):
+class PaperParams(Knobs):
+    """The papers' knobs (Alg. 1, Alg. 2, grammars); ``Params`` adds the cues' own."""
+
     hand_object_threshold: float = knob(
         0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
         help="round 1: a hand pairs with its nearest object only if closer than this")
@@ -117,6 +123,39 @@ class Params(Knobs):
         "auto", choices=("auto", "collab"),
         help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
              "carry grasp types, the collaborative grammar otherwise; collab: always the latter")
+
+
+def _cue_fields() -> list[tuple[str, type, dataclasses.Field]]:
+    from .cues import knobs  # the cues declare their knobs beside their code
+    return [(name, k.type, knob(k.default, help=k.help, unit=k.unit, min=k.min, max=k.max,
+                                step=k.step, choices=k.choices))
+            for name, k in knobs().items()]
+
+
+#: The one parameter dataclass: the papers' knobs, then every cue's (pipeline/cues/).
+Params = dataclasses.make_dataclass(
+    "Params", _cue_fields(), bases=(PaperParams,), frozen=True,
+    namespace={"__doc__": "Every knob of the pipeline: ``PaperParams`` and the cues' parameters.",
+               "__module__": __name__})
+
+#: Named rule sets. ``paper``: the papers' rules exactly (every cue off; the
+#: defaults). ``contact``: contact evidence beyond box distance, as measured
+#: on real annotations (docs/pipeline.md, "Contact cues").
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "contact": {"comotion_window": 0.25, "comotion_min_motion": 0.1, "comotion_min_follow": 0.4,
+                "tool_motion_window": 1.0, "tool_min_motion": 0.5},
+}
+
+
+def preset(name: str):
+    """``Params`` of a named preset (``paper`` | ``contact``); raises ParamsError."""
+    if name not in PRESETS:
+        raise ParamsError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
+    return Params(**PRESETS[name])
+
+
+Params.preset = staticmethod(preset)
 
 
 def fields(cls=None) -> tuple[dataclasses.Field, ...]:
@@ -174,8 +213,13 @@ def flag(f: dataclasses.Field) -> str:
 def add_arguments(parser: argparse.ArgumentParser, cls=None,
                   title: str = "pipeline parameters (override --params)") -> None:
     """One flag per field of ``cls`` (default Params); defaults stay None so a
-    TOML file can sit beneath."""
+    TOML file can sit beneath. For Params also ``--preset``: preset < --params
+    file < flags."""
     group = parser.add_argument_group(title)
+    if (cls or Params) is Params:
+        group.add_argument("--preset", choices=tuple(PRESETS), default=None,
+                           help="start from a named rule set (default paper); a --params file "
+                                "and flags override it")
     for f in fields(cls):
         meta = f.metadata
         unit = f" [{meta['unit']}]" if meta["unit"] else ""
@@ -185,10 +229,15 @@ def add_arguments(parser: argparse.ArgumentParser, cls=None,
 
 
 def from_arguments(args: argparse.Namespace, base=None, cls=None):
-    """``cls`` (default Params, from a TOML file ``args.params``) overlaid with explicit flags."""
+    """``cls`` (default Params) with its layers: ``--preset`` (default ``paper``) <
+    the TOML file ``args.params`` (only the keys it sets) < explicit flags."""
     cls = cls or Params
     if base is None:
-        base = cls.load_toml(args.params) if cls is Params and getattr(args, "params", None) else cls()
+        base = cls()
+        if cls is Params:
+            base = preset(getattr(args, "preset", None) or "paper")
+            if getattr(args, "params", None):
+                base = cls.load_toml(args.params, base=base)
     changes = {f.name: getattr(args, f"param_{f.name}") for f in fields(cls)
                if getattr(args, f"param_{f.name}", None) is not None}
     if not changes:

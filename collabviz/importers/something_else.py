@@ -1,0 +1,221 @@
+"""Something-Else hand and object boxes + Real2Sim contact phases → clip folders.
+
+The Something-Else annotations (Materzynska et al., CVPR 2020) give, per
+frame ``VIDEO/NNNN.jpg``, boxes drawn by people: ``category`` "hand" or the
+object's class, ``gt_annotation`` "object hand" / "object 0" / "object 1".
+The Real2Sim phase table gives each video's approach, action and leave spans
+(1-based frame numbers, "first-last", "-" for none). A hand touches the
+object in the action phase and not in approach or leave, so each video
+becomes a clip folder with ``detections.json`` (collabviz.detections v1) and
+``contact.json`` (collabviz.contact v1: the action span in contact, every
+phase frame in which the hand was drawn as annotated).
+
+Decisions the data leaves open:
+
+* The videos are not included, only boxes, so a clip's frame size is the
+  extent its boxes reach (Something-Something v2 frames are 240 px high and
+  of varying width). This is how the baseline in ``../shared/README.md``
+  was measured (recall 0.994, specificity 0.243 on the 32 given videos).
+* The hand's side is not annotated: the first hand of a frame is person 0's
+  right hand, a second one (never in the given data) the left.
+* An annotator sometimes reuses an object id for two boxes in one frame
+  (video 10207): both are kept, the second as its own track (ids ordered by
+  the boxes' left edge), so nothing drawn is lost.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline.atomic import write_text_atomic
+
+FPS = 12.0
+SIDES = ("right", "left")
+#: track ids of the k-th box sharing an object id in one frame: id + k * DUPLICATE_STRIDE
+DUPLICATE_STRIDE = 100
+
+
+class ImportError_(ValueError):
+    """Bad input: one line naming file, video/frame and field."""
+
+
+@dataclass(frozen=True)
+class Phases:
+    approach: tuple[int, int] | None
+    action: tuple[int, int] | None
+    leave: tuple[int, int] | None
+
+    def frames(self) -> set[int]:
+        out: set[int] = set()
+        for span in (self.approach, self.action, self.leave):
+            if span:
+                out.update(range(span[0], span[1] + 1))
+        return out
+
+    @property
+    def last(self) -> int:
+        return max((s[1] for s in (self.approach, self.action, self.leave) if s), default=-1)
+
+
+def _span(text: str, where: str) -> tuple[int, int] | None:
+    text = text.strip()
+    if text == "-":
+        return None
+    m = re.fullmatch(r"(\d+)-(\d+)", text)
+    if not m or int(m[1]) < 1 or int(m[2]) < int(m[1]):
+        raise ImportError_(f"{where}: expected 'first-last' (1-based) or '-', got {text!r}")
+    return int(m[1]) - 1, int(m[2]) - 1  # 0-based frame indices, inclusive
+
+
+def read_phases(path: Path) -> dict[str, Phases]:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ImportError_(f"{path}: cannot read: {exc.strerror or exc}") from None
+    rows = list(csv.DictReader(text.splitlines()))
+    need = {"video_id", "approach", "action", "leave"}
+    if not rows or not need <= set(rows[0]):
+        raise ImportError_(f"{path}: expected a CSV with columns {', '.join(sorted(need))}")
+    out = {}
+    for i, row in enumerate(rows, start=2):
+        vid = (row["video_id"] or "").strip()
+        out[vid] = Phases(*(_span(row[k] or "", f"{path}: line {i}: {k}")
+                            for k in ("approach", "action", "leave")))
+    return out
+
+
+def _frame_index(name: str, where: str) -> tuple[str, int]:
+    m = re.fullmatch(r"(.+)/(\d+)\.jpg", str(name))
+    if not m:
+        raise ImportError_(f"{where}: name: expected 'VIDEO/NNNN.jpg', got {name!r}")
+    return m[1], int(m[2]) - 1
+
+
+def _box(label, where: str) -> list[float]:
+    try:
+        b = label["box2d"]
+        x1, x2, y1, y2 = (float(b[k]) for k in ("x1", "x2", "y1", "y2"))
+    except (KeyError, TypeError, ValueError):
+        raise ImportError_(f"{where}: box2d: expected numbers x1, x2, y1, y2") from None
+    if not all(math.isfinite(v) for v in (x1, x2, y1, y2)):
+        raise ImportError_(f"{where}: box2d: not finite")
+    return [min(x1, x2), min(y1, y2), max(x1, x2), max(y1, y2)]
+
+
+def convert_video(video: str, frames: list, phases: Phases, source: str) -> tuple[dict, dict]:
+    """One video's frames → (detections document, contact document)."""
+    per_frame: dict[int, dict] = {}
+    labels: list[str] = []
+    extent = [1.0, 1.0]
+    for n, frame in enumerate(frames):
+        where = f"{source}: video {video}: frame entry {n}"
+        if not isinstance(frame, dict) or not isinstance(frame.get("labels"), list):
+            raise ImportError_(f"{where}: expected an object with a 'labels' list")
+        vid, index = _frame_index(frame.get("name"), where)
+        if vid != video:
+            raise ImportError_(f"{where}: name: {frame.get('name')!r} belongs to video {vid}")
+        where = f"{source}: video {video}: frame {index + 1}"
+        if index in per_frame:
+            raise ImportError_(f"{where}: name: frame listed twice")
+        hands, objects, used = [], [], {}
+        for i, label in enumerate(frame["labels"]):
+            lwhere = f"{where}: labels[{i}]"
+            box = _box(label, lwhere)
+            extent = [max(extent[0], box[2]), max(extent[1], box[3])]
+            category = str(label.get("category", "")).strip()
+            if category == "hand":
+                if len(hands) == len(SIDES):
+                    raise ImportError_(f"{lwhere}: more than {len(SIDES)} hands in one frame")
+                hands.append({"person": 0, "side": SIDES[len(hands)], "box": box, "score": 1.0})
+                continue
+            m = re.fullmatch(r"object (\d+)", str(label.get("gt_annotation", "")))
+            if not m or not category:
+                raise ImportError_(f"{lwhere}: gt_annotation/category: expected 'object N' "
+                                   f"with a class, got {label.get('gt_annotation')!r}/{category!r}")
+            if category not in labels:
+                labels.append(category)
+            objects.append((int(m[1]), box, category))
+        # an object id drawn twice in one frame: the boxes left to right get distinct tracks
+        entries = []
+        for oid, box, category in sorted(objects, key=lambda o: (o[0], o[1][0])):
+            k = used.get(oid, 0)
+            used[oid] = k + 1
+            entries.append({"track": oid + k * DUPLICATE_STRIDE, "box": box, "score": 1.0,
+                            "category": category})
+        per_frame[index] = {"hands": hands, "objects": entries}
+    num_frames = max([phases.last + 1, *(i + 1 for i in per_frame)])
+    out_frames = []
+    for index in sorted(per_frame):
+        entry = per_frame[index]
+        objects = [{"track": o["track"], "box": [round(v, 3) for v in o["box"]], "score": 1.0,
+                    "probs": [1.0 if lab == o["category"] else 0.0 for lab in labels]}
+                   for o in entry["objects"]]
+        hands = [{**h, "box": [round(v, 3) for v in h["box"]]} for h in entry["hands"]]
+        out_frames.append({"index": index, "hands": hands, "objects": objects})
+    detections = {
+        "format": "collabviz.detections", "version": 1,
+        "clip": {"name": video, "fps": FPS, "width": math.ceil(extent[0]),
+                 "height": math.ceil(extent[1]), "num_frames": num_frames},
+        "labels": labels, "frames": out_frames,
+        "source": "Something-Else annotations (Materzynska et al., CVPR 2020) via Real2Sim"}
+    contact = contact_truth(video, per_frame, phases)
+    return detections, contact
+
+
+def contact_truth(video: str, per_frame: dict[int, dict], phases: Phases) -> dict:
+    """The action phase is contact; approach and leave are not. Only phase frames in
+    which the hand was drawn are annotated (elsewhere nothing is known)."""
+    phase_frames = phases.frames()
+    hands = {}
+    for s, side in enumerate(SIDES):
+        seen = sorted(i for i, e in per_frame.items() if len(e["hands"]) > s and i in phase_frames)
+        if not seen:
+            continue
+        token = f"{side[0].upper()}H_P1"
+        contact = []
+        if phases.action:
+            start, end = phases.action
+            inside = [i for i in seen if start <= i <= end]
+            if inside:
+                contact.append({"start": start, "end": end})
+        hands[token] = {"annotated": to_spans(seen), "contact": contact}
+    return {"format": "collabviz.contact", "version": 1, "clip": video, "hands": hands,
+            "phases": {k: (None if v is None else list(v))
+                       for k, v in (("approach", phases.approach), ("action", phases.action),
+                                    ("leave", phases.leave))}}
+
+
+def to_spans(frames: list[int]) -> list[list[int]]:
+    spans: list[list[int]] = []
+    for f in frames:
+        if spans and f == spans[-1][1] + 1:
+            spans[-1][1] = f
+        else:
+            spans.append([f, f])
+    return spans
+
+
+def import_something_else(annots: Path, phases_csv: Path, out: Path) -> list[str]:
+    """Write ``out/VIDEO/{detections,contact}.json`` for every video in both files."""
+    phases = read_phases(phases_csv)
+    try:
+        doc = json.loads(Path(annots).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ImportError_(f"{annots}: cannot read: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise ImportError_(f"{annots}: not JSON: {exc.msg} at line {exc.lineno}") from None
+    if not isinstance(doc, dict):
+        raise ImportError_(f"{annots}: expected an object mapping video ids to frame lists")
+    videos = [v for v in doc if v in phases]
+    if not videos:
+        raise ImportError_(f"{annots}: no video also listed in {phases_csv}")
+    converted = {v: convert_video(v, doc[v], phases[v], str(annots)) for v in videos}  # all or nothing
+    for video, (det, contact) in converted.items():
+        write_text_atomic(out / video / "detections.json", json.dumps(det) + "\n")
+        write_text_atomic(out / video / "contact.json", json.dumps(contact, indent=1) + "\n")
+    return videos

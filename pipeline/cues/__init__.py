@@ -1,0 +1,65 @@
+"""Contact evidence as named cues: the registry.
+
+Each module here holds one kind of evidence (``base.py`` says what a cue is):
+its vectorised measure, its literal per-frame measure, its admission rule
+and its knobs. ``MODULES`` lists them in order; adding a cue is one new file
+plus its name here. Every cue's knobs become ``pipeline.Params`` fields, so
+they are CLI flags, TOML keys and panel controls like any other.
+
+The papers' rule is the ``distance`` cues alone; the ``contact`` preset
+(``Params.preset("contact")``) turns on the cues docs/pipeline.md defends.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from .base import Cells, Cue, Knob, Pairs
+
+MODULES = ("distance", "overlap", "comotion", "tool_motion")
+
+CUES: tuple[Cue, ...] = tuple(
+    cue for name in MODULES for cue in importlib.import_module(f"{__name__}.{name}").CUES)
+BY_NAME: dict[str, Cue] = {c.name: c for c in CUES}
+
+
+def knobs() -> dict[str, Knob]:
+    """Every cue's parameters, in registry order (names are unique across cues)."""
+    out: dict[str, Knob] = {}
+    for cue in CUES:
+        for name, k in cue.params.items():
+            if name in out:
+                raise RuntimeError(f"cue {cue.name}: parameter {name} is already declared")
+            out[name] = k
+    return out
+
+
+def of_round(round: int) -> tuple[Cue, ...]:
+    return tuple(c for c in CUES if c.round == round)
+
+
+def admit(cells: Cells, params, round: int) -> np.ndarray:
+    """Which cells every active cue of ``round`` admits, ``[N]`` bool.
+
+    Cues run in registry order, each only on the cells the earlier ones left
+    (the same answer as measuring everything, at a fraction of the cost).
+    """
+    keep = np.ones(len(cells), dtype=bool)
+    for cue in of_round(round):
+        if not cue.active(params) or not keep.any():
+            continue
+        alive = np.flatnonzero(keep)
+        ok = np.asarray(cue.admits(cue.measure(cells.subset(alive), params), params), dtype=bool)
+        keep[alive[~ok]] = False
+    return keep
+
+
+def measure(cells: Cells, params, round: int) -> dict[str, np.ndarray]:
+    """Every cue of ``round`` (active or not) at ``cells``: name → ``[N]`` values."""
+    return {cue.name: cue.measure(cells, params) for cue in of_round(round)}
+
+
+__all__ = ["BY_NAME", "CUES", "Cells", "Cue", "Knob", "MODULES", "Pairs", "admit", "knobs", "measure",
+           "of_round"]

@@ -1,0 +1,127 @@
+"""What a cue is: a named measurement between anchors and objects, and a rule on it.
+
+A *cue* is one piece of evidence that a hand touches an object (round 1 of
+Alg. 1) or that a held tool acts on another object (round 2). It has
+
+* ``measure``: the value at many (frame, anchor, object) cells at once,
+  vectorised (``Cells``; NaN: no evidence);
+* ``measure_at``: the same value for one frame, anchor and object, written as
+  a literal loop over frames (``pipeline/reference.py`` runs it; the property
+  test checks both agree);
+* ``admits``: which values allow the link — elementwise on floats or arrays,
+  so the fast path and the reference share only this one-line rule;
+* ``params``: its knobs, declared beside it and collected into
+  ``pipeline.Params`` (flags, TOML keys and panel controls follow).
+
+A link is possible only where every active cue admits it; among the possible
+objects the nearest (by the configured box distance) is chosen.
+Anchors are the hands in round 1 and the object tracks (the held tools) in
+round 2, so windowed cues follow one physical box over time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+Box = Sequence[float]
+#: one track over time for the literal loops: a box per frame, None where absent
+Track = Sequence["Box | None"]
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A parameter of a cue; becomes a ``pipeline.Params`` field."""
+
+    type: type
+    default: Any
+    help: str
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+    step: float | None = None
+    choices: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Pairs:
+    """Anchors ``[frame, anchor, 4]`` and objects ``[frame, object, 4]`` over time."""
+
+    anchor: np.ndarray
+    anchor_ok: np.ndarray
+    other: np.ndarray
+    other_ok: np.ndarray
+    diagonal: float
+    fps: float
+
+    @property
+    def num_frames(self) -> int:
+        return self.anchor.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class Cells:
+    """The (frame, anchor, object) cells a cue is measured at, as index arrays.
+
+    Cues are measured only where they can matter (candidates the earlier
+    cues still admit, and the links reported), not on the whole
+    ``[frame, anchor, object]`` tensor: windowed cues stay cheap on long clips.
+    """
+
+    pairs: Pairs
+    f: np.ndarray
+    a: np.ndarray
+    t: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.f)
+
+    def subset(self, keep: np.ndarray) -> "Cells":
+        return Cells(self.pairs, self.f[keep], self.a[keep], self.t[keep])
+
+    def at(self, k: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Anchor boxes, object boxes ``[N, 4]`` at frame f + k, and whether both are there."""
+        F = self.pairs.num_frames
+        g = self.f + k
+        inside = (g >= 0) & (g < F)
+        g = np.clip(g, 0, max(F - 1, 0))
+        ok = inside & self.pairs.anchor_ok[g, self.a] & self.pairs.other_ok[g, self.t]
+        return self.pairs.anchor[g, self.a], self.pairs.other[g, self.t], ok
+
+
+@dataclass(frozen=True)
+class Cue:
+    name: str
+    round: int
+    summary: str
+    measure: Callable[[Cells, Any], np.ndarray]
+    measure_at: Callable[[Track, Track, int, Any, float, float], float]
+    admits: Callable[[Any, Any], Any]
+    active: Callable[[Any], bool] = lambda params: True
+    params: dict[str, Knob] = field(default_factory=dict)
+
+
+# ---- helpers shared by cues (vectorised and literal versions side by side) ----
+
+def centres(boxes: np.ndarray) -> np.ndarray:
+    return (boxes[..., :2] + boxes[..., 2:]) / 2
+
+
+def centre_at(box: Box) -> tuple[float, float]:
+    return (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+
+
+def size(boxes: np.ndarray) -> np.ndarray:
+    """Side of the square of the box's area: a scale for motions."""
+    return np.sqrt((boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1]))
+
+
+def size_at(box: Box) -> float:
+    return float(np.sqrt((box[2] - box[0]) * (box[3] - box[1])))
+
+
+def window_frames(seconds: float, fps: float) -> int:
+    """A time window in frames (at least 1 unless ``seconds`` is 0)."""
+    return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
