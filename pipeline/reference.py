@@ -2,8 +2,10 @@
 
 Written to read like the pseudocode, line by line, in plain Python, with the
 same interpretation as the vectorised stages (docs/pipeline.md). The tests
-check that both give identical pairs, interactions and sentences on random
-detections, and ``collabviz bench`` times both.
+check that both give identical pairs, cue values, interactions and sentences
+on random detections, and ``collabviz bench`` times both. Every cue of
+``pipeline/cues/`` is evaluated here through its own literal ``measure_at``,
+one frame, hand and candidate at a time.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 
 import numpy as np
 
+from . import cues
 from .detections import Detections
 from .interactions import KIND_ORDER, Interaction, owner_change
 from .pairing import NONE, Pairing, normalise_beliefs
@@ -37,16 +40,28 @@ def _centre(a, b) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-def _closest(anchor, candidates, measure: str, threshold: float):
-    """Closest (distance, centre distance, index) candidate, or None beyond threshold."""
-    best = None
+def _closest(anchor, candidates, measure: str, admitted):
+    """Closest (distance, centre distance, index) candidate among those ``admitted(index)``,
+    the closest of all (reported when none is admitted), and the closest distance."""
+    best = best_admitted = None
     for index, box in candidates:
         key = (_distance(anchor, box, measure), _centre(anchor, box), index)
         if best is None or key < best:
             best = key
+        if admitted(index) and (best_admitted is None or key < best_admitted):
+            best_admitted = key
     if best is None:
-        return None, math.nan
-    return (best[2] if best[0] <= threshold else None), best[0]
+        return None, None, math.nan
+    return (None if best_admitted is None else best_admitted[2]), best[2], best[0]
+
+
+def _admitted(cue_list, a, b, f, params, diagonal, fps) -> bool:
+    """Every active cue admits the link between tracks ``a`` and ``b`` at frame ``f``."""
+    for cue in cue_list:
+        if cue.active(params) and not bool(cue.admits(cue.measure_at(a, b, f, params, diagonal, fps),
+                                                      params)):
+            return False
+    return True
 
 
 def _filter_runs(paired: list[list], min_length: int) -> list[list]:
@@ -71,11 +86,20 @@ def _filter_runs(paired: list[list], min_length: int) -> list[list]:
 
 def pair(det: Detections, params: Params) -> Pairing:
     F, H, T = det.num_frames, len(det.hands), len(det.tracks)
-    diag = math.hypot(det.clip.width, det.clip.height)
+    diag, fps = math.hypot(det.clip.width, det.clip.height), det.clip.fps
     hand_ok = [[not math.isnan(det.hand_score[f, h]) and det.hand_score[f, h] >= params.min_hand_score
                 for h in range(H)] for f in range(F)]
     obj_ok = [[not math.isnan(det.object_score[f, t]) and det.object_score[f, t] >= params.min_object_score
                for t in range(T)] for f in range(F)]
+    # each hand and object as a track over time, None where absent or filtered out
+    hands = [[_box(det.hand_box, f, h) if hand_ok[f][h] else None for f in range(F)] for h in range(H)]
+    objs = [[_box(det.object_box, f, t) if obj_ok[f][t] else None for f in range(F)] for t in range(T)]
+    round1, round2 = cues.of_round(1), cues.of_round(2)
+    values = {c.name: np.full((F, H), np.nan) for c in cues.CUES}
+
+    def report(cue_list, a, b, f, h):
+        for cue in cue_list:
+            values[cue.name][f, h] = cue.measure_at(a, b, f, params, diag, fps)
 
     HO = []  # lines 2-9
     hand_distance = np.full((F, H), np.nan)
@@ -84,11 +108,13 @@ def pair(det: Detections, params: Params) -> Pairing:
         for h in range(H):
             if not hand_ok[f][h]:
                 continue
-            candidates = [(t, _box(det.object_box, f, t)) for t in range(T) if obj_ok[f][t]]
-            o, d = _closest(_box(det.hand_box, f, h), candidates, params.distance,
-                            params.hand_object_threshold * diag)
+            candidates = [(t, objs[t][f]) for t in range(T) if obj_ok[f][t]]
+            o, shown, d = _closest(hands[h][f], candidates, params.distance,
+                                   lambda t: _admitted(round1, hands[h], objs[t], f, params, diag, fps))
             ho[h] = o
             hand_distance[f, h] = d
+            if shown is not None:
+                report(round1, hands[h], objs[shown if o is None else o], f, h)
         HO.append(ho)
     HO_kept = _filter_runs(HO, params.k1)  # lines 11-16
 
@@ -100,11 +126,13 @@ def pair(det: Detections, params: Params) -> Pairing:
             tool = HO_kept[f][h]
             if tool is None:
                 continue
-            candidates = [(t, _box(det.object_box, f, t)) for t in range(T) if obj_ok[f][t] and t != tool]
-            o, d = _closest(_box(det.object_box, f, tool), candidates, params.distance,
-                            params.tool_object_threshold * diag)
+            candidates = [(t, objs[t][f]) for t in range(T) if obj_ok[f][t] and t != tool]
+            o, shown, d = _closest(objs[tool][f], candidates, params.distance,
+                                   lambda t: _admitted(round2, objs[tool], objs[t], f, params, diag, fps))
             hoo[h] = None if o is None else (tool, o)
             tool_distance[f, h] = d
+            if shown is not None:
+                report(round2, objs[tool], objs[shown if o is None else o], f, h)
         HOO.append(hoo)
     HOO_kept = _filter_runs(HOO, params.k2)  # lines 30-35
 
@@ -115,7 +143,7 @@ def pair(det: Detections, params: Params) -> Pairing:
     kept_target = as_array(HOO_kept, lambda v: v[1])
     belief, paired_track = normalise_beliefs(det, kept_object, kept_target)  # lines 36-39
     return Pairing(raw_object, kept_object, raw_target, kept_target, hand_distance,
-                   tool_distance, belief, paired_track)
+                   tool_distance, belief, paired_track, values)
 
 
 def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:
