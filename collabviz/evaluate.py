@@ -96,17 +96,24 @@ def score_clip(truth: dict, result) -> ClipScore:
 
 
 def clip_dirs(root: Path) -> list[Path]:
-    return sorted(p.parent for p in root.rglob("truth.json") if (p.parent / "detections.json").exists())
+    from .contact_eval import FILE as CONTACT
+    return sorted(p.parent for p in root.rglob("detections.json")
+                  if (p.parent / "truth.json").exists() or (p.parent / CONTACT).exists())
 
 
 def evaluate(root: Path, params, model=None) -> dict:
     import pipeline
-    scores = []
+    from . import contact_eval
+    scores, contact = [], []
     for d in clip_dirs(root):
-        truth = json.loads((d / "truth.json").read_text())
         result = pipeline.run(pipeline.load_detections(d / "detections.json"), params, model)
-        scores.append(score_clip(truth, result))
-    return summarise(scores, params)
+        if (d / "truth.json").exists():
+            scores.append(score_clip(json.loads((d / "truth.json").read_text()), result))
+        contact += [c for c in [contact_eval.score_dir(d, result)] if c is not None]
+    report = summarise(scores, params)
+    if contact:
+        report["contact"] = contact_eval.summarise(contact)
+    return report
 
 
 def _ratio(a: int, b: int) -> float | None:
@@ -192,16 +199,20 @@ def cmd_eval(args) -> int:
     if not root.is_dir():
         raise UserError(f"{root}: not a directory")
     if not clip_dirs(root):
-        raise UserError(f"{root}: no clip directories (detections.json + truth.json) below it")
+        raise UserError(f"{root}: no clip directories (detections.json + truth.json or contact.json) below it")
     report = evaluate(root, params_mod.from_arguments(args))
+    from . import contact_eval
     if args.json:
         print(json.dumps(report))
     else:
         print_report(report)
+        if "contact" in report:
+            print(contact_eval.headline(report["contact"]))
     if args.out:
         out = Path(args.out)
         write_text_atomic(out / "eval.json", json.dumps(report, indent=1) + "\n")
-        write_text_atomic(out / "eval.md", markdown(report))
+        write_text_atomic(out / "eval.md", markdown(report) + (
+            "\n" + contact_eval.markdown(report["contact"]) if "contact" in report else ""))
         if not args.json:
             print(f"wrote {out / 'eval.md'} and {out / 'eval.json'}")
     return 0

@@ -9,6 +9,7 @@ Entity tree (one function below per branch):
     scene/links/tool_object/{kept,dropped}   round 2 pairs, kept vs removed by K2
     ownership/<label>_<track>           which hand holds each object, frame by frame
     distance/{hand_object,tool_object}/<hand>, .../threshold   nearest-object distance
+    cues/<cue>/<hand>                   each contact cue's value (pipeline/cues/), per hand
     sentences/lanes/<n>                 each sentence's frame span on the timeline
     sentences/events                    a log line at each sentence's start
     sentences/<n>/tree, /actions, /summary   parse tree, eq. (1) distribution, text
@@ -78,6 +79,7 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     log_links(rec, result)
     log_ownership(rec, result)
     log_distances(rec, result)
+    log_cues(rec, result)
     log_sentences(rec, result)
     log_run(rec, result, truth)
 
@@ -272,6 +274,23 @@ def log_distances(rec: rr.RecordingStream, result: Result) -> None:
         rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
         rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
                          columns=rr.Scalars.columns(scalars=[threshold, threshold]))
+
+
+def log_cues(rec: rr.RecordingStream, result: Result) -> None:
+    """Every cue's value per hand (``Pairing.cues``), one series per cue and hand:
+    what the cues saw between each hand and the object it paired with (or its
+    nearest), whether or not the cue was switched on."""
+    det = result.detections
+    for name, values in result.pairing.cues.items():
+        for h, hand in enumerate(det.hands):
+            v = values[:, h]
+            frames = np.flatnonzero(np.isfinite(v))
+            if not len(frames):
+                continue
+            path = f"cues/{name}/{hand.token}"
+            rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
+            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+                             columns=rr.Scalars.columns(scalars=v[frames]))
 
 
 # --- sentences and trees ----------------------------------------------------
