@@ -145,12 +145,14 @@ def score_clip(name: str, truth: dict[str, HandContact], result, source: str = "
 
 def _rates(tp: int, fp: int, tn: int, fn: int) -> dict:
     def ratio(a, b):
-        return round(a / b, 4) if b else None
+        return a / b if b else None
+
+    def rounded(x):
+        return None if x is None else round(x, 4)
     recall, specificity = ratio(tp, tp + fn), ratio(tn, tn + fp)
-    precision = ratio(tp, tp + fp)
-    balanced = (round((recall + specificity) / 2, 4)
-                if recall is not None and specificity is not None else None)
-    f1 = ratio(2 * tp, 2 * tp + fp + fn)
+    balanced = (recall + specificity) / 2 if recall is not None and specificity is not None else None
+    recall, specificity, balanced = rounded(recall), rounded(specificity), rounded(balanced)
+    precision, f1 = rounded(ratio(tp, tp + fp)), rounded(ratio(2 * tp, 2 * tp + fp + fn))
     return {"recall": recall, "specificity": specificity, "balanced_accuracy": balanced,
             "precision": precision, "f1": f1, "frames": tp + fp + tn + fn,
             "tp": tp, "fp": fp, "tn": tn, "fn": fn}

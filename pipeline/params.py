@@ -143,7 +143,7 @@ Params = dataclasses.make_dataclass(
 #: on real annotations (docs/pipeline.md, "Contact cues").
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "contact": {"comotion_window": 0.25, "comotion_min_motion": 0.1, "comotion_min_follow": 0.4,
+    "contact": {"comotion_window": 0.25, "comotion_min_motion": 0.25, "comotion_min_follow": 0.4,
                 "tool_motion_window": 1.0, "tool_min_motion": 0.5},
 }
 

@@ -125,3 +125,42 @@ def size_at(box: Box) -> float:
 def window_frames(seconds: float, fps: float) -> int:
     """A time window in frames (at least 1 unless ``seconds`` is 0)."""
     return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
+
+
+def window_extent(cells: "Cells", window: int, coords) -> np.ndarray:
+    """How far ``coords(anchor_boxes, object_boxes)`` ``[N, D]`` ranges over
+    frames f - window .. f + window where both boxes are present: the length
+    of the vector of per-coordinate ranges (max - min). 0 with one frame; NaN
+    where the cell's own frame lacks a box."""
+    a0, b0, ok0 = cells.at(0)
+    here = coords(a0, b0)
+    low, high = here.copy(), here.copy()
+    for k in range(-window, window + 1):
+        a, b, ok = cells.at(k)
+        v = coords(a, b)
+        use = (ok & ok0)[:, None]
+        low = np.where(use & (v < low), v, low)
+        high = np.where(use & (v > high), v, high)
+    r = high - low
+    total = r[:, 0] * r[:, 0]
+    for d in range(1, r.shape[1]):
+        total = total + r[:, d] * r[:, d]
+    return np.where(ok0, np.sqrt(total), np.nan)
+
+
+def window_extent_at(a: Track, b: Track, f: int, window: int, coords) -> float:
+    """``window_extent`` for one cell, as a literal loop."""
+    if a[f] is None or b[f] is None:
+        return float("nan")
+    here = coords(a[f], b[f])
+    low, high = list(here), list(here)
+    for g in range(f - window, f + window + 1):
+        if 0 <= g < len(a) and a[g] is not None and b[g] is not None:
+            for d, v in enumerate(coords(a[g], b[g])):
+                low[d] = min(low[d], v)
+                high[d] = max(high[d], v)
+    r = [h - lo for h, lo in zip(high, low)]
+    total = r[0] * r[0]
+    for d in range(1, len(r)):
+        total = total + r[d] * r[d]
+    return float(np.sqrt(total))

@@ -3,10 +3,10 @@
 Stirring, cutting, pouring, spreading all move the tool against its target
 (pouring at least tilts it, which changes its box). A bowl that merely sits
 beside a pot — clip (l), where a resting hand's box makes the bowl look held
-— never moves relative to it. The value is, within ``tool_motion_window``
-seconds either side of the frame, the largest change of the tool's box
-(all four sides) relative to the target's centre, as a fraction of the
-tool's size. A round 2 link needs at least ``tool_min_motion`` (0: off).
+— never moves relative to it. The value is how far the tool's box (its four
+sides, relative to the target's centre) ranges within ``tool_motion_window``
+seconds either side of the frame, as a fraction of the tool's size. A
+round 2 link needs at least ``tool_min_motion`` (0: off).
 
 A tool held *in or over* its target — boxes overlapping or touching, as a
 bowl tipped over a pot in clip (g), a spoon in a pot — needs no motion to be
@@ -21,28 +21,19 @@ import math
 
 import numpy as np
 
-from .base import Cells, Cue, Knob, centre_at, centres, size, size_at, window_frames
+from .base import (Cells, Cue, Knob, centre_at, centres, size, size_at, window_extent,
+                   window_extent_at, window_frames)
 
 
 def _offsets(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The anchor box's four sides relative to the object's centre, ``[N, 4]``."""
+    """The tool box's four sides relative to the target's centre, ``[N, 4]``."""
     c = centres(b)
     return np.stack([a[:, 0] - c[:, 0], a[:, 1] - c[:, 1], a[:, 2] - c[:, 0], a[:, 3] - c[:, 1]], axis=1)
 
 
-def measure(cells: Cells, params):
-    w = window_frames(params.tool_motion_window, cells.pairs.fps)
-    a0, b0, ok0 = cells.at(0)
-    here = _offsets(a0, b0)
-    most = np.zeros(len(cells))
-    for k in range(-w, w + 1):
-        a, b, ok = cells.at(k)
-        d = _offsets(a, b) - here
-        n = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2] + d[:, 3] * d[:, 3])
-        most = np.where(ok & ok0 & (n > most), n, most)
-    s = size(a0)
-    good = ok0 & (s > 0) & ~_touching(a0, b0)
-    return np.where(good, most / np.where(good, s, 1.0), np.nan)
+def _offsets_at(a, b):
+    cx, cy = centre_at(b)
+    return (a[0] - cx, a[1] - cy, a[2] - cx, a[3] - cy)
 
 
 def _touching(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -51,23 +42,24 @@ def _touching(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             & (np.maximum(a[:, 1], b[:, 1]) <= np.minimum(a[:, 3], b[:, 3])))
 
 
+def measure(cells: Cells, params):
+    extent = window_extent(cells, window_frames(params.tool_motion_window, cells.pairs.fps), _offsets)
+    a0, b0, ok0 = cells.at(0)
+    s = size(a0)
+    good = ok0 & (s > 0) & ~_touching(a0, b0)
+    return np.where(good, extent / np.where(good, s, 1.0), np.nan)
+
+
 def measure_at(a, b, f, params, diagonal, fps):
-    w = window_frames(params.tool_motion_window, fps)
     if a[f] is None or b[f] is None:
         return math.nan
-    def offsets(g):
-        cx, cy = centre_at(b[g])
-        return (a[g][0] - cx, a[g][1] - cy, a[g][2] - cx, a[g][3] - cy)
-    here = offsets(f)
-    most = 0.0
-    for g in range(f - w, f + w + 1):
-        if 0 <= g < len(a) and a[g] is not None and b[g] is not None:
-            d = [x - y for x, y in zip(offsets(g), here)]
-            most = max(most, math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + d[3] * d[3]))
-    s = size_at(a[f])
     x, y = a[f], b[f]
     touching = max(x[0], y[0]) <= min(x[2], y[2]) and max(x[1], y[1]) <= min(x[3], y[3])
-    return most / s if s > 0 and not touching else math.nan
+    s = size_at(x)
+    if touching or not s > 0:
+        return math.nan
+    extent = window_extent_at(a, b, f, window_frames(params.tool_motion_window, fps), _offsets_at)
+    return extent / s
 
 
 def admits(value, params):
@@ -75,7 +67,8 @@ def admits(value, params):
 
 
 CUES = (Cue(
-    "tool_motion", 2, "the tool's largest box change relative to its target, × tool size",
+    "tool_motion", 2, "how far the tool's box ranges relative to its target, × tool size "
+    "(NaN: in or over it)",
     measure, measure_at, admits, active=lambda params: params.tool_min_motion > 0,
     params={
         "tool_motion_window": Knob(
@@ -83,6 +76,6 @@ CUES = (Cue(
             help="tool motion: look this many seconds either side of a frame"),
         "tool_min_motion": Knob(
             float, 0.0, unit="× tool size", min=0.0, max=2.0, step=0.05,
-            help="round 2: a held tool acts on an object only if it moves at least this much "
-                 "relative to it within the window (0: off)"),
+            help="round 2: a held tool beside an object acts on it only if it moves at least "
+                 "this much relative to it within the window (0: off)"),
     }),)
