@@ -19,8 +19,9 @@ Decisions the data leaves open:
 * The hand's side is not annotated: the first hand of a frame is person 0's
   right hand, a second one (never in the given data) the left.
 * An annotator sometimes reuses an object id for two boxes in one frame
-  (video 10207): both are kept, the second as its own track (ids ordered by
-  the boxes' left edge), so nothing drawn is lost.
+  (video 10207): both are kept, the extra one as its own track (id + 100),
+  and each track takes the box nearest its previous box, so nothing drawn
+  is lost and a box does not change identity when a duplicate appears.
 """
 
 from __future__ import annotations
@@ -122,7 +123,7 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
         where = f"{source}: video {video}: frame {index + 1}"
         if index in per_frame:
             raise ImportError_(f"{where}: name: frame listed twice")
-        hands, objects, used = [], [], {}
+        hands, objects = [], []
         for i, label in enumerate(frame["labels"]):
             lwhere = f"{where}: labels[{i}]"
             box = _box(label, lwhere)
@@ -140,14 +141,10 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
             if category not in labels:
                 labels.append(category)
             objects.append((int(m[1]), box, category))
-        # an object id drawn twice in one frame: the boxes left to right get distinct tracks
-        entries = []
-        for oid, box, category in sorted(objects, key=lambda o: (o[0], o[1][0])):
-            k = used.get(oid, 0)
-            used[oid] = k + 1
-            entries.append({"track": oid + k * DUPLICATE_STRIDE, "box": box, "score": 1.0,
-                            "category": category})
-        per_frame[index] = {"hands": hands, "objects": entries}
+        per_frame[index] = {"hands": hands, "objects": objects}
+    last: dict[int, list[float]] = {}  # each track's latest box, to keep duplicates' identities
+    for index in sorted(per_frame):
+        per_frame[index]["objects"] = _tracks(per_frame[index]["objects"], last)
     num_frames = max([phases.last + 1, *(i + 1 for i in per_frame)])
     out_frames = []
     for index in sorted(per_frame):
@@ -165,6 +162,31 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
         "source": "Something-Else annotations (Materzynska et al., CVPR 2020) via Real2Sim"}
     contact = contact_truth(video, per_frame, phases)
     return detections, contact
+
+
+def _tracks(objects: list[tuple[int, list[float], str]], last: dict[int, list[float]]) -> list[dict]:
+    """Track ids for one frame's boxes. An id drawn k times gets tracks id,
+    id + 100, id + 200, ...: each track takes the unassigned box nearest its
+    previous box (the leftmost when it has none), so a box keeps its track
+    when a duplicate appears beside it."""
+    by_id: dict[int, list[tuple[list[float], str]]] = {}
+    for oid, box, category in objects:
+        by_id.setdefault(oid, []).append((box, category))
+    out = []
+    for oid in sorted(by_id):
+        boxes = sorted(by_id[oid], key=lambda bc: bc[0][0])
+        for k in range(len(boxes)):
+            track = oid + k * DUPLICATE_STRIDE
+            prev = last.get(track)
+            pick = 0 if prev is None else min(range(len(boxes)), key=lambda i: _centre_gap(boxes[i][0], prev))
+            box, category = boxes.pop(pick)
+            last[track] = box
+            out.append({"track": track, "box": box, "score": 1.0, "category": category})
+    return out
+
+
+def _centre_gap(a: list[float], b: list[float]) -> float:
+    return math.hypot((a[0] + a[2] - b[0] - b[2]) / 2, (a[1] + a[3] - b[1] - b[3]) / 2)
 
 
 def contact_truth(video: str, per_frame: dict[int, dict], phases: Phases) -> dict:
