@@ -48,6 +48,24 @@ def pipeline_cases(quick: bool = False) -> list[dict]:
     return cases
 
 
+def preset_cases(quick: bool = False) -> list[dict]:
+    """Preset ``contact`` (every cue measured and applied) against ``paper`` on
+    the same clip; target: within 2x at 18,000 frames."""
+    from pipeline import ActionModel, Params, run
+    from pipeline.synthetic import random_clip
+    model = ActionModel.default()
+    frames = 1000 if quick else 18_000
+    det = random_clip(frames, persons=2, objects=12, seed=frames)
+    paper, contact = Params.preset("paper"), Params.preset("contact")
+    run(det, contact, model)
+    t_paper = best_of(lambda: run(det, paper, model), 3)
+    t_contact = best_of(lambda: run(det, contact, model), 3)
+    ratio = t_contact / t_paper
+    return [{"name": "preset", "preset": "contact", "frames": frames, "fast_s": t_contact,
+             "paper_s": t_paper, "ratio_to_paper": ratio, "target_ratio": 2.0,
+             "meets_target": ratio <= 2.0}]
+
+
 def action_cases() -> list[dict]:
     """Eq. (1) over full belief vectors of every object the shipped table knows."""
     import numpy as np
@@ -162,7 +180,7 @@ def perception_cases(quick: bool) -> list[dict]:
 
 
 def run_bench(as_json: bool = False, quick: bool = False) -> int:
-    cases = (pipeline_cases(quick) + action_cases() + recording_cases(quick)
+    cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
              + ([] if quick else tune_cases()) + perception_cases(quick))
     if as_json:
         print(json.dumps({"cases": cases}))
@@ -179,6 +197,8 @@ def run_bench(as_json: bool = False, quick: bool = False) -> int:
         verdict = "" if "meets_target" not in c else ("  ok" if c["meets_target"] else "  MISSED")
         ref = (f"  reference {c['reference_s'] * 1e3:9.1f} ms  ratio {c['ratio']:6.1f}x"
                if "reference_s" in c else "")
+        if "paper_s" in c:
+            ref = f"  (contact; paper {c['paper_s'] * 1e3:.1f} ms, {c['ratio_to_paper']:.2f}x; target <= 2x)"
         size = f"{c['frames']:>6} frames" if "frames" in c else f"{c['labels']:>6} labels"
         fast = f"{c['fast_s'] * 1e3:8.2f} ms" if c["fast_s"] >= 1e-3 else f"{c['fast_s'] * 1e6:8.1f} µs"
         target = ""

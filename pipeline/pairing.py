@@ -20,6 +20,7 @@ papers' rule exactly.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,7 +46,8 @@ class Pairing:
     cues between the hand and its round 1 object (its nearest object when
     unpaired), round 2 cues between the hand's kept tool and its round 2
     target (the tool's nearest other object when unpaired); NaN where there is
-    none. Values are measured whether or not the cue is active.
+    none. Values are measured whether or not the cue is active, when first
+    read (``cues.Values``).
     """
 
     raw_object: np.ndarray
@@ -56,7 +58,7 @@ class Pairing:
     tool_distance: np.ndarray
     belief: np.ndarray
     paired_track: np.ndarray
-    cues: dict[str, np.ndarray] = field(default_factory=dict)
+    cues: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -84,24 +86,37 @@ def keep_runs(values: np.ndarray, min_length: int) -> np.ndarray:
 
 
 def _choose(valid: np.ndarray, primary: np.ndarray, tiebreak: np.ndarray, pairs: Pairs,
-            anchor_of: np.ndarray, params: Params, round: int):
-    """The nearest admitted object per ``[frame, hand]``, the nearest distance
-    (admitted or not), the object the cue values are reported for, and them."""
-    f, h, t = np.nonzero(valid)
+            anchor_of: np.ndarray, params: Params, round: int, threshold: float,
+            values: cue_registry.Values):
+    """The nearest admitted object per ``[frame, hand]`` and the nearest distance
+    (admitted or not); registers the cue values of the reported links (the
+    chosen object, else the nearest) in ``values``.
+
+    The cues run only on cells within reach of the distance threshold (a
+    hair beyond it, so that the distance cue itself still decides every
+    boundary case): ``primary`` is needed for the nearest-object order anyway,
+    and far fewer cells remain for the windowed cues.
+    """
+    reach = threshold * pairs.diagonal * (1 + 1e-9) + 1e-9
+    f, h, t = np.nonzero(valid & (primary <= reach))
     cells = Cells(pairs, f, anchor_of[f, h], t)
     admitted = np.zeros(valid.shape, dtype=bool)
     admitted[f, h, t] = cue_registry.admit(cells, params, round)
-    chosen, _ = nearest(np.where(admitted, primary, np.nan), tiebreak, np.inf)
     closest, distance = nearest(primary, tiebreak, np.inf)
+    # the closest candidate when the cues admit it (the usual case), else the
+    # closest admitted one: searched again only in those rows
+    first = (np.take_along_axis(admitted, np.maximum(closest, 0)[..., None], axis=-1)[..., 0]
+             if admitted.shape[-1] else np.zeros(closest.shape, dtype=bool))
+    chosen = np.where(first & (closest != NONE), closest, NONE)
+    redo = np.nonzero((chosen == NONE) & admitted.any(axis=-1))
+    if len(redo[0]):
+        chosen[redo] = nearest(np.where(admitted[redo], primary[redo], np.nan), tiebreak[redo], np.inf)[0]
     shown = np.where(chosen != NONE, chosen, closest)
     fh = np.nonzero(shown != NONE)
     report = Cells(pairs, fh[0], anchor_of[fh], shown[fh])
-    values = {}
-    for name, v in cue_registry.measure(report, params, round).items():
-        out = np.full(shown.shape, np.nan)
-        out[fh] = v
-        values[name] = out
-    return chosen, distance, values
+    for cue in cue_registry.of_round(round):
+        values.add(cue, report, fh, params)
+    return chosen, distance
 
 
 def pair(det: Detections, params: Params) -> Pairing:
@@ -116,7 +131,9 @@ def pair(det: Detections, params: Params) -> Pairing:
     primary = np.where(valid, box_distance(hb, ob, params.distance), np.nan)
     tiebreak = centre_distance(hb, ob)
     round1 = Pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
-    raw_object, hand_distance, cues1 = _choose(valid, primary, tiebreak, round1, hands, params, 1)
+    values = cue_registry.Values((F, H))
+    raw_object, hand_distance = _choose(valid, primary, tiebreak, round1, hands, params, 1,
+                                        params.hand_object_threshold, values)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
 
     # Round 2: nearest admitted other object to each held tool (lines 17-28).
@@ -129,15 +146,15 @@ def pair(det: Detections, params: Params) -> Pairing:
     valid2 = held[:, :, None] & object_ok[:, None, :] & not_tool
     primary2 = np.where(valid2, box_distance(tb, ob, params.distance), np.nan)
     round2 = Pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
-    raw_target, tool_distance, cues2 = _choose(valid2, primary2, centre_distance(tb, ob), round2,
-                                               tool, params, 2)
+    raw_target, tool_distance = _choose(valid2, primary2, centre_distance(tb, ob), round2,
+                                        tool, params, 2, params.tool_object_threshold, values)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
     kept_triple = keep_runs(triple, params.k2)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)
 
     belief, paired_track = normalise_beliefs(det, kept_object, kept_target)
     return Pairing(raw_object, kept_object, raw_target, kept_target,
-                   hand_distance, tool_distance, belief, paired_track, {**cues1, **cues2})
+                   hand_distance, tool_distance, belief, paired_track, values)
 
 
 def normalise_beliefs(det: Detections, kept_object: np.ndarray,

@@ -13,6 +13,7 @@ The papers' rule is the ``distance`` cues alone; the ``contact`` preset
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -61,5 +62,37 @@ def measure(cells: Cells, params, round: int) -> dict[str, np.ndarray]:
     return {cue.name: cue.measure(cells, params) for cue in of_round(round)}
 
 
-__all__ = ["BY_NAME", "CUES", "Cells", "Cue", "Knob", "MODULES", "Pairs", "admit", "knobs", "measure",
+class Values(Mapping):
+    """Cue name → ``[frame, hand]`` values, each measured when first read.
+
+    What the cues saw is for people (the recording, ``collabviz explain``),
+    not for the pairing, which needs only the admission rule; measuring every
+    windowed cue on every reported link of a long clip up front would cost
+    more than the pairing itself.
+    """
+
+    def __init__(self, shape: tuple[int, int]):
+        self._shape = shape
+        self._sources: dict[str, tuple[Cue, Cells, tuple[np.ndarray, np.ndarray], object]] = {}
+        self._done: dict[str, np.ndarray] = {}
+
+    def add(self, cue: Cue, cells: Cells, where: tuple[np.ndarray, np.ndarray], params) -> None:
+        self._sources[cue.name] = (cue, cells, where, params)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._done:
+            cue, cells, where, params = self._sources[name]
+            out = np.full(self._shape, np.nan)
+            out[where] = cue.measure(cells, params) if len(cells) else np.empty(0)
+            self._done[name] = out
+        return self._done[name]
+
+    def __iter__(self):
+        return iter(self._sources)
+
+    def __len__(self) -> int:
+        return len(self._sources)
+
+
+__all__ = ["BY_NAME", "CUES", "Cells", "Cue", "Knob", "MODULES", "Pairs", "Values", "admit", "knobs", "measure",
            "of_round"]

@@ -55,10 +55,24 @@ class Pairs:
     other_ok: np.ndarray
     diagonal: float
     fps: float
+    _padded: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def num_frames(self) -> int:
         return self.anchor.shape[0]
+
+    def padded(self, pad: int) -> tuple[np.ndarray, np.ndarray]:
+        """Anchor and object boxes as ``[(frame + pad) * slot, 4]`` rows, NaN where
+        absent, with ``pad`` NaN frames before and after: a window's frames are
+        then plain offsets into one array (computed once per pad)."""
+        if pad not in self._padded:
+            def flat(boxes, ok):
+                F, S = ok.shape
+                out = np.full((F + 2 * pad, S, 4), np.nan)
+                out[pad:pad + F] = np.where(ok[:, :, None], boxes, np.nan)
+                return out.reshape(-1, 4)
+            self._padded[pad] = (flat(self.anchor, self.anchor_ok), flat(self.other, self.other_ok))
+        return self._padded[pad]
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,12 +97,14 @@ class Cells:
 
     def at(self, k: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Anchor boxes, object boxes ``[N, 4]`` at frame f + k, and whether both are there."""
-        F = self.pairs.num_frames
+        p = self.pairs
+        F, A, T = p.num_frames, p.anchor.shape[1], p.other.shape[1]
         g = self.f + k
         inside = (g >= 0) & (g < F)
-        g = np.clip(g, 0, max(F - 1, 0))
-        ok = inside & self.pairs.anchor_ok[g, self.a] & self.pairs.other_ok[g, self.t]
-        return self.pairs.anchor[g, self.a], self.pairs.other[g, self.t], ok
+        g = np.minimum(np.maximum(g, 0), max(F - 1, 0))
+        ia, it = g * A + self.a, g * T + self.t  # flat indices: one gather per array
+        ok = inside & p.anchor_ok.reshape(-1).take(ia) & p.other_ok.reshape(-1).take(it)
+        return p.anchor.reshape(-1, 4).take(ia, axis=0), p.other.reshape(-1, 4).take(it, axis=0), ok
 
 
 @dataclass(frozen=True)
@@ -132,20 +148,27 @@ def window_extent(cells: "Cells", window: int, coords) -> np.ndarray:
     frames f - window .. f + window where both boxes are present: the length
     of the vector of per-coordinate ranges (max - min). 0 with one frame; NaN
     where the cell's own frame lacks a box."""
-    a0, b0, ok0 = cells.at(0)
-    here = coords(a0, b0)
+    p = cells.pairs
+    A, T = p.anchor.shape[1], p.other.shape[1]
+    anchors, others = p.padded(window)
+    ia, it = (cells.f + window) * A + cells.a, (cells.f + window) * T + cells.t
+
+    def values(k):
+        a, b = anchors.take(ia + k * A, axis=0), others.take(it + k * T, axis=0)
+        v = coords(a, b)
+        return np.where((np.isnan(a[:, :1]) | np.isnan(b[:, :1])), np.nan, v)  # both must be there
+    here = values(0)
     low, high = here.copy(), here.copy()
     for k in range(-window, window + 1):
-        a, b, ok = cells.at(k)
-        v = coords(a, b)
-        use = (ok & ok0)[:, None]
-        low = np.where(use & (v < low), v, low)
-        high = np.where(use & (v > high), v, high)
+        if k:
+            v = values(k)
+            np.fmin(low, v, out=low)   # fmin/fmax skip NaN: absent frames do not count
+            np.fmax(high, v, out=high)
     r = high - low
     total = r[:, 0] * r[:, 0]
     for d in range(1, r.shape[1]):
         total = total + r[:, d] * r[:, d]
-    return np.where(ok0, np.sqrt(total), np.nan)
+    return np.where(np.isnan(here[:, 0]), np.nan, np.sqrt(total))
 
 
 def window_extent_at(a: Track, b: Track, f: int, window: int, coords) -> float:
