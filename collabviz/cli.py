@@ -14,15 +14,7 @@ from pathlib import Path
 
 from pipeline import params as params_mod
 
-EXIT_USAGE = 2
-
-
-class UserError(Exception):
-    """An error the user can fix; printed as lines without a traceback."""
-
-    def __init__(self, *lines: str):
-        self.lines = lines
-        super().__init__("\n".join(lines))
+from .errors import EXIT_USAGE, UserError, load_action_model
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,7 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("parse", help="parse one visual sentence and print its tree and commands")
     p.add_argument("tokens", nargs="+", metavar="TOKEN")
-    p.add_argument("--grammar", choices=("collab", "yang"), default="collab")
+    from pipeline.grammars import REGISTRY
+    p.add_argument("--grammar", choices=tuple(REGISTRY), default="collab",
+                   help="; ".join(f"{g.name}: {g.summary}" for g in REGISTRY.values()))
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(handler=cmd_parse)
 
@@ -98,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="time every stage on synthetic clips")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quick", action="store_true", help="small cases only (for smoke tests)")
+    p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
+                   "(about a minute)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -107,15 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import detect_cli, evaluate, importers, language_cli, tune
+    from . import batch, detect_cli, evaluate, importers, language_cli, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
-            detect_cli.add_commands, importers.add_commands]
-
-
-def load_action_model(path: str | None):
-    from pipeline import ActionModel
-    return ActionModel.load(path) if path else ActionModel.default()
+            detect_cli.add_commands, batch.add_commands, importers.add_commands]
 
 
 def cmd_run(args) -> int:
@@ -141,9 +132,10 @@ def cmd_run(args) -> int:
 
 
 def cmd_parse(args) -> int:
-    from pipeline.grammar import parse, uniform_lexicon
+    from pipeline.grammar import get
     from .report import print_parse
-    result = parse(args.tokens, args.grammar, uniform_lexicon(args.tokens, args.grammar))
+    grammar = get(args.grammar)
+    result = grammar.parse(args.tokens, grammar.bare_lexicon(args.tokens))
     if args.json:
         print(json.dumps({"tokens": args.tokens, "grammar": result.grammar, "tree": result.bracketed,
                           "log_prob": result.log_prob, "commands": list(result.commands)}))
@@ -159,7 +151,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch)
 
 
 if __name__ == "__main__":

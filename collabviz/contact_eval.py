@@ -37,7 +37,7 @@ class HandContact:
 
 
 def _fail(path, field: str, message: str):
-    from .cli import UserError
+    from .errors import UserError
     raise UserError(f"{path}: {field}: {message}")
 
 

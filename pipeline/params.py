@@ -93,6 +93,11 @@ class Knobs:
 
 
 
+def _grammar_names() -> tuple[str, ...]:
+    from .grammars import REGISTRY
+    return tuple(REGISTRY)
+
+
 @dataclass(frozen=True)
 class PaperParams(Knobs):
     """The papers' knobs (Alg. 1, Alg. 2, grammars); ``Params`` adds the cues' own."""
@@ -120,9 +125,10 @@ class PaperParams(Knobs):
     min_object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
                                    help="objects scored below this are ignored")
     grammar: str = knob(
-        "auto", choices=("auto", "collab"),
+        "auto", choices=("auto", *_grammar_names()),
         help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
-             "carry grasp types, the collaborative grammar otherwise; collab: always the latter")
+             "carry grasp types, the collaborative grammar otherwise; a grammar's name: "
+             "always that one (pipeline/grammars/)")
 
 
 def _cue_fields() -> list[tuple[str, type, dataclasses.Field]]:

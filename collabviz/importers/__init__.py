@@ -18,7 +18,7 @@ def add_commands(sub) -> None:
 
 
 def cmd_something_else(args) -> int:
-    from ..cli import UserError
+    from ..errors import UserError
     from .something_else import ImportError_, import_something_else
     try:
         videos = import_something_else(Path(args.annots), Path(args.phases), Path(args.out))
