@@ -72,8 +72,8 @@ CUES = (Cue(
     measure, measure_at, admits, active=lambda params: params.tool_min_motion > 0,
     params={
         "tool_motion_window": Knob(
-            float, 1.0, unit="s", min=0.05, max=5.0, step=0.05,
-            help="tool motion: look this many seconds either side of a frame"),
+            float, 1.0, unit="s", min=0.0, max=5.0, step=0.05,
+            help="tool motion: look this many seconds either side of a frame (0: the frame alone)"),
         "tool_min_motion": Knob(
             float, 0.0, unit="× tool size", min=0.0, max=2.0, step=0.05,
             help="round 2: a held tool beside an object acts on it only if it moves at least "
