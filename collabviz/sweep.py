@@ -683,7 +683,9 @@ def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
     if not isinstance(base, str) or ticks:
         bx = px(ticks.index(base) if ticks else base, 0)[0]
         cv2.line(img, (bx, top), (bx, H - bottom), (150, 150, 150), 1, cv2.LINE_AA)
-        cv2.putText(img, "base", (bx + 4, top + 14), font, 0.4, (120, 120, 120), 1, cv2.LINE_AA)
+        near_right = bx > W - right - 40
+        cv2.putText(img, "base", (bx - 34 if near_right else bx + 4, top + 14), font, 0.4, (120, 120, 120), 1,
+                    cv2.LINE_AA)
     cv2.putText(img, xname, (left + (W - left - right) // 2 - 5 * len(xname), H - 20), font, 0.55,
                 (0, 0, 0), 1, cv2.LINE_AA)
     label = np.full((24, 160, 3), 255, np.uint8)
@@ -695,7 +697,8 @@ def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
                 (0, 0, 0), 1, cv2.LINE_AA)
     for k, (name, sx, sy) in enumerate(series):
         colour = COLOURS_BGR[k % len(COLOURS_BGR)]
-        pts = np.array([px(x, y) for x, y in zip(sx, sy)], np.int32)
+        lift = (k - (len(series) - 1) / 2) * 3  # pixels: equal lines stay side by side, not hidden
+        pts = np.array([(px(x, y)[0], px(x, y)[1] - lift) for x, y in zip(sx, sy)], np.int32)
         cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
         for p in pts:
             cv2.circle(img, tuple(int(c) for c in p), 3, colour, -1, cv2.LINE_AA)

@@ -184,6 +184,16 @@ def test_band_worker_process_newest_request_wins():
         assert got and got[-1].done and got[-1].generation == last
         assert all(m.generation == last and m.clip.endswith(L) for m in got)
         assert got[-1].params["k1"] == 7 and len(got[-1].bands) == len(pipeline.params.fields())
+        got.clear()
+        pair = (CLIPS / L, CLIPS / "h-stir")
+        last = worker.request(CLIPS / L, Params(), clip_set=pair)          # "all sample clips" on
+        while not any(m.kind == "set" and m.done for m in got) and time.monotonic() < deadline + 60:
+            time.sleep(0.05)
+        done = next(m for m in got if m.kind == "set" and m.done)
+        tool = done.bands["tool_object_threshold"]
+        assert done.generation == last and tool.clips_total == 2
+        assert dict(zip(tool.values, tool.clips_correct))[0.0] == 2     # both correct at 0, (l) not at 0.02
+        assert dict(zip(tool.values, tool.clips_correct))[0.02] == 1
     finally:
         worker.close()
     assert worker._proc.poll() is not None
