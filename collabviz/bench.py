@@ -322,8 +322,9 @@ def perception_cases(quick: bool) -> list[dict]:
 
 def sweep_cases(quick: bool = False) -> list[dict]:
     """``collabviz sweep``: 30 values of one parameter over the 12 sample clips
-    (clips split over both cores); the panel's bands: every slider of one
-    100-frame clip (one core). Cold memos each time: nothing carried over."""
+    (as the command runs it: one core at this size; and forced over two); the
+    panel's bands: every slider of one 100-frame clip (one core). Cold memos
+    each time: nothing carried over."""
     from pathlib import Path
     from pipeline import Params
     import os
@@ -337,12 +338,12 @@ def sweep_cases(quick: bool = False) -> list[dict]:
         return [ClipEvaluator(c.name, c.detections, c.truth, c.model) for c in clips]
     values = axis("tool_object_threshold", range_="0:0.145:30")
     repeat = 1 if quick else 3
-    t = best_of(lambda: sweep(fresh(), [values]), repeat)
-    one = best_of(lambda: sweep(fresh(), [values], jobs=1), repeat)
+    t = best_of(lambda: sweep(fresh(), [values]), repeat)             # as the command runs it
+    two = best_of(lambda: sweep(fresh(), [values], jobs=2), repeat)   # forced over both cores
     clip = next(c for c in clips if c.name == "l-not-touching-the-bowl")
     bands = best_of(lambda: clip_bands(fresh()[clips.index(clip)], Params()), repeat)
     return [{"name": "sweep", "frames": 100, "clips": len(clips), "values": 30, "fast_s": t,
-             "one_core_s": one, "target_s": 1.0, "meets_target": t <= 1.0,
+             "two_cores_s": two, "target_s": 1.0, "meets_target": t <= 1.0,
              "load_average": round(os.getloadavg()[0], 1)},
             {"name": "bands", "frames": clip.frames, "fast_s": bands, "target_s": 1.0,
              "meets_target": bands <= 1.0}]

@@ -16,14 +16,13 @@ band for every slider of a clip, in well under a second):
 
 * A verdict depends only on the sentences' tokens, never on their parse
   trees, so sweeps stop before nltk (about 1 ms a sentence).
-* Each stage is memoised on the parameter fields it actually *read* in that
-  call (recorded by a tracing proxy, not listed by hand): a stage is a pure
-  function, so an equal value of every field it read means the same path
-  through it and the same output. Sweeping q1 re-runs Alg. 1 once, not per
-  value; sweeping ``grammar`` runs nothing at all.
-* Downstream stages are keyed by their input's *content* (a fingerprint of
-  the pairing arrays), so the many K1 values that keep the same pairs share
-  one Alg. 2 and one scoring.
+* Each stage is memoised on what it actually *read* in that call, recorded
+  by tracing proxies, not listed by hand: the Params fields, and (Alg. 2 and
+  the scoring) the pairing's arrays, by content. A stage is a pure function,
+  so equal values of everything it read mean the same path through it and
+  the same output. Sweeping q1 runs Alg. 1 once, not per value; sweeping
+  ``grammar`` runs nothing at all; the many K1 or threshold values that keep
+  the same pairs (whatever the raw distances) share one Alg. 2 and scoring.
 * Clips are split across both cores (forked workers, when no other thread runs).
 """
 
@@ -55,6 +54,7 @@ from pipeline.sentences import build_sentences
 from .evaluate import ClipScore, clip_dirs, score_clip, summarise
 
 MAX_GRID_POINTS = 20_000
+FORK_WORK = 100_000  # frames × points from which a sweep is split over both cores
 
 
 # --- axes: which values of which parameter ----------------------------------
@@ -157,48 +157,64 @@ def points(axes: Sequence[Axis], base: Params) -> list[Params]:
 # --- one clip, memoised by what each stage read ----------------------------
 
 class _Reads:
-    """A Params stand-in that records which fields a stage reads."""
+    """A stand-in for a stage's input (its Params, or the previous stage's
+    output) that records which fields the stage reads."""
 
-    def __init__(self, params: Params):
-        self._params = params
+    def __init__(self, target):
+        self._target = target
         self._names: set[str] = set()
 
     def __getattr__(self, name: str):
         self._names.add(name)
-        return getattr(self._params, name)
+        return getattr(self._target, name)
+
+
+class _Upstream:
+    """A stage's output as the next stage's key: a digest per field, made
+    when a downstream stage is first seen to read that field."""
+
+    def __init__(self, value):
+        self.value = value
+        self._digests: dict[str, bytes] = {}
+
+    def digest(self, name: str) -> bytes:
+        if name not in self._digests:
+            data = np.ascontiguousarray(getattr(self.value, name))
+            self._digests[name] = hashlib.blake2b(data.data, digest_size=16).digest()
+        return self._digests[name]
 
 
 class _Memo:
-    """Outputs of one pure stage, keyed by (upstream key, the values of the
-    fields that call read). A few distinct read-sets at most."""
+    """Outputs of one pure stage, keyed by the values of the parameter fields
+    and the (digests of the) upstream fields that the call read. One table per
+    distinct pair of read-sets (a few at most)."""
 
     def __init__(self):
-        self._tables: dict[tuple[str, ...], dict] = {}
+        self._tables: dict[tuple, dict] = {}
 
-    def get(self, params: Params, upstream, compute: Callable[[Any], Any]):
-        for names, table in self._tables.items():
-            hit = table.get((upstream, tuple(getattr(params, n) for n in names)), _MISSING)
+    def get(self, params: Params, upstream: _Upstream | None, compute: Callable[[Any, Any], Any]):
+        for (names, fields), table in self._tables.items():
+            hit = table.get(self._key(params, upstream, names, fields), _MISSING)
             if hit is not _MISSING:
                 return hit
-        reads = _Reads(params)
-        out = compute(reads)
-        names = tuple(sorted(reads._names))
-        table = self._tables.setdefault(names, {})
+        p_reads = _Reads(params)
+        u_reads = _Reads(upstream.value) if upstream is not None else None
+        out = compute(p_reads, u_reads)
+        names = tuple(sorted(p_reads._names))
+        fields = tuple(sorted(u_reads._names)) if u_reads is not None else ()
+        table = self._tables.setdefault((names, fields), {})
         if len(table) > 20_000:  # a long tuning session: forget, do not grow without bound
             table.clear()
-        table[(upstream, tuple(getattr(params, n) for n in names))] = out
+        table[self._key(params, upstream, names, fields)] = out
         return out
+
+    @staticmethod
+    def _key(params, upstream, names, fields) -> tuple:
+        return (tuple(getattr(params, n) for n in names),
+                tuple(upstream.digest(f) for f in fields) if upstream is not None else ())
 
 
 _MISSING = object()
-
-
-def fingerprint(pairing) -> bytes:
-    """Content key of a Pairing (one clip's arrays always share shapes and dtypes)."""
-    h = hashlib.blake2b(digest_size=16)
-    for f in dataclasses.fields(pairing):
-        h.update(np.ascontiguousarray(getattr(pairing, f.name)).data)
-    return h.digest()
 
 
 @dataclass
@@ -214,35 +230,31 @@ class ClipEvaluator:
 
     def __post_init__(self):
         self._aligned = self.model.aligned(self.detections.labels)
+        self._truth = self.truth if self.truth is not None else {"clip": self.name, "expected": []}
         self._pairings = _Memo()
-        self._interactions = _Memo()
-        self._scores: dict[tuple, ClipScore] = {}
-        self.runs = 0  # how many times Alg. 1 actually ran
+        self._scores = _Memo()
+        self.runs = 0        # how many times Alg. 1 actually ran
+        self.finishes = 0    # ... and Alg. 2 with the scoring
 
     @property
     def frames(self) -> int:
         return self.detections.num_frames
 
     def score(self, params: Params) -> ClipScore:
+        pairing = self._pairings.get(params, None, self._pair)
+        return self._scores.get(params, pairing, self._finish)
+
+    def _pair(self, params, _none) -> _Upstream:
+        self.runs += 1
+        return _Upstream(pair(self.detections, params))
+
+    def _finish(self, params, pairing) -> ClipScore:
+        """Alg. 2 and the verdict; ``pairing`` records which of its arrays are read."""
+        self.finishes += 1
         det = self.detections
-
-        def do_pair(p):
-            self.runs += 1
-            pairing = pair(det, p)
-            return pairing, fingerprint(pairing)
-
-        pairing, fp = self._pairings.get(params, None, do_pair)
-        interactions = self._interactions.get(params, fp, lambda p: tuple(find_interactions(det, pairing, p)))
-        key = (fp, interactions)
-        score = self._scores.get(key)
-        if score is None:
-            if len(self._scores) > 20_000:
-                self._scores.clear()
-            sentences = build_sentences(det, pairing, self._aligned, list(interactions))
-            result = Result(params, det, pairing, list(interactions), sentences, self.model)
-            truth = self.truth if self.truth is not None else {"clip": self.name, "expected": []}
-            score = self._scores[key] = score_clip(truth, result)
-        return score
+        interactions = find_interactions(det, pairing, params)
+        sentences = build_sentences(det, pairing, self._aligned, interactions)
+        return score_clip(self._truth, Result(params, det, pairing, interactions, sentences, self.model))
 
 
 def load_clips(target: Path, model: pipeline.ActionModel | None = None) -> list[ClipEvaluator]:
@@ -343,11 +355,14 @@ def workers() -> int:
 def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
                jobs: int | None = None) -> list[list[ClipScore]]:
     """``scores[clip][point]``. Forks one worker per core when it pays and is
-    safe (fork with other threads running is not: then it runs here)."""
+    safe (fork with other threads running is not: then it runs here). By
+    default it pays from ``FORK_WORK`` frame-points (about half a second of
+    work): below that, starting the workers costs what the second core saves."""
     global _FORKED
-    jobs = workers() if jobs is None else jobs
     work = sum(ev.frames for ev in evaluators) * len(grid)
-    if jobs < 2 or len(evaluators) < 2 or work < 20_000 or threading.active_count() > 1:
+    if jobs is None:
+        jobs = workers() if work >= FORK_WORK else 1
+    if jobs < 2 or len(evaluators) < 2 or threading.active_count() > 1:
         return _score_group(evaluators, grid)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
