@@ -85,8 +85,9 @@ def test_a_distance_near_miss_says_how_far():
 def test_contact_cues_of_a_pairing_are_summarised_over_the_links_frames():
     det = k1_clip(range(30))
     result = pipeline.run(det, Params())
+    object.__setattr__(result.pairing, "cues", {})                          # no cues: nothing said
     hold = next(e for e in explain(result).sentences[0].evidence if e.stage == "hand_object")
-    assert "cues" not in hold.detail                                         # no cues: nothing said
+    assert "cues" not in hold.detail
     overlap = np.linspace(0.0, 1.0, 30)[:, None].repeat(len(det.hands), axis=1)
     object.__setattr__(result.pairing, "cues", {"overlap": overlap})         # as the contact-cue helper adds
     hold = next(e for e in explain(result).sentences[0].evidence if e.stage == "hand_object")
