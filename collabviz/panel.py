@@ -62,6 +62,9 @@ class Panel:
                          "and sends a new recording to the Rerun viewer.")
         self.clip = gui.add_dropdown("clip", sorted(session.clip_paths), initial_value=clip)
         self.controls: dict[str, object] = {}
+        self.preset = gui.add_dropdown("preset", list(params_mod.PRESETS), initial_value="paper",
+                                       hint="a named rule set; sets every parameter below (docs/pipeline.md)")
+        self.preset.on_update(lambda _event: self.apply(params_mod.preset(self.preset.value)))
         with gui.add_folder("parameters"):
             for f in params_mod.fields():
                 self.controls[f.name] = self._control(gui, f)
@@ -107,8 +110,15 @@ class Panel:
         self.session.request(self.clip.value, params)
 
     def reset(self) -> None:
+        if self.preset.value != "paper":
+            self.preset.value = "paper"  # its on_update applies the defaults
+        else:
+            self.apply(Params())
+
+    def apply(self, params: Params) -> None:
+        """Set every control from ``params`` (a preset, the defaults) and re-run."""
         for f in params_mod.fields():
-            self.controls[f.name].value = f.default
+            self.controls[f.name].value = getattr(params, f.name)
         self.changed()
 
     def _report(self, action: Callable[[], str]) -> None:

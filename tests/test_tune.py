@@ -56,6 +56,17 @@ def test_panel_change_reruns_and_changes_the_result(live):
     assert session.wait_idle().params.tool_object_threshold == 0.02
 
 
+def test_preset_dropdown_sets_every_control(live):
+    from pipeline import Params
+    panel, session, _, _ = live
+    panel.preset.value = "contact"                                       # fires on_update, as the GUI would
+    after = session.wait_idle()
+    assert after.params == Params.preset("contact") and after.truth.correct  # (l) is right under contact
+    assert panel.controls["comotion_window"].value == Params.preset("contact").comotion_window
+    panel.preset.value = "paper"
+    assert session.wait_idle().params == Params()
+
+
 def test_clip_picker_switches_clips(live):
     panel, session, _, _ = live
     assert "c-hold-pot-for-stir" in panel.clip.options
