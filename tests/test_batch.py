@@ -52,7 +52,7 @@ def inputs(tmp_path_factory):
 @pytest.fixture(scope="module")
 def local_run(inputs, tmp_path_factory):
     out = tmp_path_factory.mktemp("batch") / "out"
-    r = cli("batch", *inputs, "--out", out, "--workers", 2, *detector_flags())
+    r = cli("batch", *inputs, "--out", out, "--workers", 2, "--rrd", *detector_flags())
     return out, r, read_rows(out) if r.returncode in (0, 1) else []
 
 
@@ -70,8 +70,11 @@ def test_failures_are_recorded_and_the_batch_goes_on(local_run):
     assert "truncated.mp4" in failures["truncated"] and "cannot decode" in failures["truncated"]
     assert "bad.json" in failures["bad"] and "frame 3" in failures["bad"] and "box" in failures["bad"]
     assert all("\n" not in e for e in failures.values())
+    from rerun.chunk import RrdReader
     for name in ("street", *CLIPS):
         assert (out / name / "result.json").is_file() and (out / name / "batch.json").is_file()
+        assert "/scene/video" in RrdReader(str(out / name / "result.rrd")).store().summary()
+    assert "/sentences/1/tree" in RrdReader(str(out / CLIPS[1] / "result.rrd")).store().summary()
     assert not (out / "truncated").exists() and not (out / "bad").exists()
 
 
@@ -116,14 +119,16 @@ def test_summary_has_the_plan_library(local_run):
 
 def test_rerun_skips_finished_inputs_and_redoes_failed_ones(local_run, inputs):
     out, _, rows = local_run
-    before = {n: (out / n / "result.json").stat().st_mtime_ns for n in ("street", *CLIPS)}
-    r = cli("batch", *inputs, "--out", out, "--workers", 2, *detector_flags())
+    before = {n: (out / n / "result.json").stat().st_mtime_ns for n in ("street", CLIPS[0])}
+    (out / CLIPS[1] / "result.rrd").unlink()                              # a missing recording is redone
+    r = cli("batch", *inputs, "--out", out, "--workers", 2, "--rrd", *detector_flags())
     assert r.returncode == 1, r.stderr
     summary = json.loads((out / "summary.json").read_text())
     status = {i["name"]: i["status"] for i in summary["inputs"]}
-    assert status == {"street": "skipped", CLIPS[0]: "skipped", CLIPS[1]: "skipped",
+    assert status == {"street": "skipped", CLIPS[0]: "skipped", CLIPS[1]: "ok",
                       "truncated": "failed", "bad": "failed"}
     assert {n: (out / n / "result.json").stat().st_mtime_ns for n in before} == before
+    assert (out / CLIPS[1] / "result.rrd").is_file()
     assert len(read_rows(out)) == summary["totals"]["sentences"] > 0     # skipped inputs still counted
     r = cli("batch", inputs[1], "--out", out, "--k1", 6)                  # other parameters: run again
     assert r.returncode == 0, r.stderr
@@ -131,22 +136,11 @@ def test_rerun_skips_finished_inputs_and_redoes_failed_ones(local_run, inputs):
     assert json.loads((out / "failures.json").read_text())["failures"] == []
 
 
-def test_rrd_per_input(tmp_path):
-    from rerun.chunk import RrdReader
-    clip = ROOT / "sample_clips" / CLIPS[1]
-    r = cli("batch", clip, "--out", tmp_path, "--rrd", "--workers", 1, "--quiet")
-    assert r.returncode == 0, r.stderr
-    summary = RrdReader(str(tmp_path / CLIPS[1] / "result.rrd")).store().summary()
-    assert "/scene/video" in summary and "/sentences/1/tree" in summary
-    (tmp_path / CLIPS[1] / "result.rrd").unlink()                         # a missing recording is redone
-    assert cli("batch", clip, "--out", tmp_path, "--rrd", "--workers", 1, "--quiet").returncode == 0
-    assert json.loads((tmp_path / "summary.json").read_text())["inputs"][0]["status"] == "ok"
-
-
 def test_ray_engine_gives_the_same_table(local_run, inputs, tmp_path):
     pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'collabviz[ray]' (CI installs it)")
     out, _, rows = local_run
-    r = cli("batch", *inputs, "--out", tmp_path / "ray", "--engine", "ray", "--workers", 2, *detector_flags())
+    r = cli("batch", *inputs, "--out", tmp_path / "ray", "--engine", "ray", "--workers", 2, "--rrd",
+            *detector_flags())
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
 
