@@ -235,3 +235,14 @@ def test_outputs_never_land_in_an_input(tmp_path, capsys):
     assert len(err) == 3 and all(line.startswith(f"collabviz: {clip}") or "--out must be a folder" in line
                                  for line in err)
     assert sorted(p.name for p in clip.iterdir()) == ["detections.json"]
+
+
+def test_an_address_without_a_cluster_is_one_line(tmp_path, capsys):
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'collabviz[ray]' (CI installs it)")
+    clip = str(ROOT / "sample_clips" / CLIPS[1])
+    assert main(["batch", clip, "--out", str(tmp_path), "--engine", "ray", "--address", "127.0.0.1:1",
+                 "--quiet"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert "127.0.0.1:1" in line and "ray start --head" in line
+    assert main(["batch", clip, "--out", str(tmp_path), "--address", "127.0.0.1:1"]) == 2   # local engine
+    assert "--address is for --engine ray" in capsys.readouterr().err

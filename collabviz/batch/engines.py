@@ -170,6 +170,21 @@ def code_root() -> str:
     return str(Path(__file__).resolve().parent.parent.parent)
 
 
+def reachable(address: str, timeout: float = 5.0) -> None:
+    """A ``host:port`` that accepts no connection is one line now, not Ray's
+    minutes of retries; other forms (``auto``, ``ray://``) are left to Ray."""
+    import socket
+    from ..errors import UserError
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "/" in address:
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise UserError(f"--address {address}: no Ray cluster answers there ({exc.strerror or exc}); "
+                        f"start one with `ray start --head`") from None
+
+
 class RayEngine:
     """``--address`` joins a running cluster (``ray start --head`` prints it);
     without, a local Ray instance is started on 127.0.0.1 and stopped at the end.
@@ -195,6 +210,7 @@ class RayEngine:
         common = dict(include_dashboard=False, runtime_env=env, logging_level="warning",
                       configure_logging=True, log_to_driver=True)
         if address:
+            reachable(address)
             ray.init(address=address, **common)
         else:
             ray.init(num_cpus=max(cores(), (workers or 1) * threads), **common)
