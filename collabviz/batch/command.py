@@ -254,6 +254,7 @@ def cmd_batch(args) -> int:
                 print(f"batch: {'joining the Ray cluster at ' + args.address if args.address else 'starting Ray'}"
                       f" ...", file=sys.stderr, flush=True)
             engine = make_engine(args, config, workers, threads, tasks)
+            progress.start = time.monotonic()  # the rate counts from when the workers can work
             for event in engine.run(tasks):
                 if isinstance(event, Outcome):
                     task = tasks[event.index]
