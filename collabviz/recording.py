@@ -84,6 +84,8 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     log_pairing_layers(rec, result)
     log_sentences(rec, result)
     log_run(rec, result, truth)
+    from .bands import log_known_bands  # the clip's sweep, when its bands are known
+    log_known_bands(rec, result)
 
 
 def log_clip(rec: rr.RecordingStream, det: Detections, video: Path | None = None) -> None:
@@ -472,6 +474,8 @@ def _layout(result: Result, truth: Truth | None, roots: Roots, sentence_tabs: in
         [rrb.TextDocumentView(origin=f"{roots.sentence(i)}sentences/{i}/summary", name=f"[{i}] commands")
          for i in range(1, len(shown) + 1)] + \
         [rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters")]
+    from .bands import sweep_views
+    texts += sweep_views()
     right = [_lanes_view(result, roots)]
     if trees:
         right.append(rrb.Tabs(*trees, name="trees"))
