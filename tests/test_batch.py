@@ -101,7 +101,7 @@ def test_rows_match_collabviz_run_json_of_each_input(local_run, inputs, tmp_path
             if probs:
                 assert row["action"] == max(probs, key=probs.get) and row["action_prob"] == max(probs.values())
             assert row["target"] in s["tokens"] and (row["tool"] is None or row["tool"] in s["tokens"])
-            assert row["params_hash"] == rows[0]["params_hash"]
+            assert row["params_hash"] == rows[0]["params_hash"] and row["preset"] == "paper"
 
 
 def test_summary_has_the_plan_library(local_run):
