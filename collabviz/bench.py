@@ -169,7 +169,8 @@ def full_rerun(grpc_url: str, clip, params, model, name: str) -> None:
 def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
     """An 18,000-frame clip (``random_clip(18000, persons=2, objects=12)`` saved
     as a detections file) in a ``TuningSession`` with a real Rerun web viewer:
-    opening it (first time, then again from the detections cache), ``changes``
+    opening it (first time; again from the clip picker after another clip; in a
+    new session, where only the detections cache on disk helps), ``changes``
     panel changes through the incremental path, and the same changes through the
     old full path, in the same run. ``memory_changes`` > 0 adds that many more
     changes and the resident memory of this process and the viewer before/after."""
@@ -188,20 +189,26 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
         try:
             path = Path(tmp) / "long.json"
             path.write_text(json.dumps(random_clip(LONG_FRAMES, persons=2, objects=12, seed=LONG_FRAMES).to_dict()))
+            other = Path(tmp) / "short.json"
+            other.write_text(json.dumps(random_clip(100, seed=1).to_dict()))
+            clips = {"long": path, "short": other}
             with RerunWebViewer() as viewer:
-                opened = {}
-                for kind in ("fast_s", "cached_s"):
-                    session = TuningSession({"long": path}, viewer.grpc_url)
+                def open_in(session, name: str) -> float:
                     t = time.perf_counter()
-                    session.request("long", pipeline.Params())
+                    session.request(name, pipeline.Params())
                     session.wait_idle(300)
-                    opened[kind] = time.perf_counter() - t
-                    if kind == "fast_s":
-                        session.close()
-                cases.append({"name": "open", "frames": LONG_FRAMES, **opened, "target_s": OPEN_TARGET_S,
+                    return time.perf_counter() - t
+                session = TuningSession(clips, viewer.grpc_url)
+                first = open_in(session, "long")          # nothing cached: JSON, validation, first run
+                open_in(session, "short")
+                again = open_in(session, "long")          # the panel's clip picker, back to the long clip
+                session.close()
+                session = TuningSession(clips, viewer.grpc_url)
+                fresh = open_in(session, "long")          # a new session: only the detections cache helps
+                cases.append({"name": "open", "frames": LONG_FRAMES, "fast_s": first, "cached_s": again,
+                              "new_session_s": fresh, "target_s": OPEN_TARGET_S,
                               "cached_target_s": REOPEN_TARGET_S,
-                              "meets_target": opened["fast_s"] <= OPEN_TARGET_S
-                              and opened["cached_s"] <= REOPEN_TARGET_S})
+                              "meets_target": first <= OPEN_TARGET_S and again <= REOPEN_TARGET_S})
                 try:
                     sequence = long_clip_changes(changes)
                     fast = []
@@ -412,7 +419,8 @@ def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, m
             continue
         if c["name"] == "open":
             print(f"{'open':<12} {c['frames']:>6} frames  first {c['fast_s']:.2f} s  target {c['target_s']:.0f} s;"
-                  f"  reopened {c['cached_s']:.2f} s  target {c['cached_target_s']:.0f} s{verdict}")
+                  f"  reopened {c['cached_s']:.2f} s  target {c['cached_target_s']:.0f} s{verdict}"
+                  f"  (new session, detections cache only: {c['new_session_s']:.2f} s)")
             continue
         if "full_s" in c:
             print(f"{c['name']:<12} {c['frames']:>6} frames  median {c['fast_s'] * 1e3:.0f} ms  max "

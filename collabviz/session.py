@@ -58,6 +58,7 @@ class OpenClip:
 
     input: ClipInput
     runs: Incremental
+    layers: list | None = None  # the clip layers as Rerun chunks, built on the first send
 
 
 @dataclass
@@ -233,13 +234,15 @@ class TuningSession:
 
     def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
         """A new recording for the clip, holding the layers no parameter changes."""
-        from .recording import log_clip, new_recording
+        from .recording import clip_chunks, new_recording
         if self._live is not None:
             self._live.rec.disconnect()
         self._progress(f"opening `{clip_name}`: sending the video and boxes to the viewer…")
+        if opened.layers is None:
+            opened.layers = clip_chunks(opened.input.detections, opened.input.video)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
-        log_clip(rec, opened.input.detections, opened.input.video)
+        rec.send_chunks(opened.layers)
         self._live = LiveRecording(clip_name, rec)
         return self._live
 
