@@ -510,6 +510,32 @@ def _compact_layout(result: Result, roots: Roots):
         column_shares=[3, 2], name=roots.label or "previous run")
 
 
+class BlueprintSender:
+    """Sends one recording's successive blueprints through a single blueprint stream.
+
+    ``RecordingStream.send_blueprint`` makes a new blueprint stream on every call,
+    and in rerun-sdk 0.41 each one leaves two threads and ~1 MB behind for good:
+    a thousand tuning changes would leave 2,000 threads. One stream, drained by
+    every send, with the layouts at increasing ``blueprint`` times (the newest
+    wins), keeps both flat. It reaches into the SDK's own plumbing
+    (``rerun_bindings``), the same calls ``send_blueprint`` makes."""
+
+    def __init__(self, rec: rr.RecordingStream):
+        import rerun_bindings
+        from rerun.recording_stream import RecordingStream
+        self.rec, self._bindings = rec, rerun_bindings
+        self.stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
+            application_id=APP_ID, make_default=False, make_thread_default=False, default_enabled=True))
+        self.storage = self.stream.memory_recording()
+        self.sent = 0
+
+    def send(self, layout: rrb.Blueprint) -> None:
+        self.stream.set_time("blueprint", sequence=self.sent)
+        layout.to_blueprint()._log_to_stream(self.stream)
+        self._bindings.send_blueprint(self.storage.storage, True, True, recording=self.rec.to_native())
+        self.sent += 1
+
+
 def _distance_axis_top(params) -> float:
     return max(0.05, 4 * max(params.hand_object_threshold, params.tool_object_threshold))
 

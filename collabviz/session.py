@@ -34,7 +34,7 @@ from .clip import ClipInput, open_clip, verdict
 if TYPE_CHECKING:  # rerun loads only when a run is recorded
     import rerun as rr
 
-    from .recording import Roots, Truth
+    from .recording import BlueprintSender, Roots, Truth
 
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
 SENTENCE_TABS = 12        # per-sentence tree/command tabs in the live layout (the rest: streams panel)
@@ -67,6 +67,7 @@ class LiveRecording:
 
     clip: str
     rec: rr.RecordingStream
+    blueprints: BlueprintSender
     runs: int = 0
     pairing_roots: dict[tuple, str] = field(default_factory=dict)   # pairing key → its root
     lane_roots: dict[object, str] = field(default_factory=dict)      # LaneView → its root
@@ -226,15 +227,14 @@ class TuningSession:
         rec_mod.log_run(rec, result, truth, root)
         roots = rec_mod.Roots(f"run #{generation}", live.pairing_roots[pairing_key], tuple(lane_roots),
                               tuple(detail_roots), root)
-        rec.send_blueprint(rec_mod.blueprint(result, truth, roots, live.previous, SENTENCE_TABS),
-                           make_active=True, make_default=True)
+        live.blueprints.send(rec_mod.blueprint(result, truth, roots, live.previous, SENTENCE_TABS))
         rec.flush(timeout_sec=10)
         live.previous = (result, roots)
         return roots
 
     def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
         """A new recording for the clip, holding the layers no parameter changes."""
-        from .recording import clip_chunks, new_recording
+        from .recording import BlueprintSender, clip_chunks, new_recording
         if self._live is not None:
             self._live.rec.disconnect()
         self._progress(f"opening `{clip_name}`: sending the video and boxes to the viewer…")
@@ -243,7 +243,7 @@ class TuningSession:
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
-        self._live = LiveRecording(clip_name, rec)
+        self._live = LiveRecording(clip_name, rec, BlueprintSender(rec))
         return self._live
 
     def export(self) -> Path:
