@@ -152,6 +152,7 @@ class BandWorker:
         self._results = Connection(res_r, writable=False)
         self._send = threading.Lock()
         self.generation = 0
+        self.errors: list[str] = []  # what showing results raised (tests read it)
         self._reader = threading.Thread(target=self._read, name="collabviz-bands-reader", daemon=True)
         self._reader.start()
 
@@ -173,7 +174,8 @@ class BandWorker:
                 try:
                     self.on_ready(msg)
                 except Exception as exc:  # noqa: BLE001 - a display error must not kill the reader
-                    print(f"collabviz bands: {type(exc).__name__}: {exc}")
+                    self.errors.append(f"{type(exc).__name__}: {exc}")
+                    print(f"collabviz bands: {self.errors[-1]}")
 
     def close(self) -> None:
         with self._send:
@@ -372,9 +374,10 @@ class BandsPanel:
         set_ = self.latest_set.bands if self.latest_set is not None else {}
         for name, handle in self.html.items():
             band, stale = clip_bands_.get(name), False
-            if band is None and name in self.shown:  # not recomputed yet: the old band, dimmed
+            if band is None and self.shown.get(name) is not None:  # not recomputed yet: the old band, dimmed
                 band, stale = dataclasses.replace(self.shown[name], sentences={}), True  # old numbering
-            self.shown[name] = band
+            if band is not None:
+                self.shown[name] = band
             handle.content = band_html(self.fields[name], band, self.numbers, set_.get(name), stale=stale)
 
     def close(self) -> None:

@@ -208,7 +208,7 @@ def test_recording_gets_the_sweep_once_its_bands_are_known(tmp_path, evaluators)
     result = pipeline.run(ev.detections, params)
     before = write_rrd(result, tmp_path / "before.rrd")
     assert "/sweep/" not in RrdReader(str(before)).store().summary()
-    bands = S.clip_bands(ev, params)
+    bands = S.clip_bands(ev, params, ["tool_object_threshold", "k1"])
     B._KNOWN[(ev.detections.clip.name, params)] = B.Ready(1, "clip", str(CLIPS / L), params.to_dict(), bands, 0.1)
     after = write_rrd(result, tmp_path / "after.rrd")
     summary = RrdReader(str(after)).store().summary()
@@ -279,13 +279,15 @@ def test_browser_shows_bands_that_change_with_the_clip():
                 arg=before, timeout=90_000)
             after = page.locator('[data-band="k1"]').get_attribute("data-correct")
             assert after != before and after.startswith("1–")
+            page.wait_for_function(f"document.querySelectorAll('[data-band][data-stale=\"0\"]').length == "
+                                   f"{len(panel.controls)}", timeout=90_000)   # every slider's band, fresh
             (ROOT / "test-artifacts").mkdir(exist_ok=True)
             page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
             browser.close()
     finally:
         session.close()                                   # closes the bands' process too
         server.stop()
-    assert panel.bands.worker._proc.poll() is not None
+    assert panel.bands.worker._proc.poll() is not None and panel.bands.worker.errors == []
 
 
 def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evaluators):
