@@ -9,14 +9,24 @@ lies inside a run of at least K consecutive frames in which the hand is paired
 with the *same* object (round 2: the same tool and the same acted-on object).
 The pseudocode's "consecutive K frames starting from f", read literally,
 would also drop the last K-1 frames of every run.
+
+Which objects a hand (round 1) or a held tool (round 2) may pair with is
+decided by the *cues* (``pipeline/cues/``): the papers' box distance within
+a threshold, and, when a preset or the user turns them on, further contact
+evidence (co-motion, tool motion, overlap). Among the admitted objects the
+nearest by box distance wins, so with only the distance cue this is the
+papers' rule exactly.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import cues as cue_registry
+from .cues import Cells, Pairs
 from .detections import Detections
 from .geometry import box_distance, centre_distance, nearest
 from .params import Params
@@ -31,6 +41,13 @@ class Pairing:
     ``target`` pairs are (hand, tool = ``kept_object``, target). ``belief`` is
     the time-normalised label distribution of every track (over the frames in
     which it is part of a kept pair when it ever is, else over all its frames).
+
+    ``cues`` maps every cue's name to its value ``[frame, hand]``: round 1
+    cues between the hand and its round 1 object (its nearest object when
+    unpaired), round 2 cues between the hand's kept tool and its round 2
+    target (the tool's nearest other object when unpaired); NaN where there is
+    none. Values are measured whether or not the cue is active, when first
+    read (``cues.Values``).
     """
 
     raw_object: np.ndarray
@@ -41,6 +58,7 @@ class Pairing:
     tool_distance: np.ndarray
     belief: np.ndarray
     paired_track: np.ndarray
+    cues: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -67,36 +85,76 @@ def keep_runs(values: np.ndarray, min_length: int) -> np.ndarray:
     return np.where((values != NONE) & (run_lengths(values) >= min_length), values, NONE)
 
 
+def _choose(valid: np.ndarray, primary: np.ndarray, tiebreak: np.ndarray, pairs: Pairs,
+            anchor_of: np.ndarray, params: Params, round: int, threshold: float,
+            values: cue_registry.Values):
+    """The nearest admitted object per ``[frame, hand]`` and the nearest distance
+    (admitted or not); registers the cue values of the reported links (the
+    chosen object, else the nearest) in ``values``.
+
+    The cues run only on cells within reach of the distance threshold (a
+    hair beyond it, so that the distance cue itself still decides every
+    boundary case): ``primary`` is needed for the nearest-object order anyway,
+    and far fewer cells remain for the windowed cues.
+    """
+    reach = threshold * pairs.diagonal * (1 + 1e-9) + 1e-9
+    f, h, t = np.nonzero(valid & (primary <= reach))
+    cells = Cells(pairs, f, anchor_of[f, h], t)
+    admitted = np.zeros(valid.shape, dtype=bool)
+    admitted[f, h, t] = cue_registry.admit(cells, params, round)
+    closest, distance = nearest(primary, tiebreak, np.inf)
+    # the closest candidate when the cues admit it (the usual case), else the
+    # closest admitted one: searched again only in those rows
+    first = (np.take_along_axis(admitted, np.maximum(closest, 0)[..., None], axis=-1)[..., 0]
+             if admitted.shape[-1] else np.zeros(closest.shape, dtype=bool))
+    chosen = np.where(first & (closest != NONE), closest, NONE)
+    redo = np.nonzero((chosen == NONE) & admitted.any(axis=-1))
+    if len(redo[0]):
+        chosen[redo] = nearest(np.where(admitted[redo], primary[redo], np.nan), tiebreak[redo], np.inf)[0]
+    shown = np.where(chosen != NONE, chosen, closest)
+    fh = np.nonzero(shown != NONE)
+    report = Cells(pairs, fh[0], anchor_of[fh], shown[fh])
+    for cue in cue_registry.of_round(round):
+        values.add(cue, report, fh, params)
+    return chosen, distance
+
+
 def pair(det: Detections, params: Params) -> Pairing:
     hand_ok, object_ok = usable(det, params)
-    diag = det.clip.diagonal
+    diag, fps = det.clip.diagonal, det.clip.fps
     F, H, T = det.num_frames, len(det.hands), len(det.tracks)
+    hands = np.broadcast_to(np.arange(H)[None, :], (F, H))
 
-    # Round 1: nearest object to each hand (Alg. 1, lines 4-9).
+    # Round 1: nearest admitted object to each hand (Alg. 1, lines 4-9).
     valid = hand_ok[:, :, None] & object_ok[:, None, :]
     hb, ob = det.hand_box[:, :, None, :], det.object_box[:, None, :, :]
     primary = np.where(valid, box_distance(hb, ob, params.distance), np.nan)
     tiebreak = centre_distance(hb, ob)
-    raw_object, hand_distance = nearest(primary, tiebreak, params.hand_object_threshold * diag)
+    round1 = Pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
+    values = cue_registry.Values((F, H))
+    raw_object, hand_distance = _choose(valid, primary, tiebreak, round1, hands, params, 1,
+                                        params.hand_object_threshold, values)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
 
-    # Round 2: nearest other object to each held tool (lines 17-28).
+    # Round 2: nearest admitted other object to each held tool (lines 17-28).
     held = kept_object != NONE
-    tool_box = (np.take_along_axis(det.object_box, np.maximum(kept_object, 0)[:, :, None], axis=1)
+    tool = np.maximum(kept_object, 0)
+    tool_box = (np.take_along_axis(det.object_box, tool[:, :, None], axis=1)
                 if T else np.full((F, H, 4), np.nan))
     tb = tool_box[:, :, None, :]
     not_tool = np.arange(T)[None, None, :] != kept_object[:, :, None]
     valid2 = held[:, :, None] & object_ok[:, None, :] & not_tool
     primary2 = np.where(valid2, box_distance(tb, ob, params.distance), np.nan)
-    raw_target, tool_distance = nearest(primary2, centre_distance(tb, ob),
-                                        params.tool_object_threshold * diag)
+    round2 = Pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
+    raw_target, tool_distance = _choose(valid2, primary2, centre_distance(tb, ob), round2,
+                                        tool, params, 2, params.tool_object_threshold, values)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
     kept_triple = keep_runs(triple, params.k2)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)
 
     belief, paired_track = normalise_beliefs(det, kept_object, kept_target)
     return Pairing(raw_object, kept_object, raw_target, kept_target,
-                   hand_distance, tool_distance, belief, paired_track)
+                   hand_distance, tool_distance, belief, paired_track, values)
 
 
 def normalise_beliefs(det: Detections, kept_object: np.ndarray,
