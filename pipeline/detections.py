@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,11 +21,20 @@ from typing import Any
 
 import numpy as np
 
-from .types import GRASP_TYPES, Hand, Side
+from .inputfile import InputFileError, read_json
+from .types import ACTIONS, GRASP_TYPES, Hand, Side
 
 FORMAT = "collabviz.detections"
 VERSION = 1
 PROB_SUM_TOLERANCE = 0.01
+
+# Limits: a small file must not be able to claim more than this machine can hold.
+#: The dense arrays ([frame, slot]) and the run's per-frame intermediates, estimated.
+MAX_ARRAY_BYTES = 2 << 30
+#: Box coordinates (pixels): far beyond any frame, and squares stay exact in float64.
+MAX_COORDINATE = 1e9
+#: Frame width and height (pixels).
+MAX_SIDE = 1_000_000
 
 
 class DetectionsError(ValueError):
@@ -137,14 +147,9 @@ def load_detections(path: str | Path) -> Detections:
     """Read and validate a detections file; raises DetectionsError."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DetectionsError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DetectionsError(
-            [f"{path}: not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"]) from None
+        doc = read_json(path)
+    except InputFileError as exc:
+        raise DetectionsError([str(exc)]) from None
     return parse_detections(doc, source=str(path))
 
 
@@ -155,9 +160,9 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
         v.fail("top level", "expected a JSON object")
         v.raise_if_any()
     if doc.get("format") != FORMAT:
-        v.fail("format", f"expected {FORMAT!r}, got {doc.get('format')!r}")
+        v.fail("format", f"expected {FORMAT!r}, got {_show(doc.get('format'))}")
     if doc.get("version") != VERSION:
-        v.fail("version", f"expected {VERSION}, got {doc.get('version')!r}")
+        v.fail("version", f"expected {VERSION}, got {_show(doc.get('version'))}")
     clip = _parse_clip(v, doc.get("clip"))
     labels = _parse_labels(v, doc.get("labels"))
     frames = doc.get("frames")
@@ -176,7 +181,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
             continue
         index = frame.get("index")
         if not _is_int(index):
-            v.fail(f"{where}.index", f"expected an integer, got {index!r}")
+            v.fail(f"{where}.index", f"expected an integer, got {_show(index)}")
             continue
         where = f"frame {index}"
         if not 0 <= index < clip.num_frames:
@@ -191,6 +196,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
         if "persons" in frame:
             _parse_persons(v, where, index, frame["persons"], person_rows)
     v.raise_if_any()
+    _check_size(v, clip, labels, hand_rows, object_rows, person_rows, seen_frames)
     det = _to_arrays(clip, labels, hand_rows, object_rows, sorted(seen_frames), source)
     return _with_persons(det, person_rows) if person_rows else det
 
@@ -213,7 +219,51 @@ def _is_int(x: Any) -> bool:
 
 
 def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer beyond float range
+        return False
+
+
+def _show(x: Any, limit: int = 60) -> str:
+    """``repr(x)`` cut to one short line: a message names a value, it does not dump it."""
+    try:
+        text = repr(x)
+    except (RecursionError, ValueError):
+        text = f"<{type(x).__name__}>"
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
+def estimated_bytes(num_frames: int, hands: int, tracks: int, labels: int, persons: int = 0,
+                    grasps: bool = False) -> int:
+    """Memory a run on such a clip needs, roughly: the dense detection arrays
+    (box, score, label beliefs, grasp per slot and frame), Alg. 1's [frame, hand,
+    object] distance tensors with their temporaries, and the action table
+    aligned to the labels."""
+    per_frame = (hands * (4 + 1 + (len(GRASP_TYPES) if grasps else 0) + 8)
+                 + 2 * tracks * (4 + 1 + labels) + persons * 5 + 16 * hands * tracks)
+    return 8 * (num_frames * per_frame + labels * labels * len(ACTIONS) * 2)
+
+
+def _check_size(v, clip, labels, hand_rows, object_rows, person_rows, seen_frames) -> None:
+    hands = len({r[1] for r in hand_rows})
+    tracks = len({r[1] for r in object_rows})
+    persons = len({r[1] for r in person_rows})
+    need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons,
+                           any(r[4] is not None for r in hand_rows))
+    if need > MAX_ARRAY_BYTES:
+        last = max(seen_frames, default=None)
+        listed = f"the file lists frames up to {last}" if last is not None else "the file lists no frame"
+        v.fail("clip.num_frames",
+               f"{clip.num_frames} frames x ({hands} hands, {tracks} object tracks, {len(labels)} labels) "
+               f"need ~{_gib(need)} of memory, over the limit of {_gib(MAX_ARRAY_BYTES)} ({listed})")
+        v.raise_if_any()
+
+
+def _gib(n: int) -> str:
+    return f"{n / (1 << 30):.1f} GiB" if n < 1 << 50 else f"{n / (1 << 30):.2e} GiB"
 
 
 def _parse_clip(v: _Validator, clip: Any) -> Clip:
@@ -222,17 +272,20 @@ def _parse_clip(v: _Validator, clip: Any) -> Clip:
         v.raise_if_any()
     name = clip.get("name")
     if not isinstance(name, str):
-        v.fail("clip.name", f"expected a string, got {name!r}")
+        v.fail("clip.name", f"expected a string, got {_show(name)}")
     fps = clip.get("fps")
     if not _is_number(fps) or fps <= 0:
-        v.fail("clip.fps", f"expected a positive number, got {fps!r}")
-    for key in ("width", "height", "num_frames"):
+        v.fail("clip.fps", f"expected a positive number, got {_show(fps)}")
+    for key in ("width", "height"):
         value = clip.get(key)
-        if not _is_int(value) or value <= 0:
-            v.fail(f"clip.{key}", f"expected a positive integer, got {value!r}")
+        if not _is_int(value) or not 0 < value <= MAX_SIDE:
+            v.fail(f"clip.{key}", f"expected a positive integer up to {MAX_SIDE}, got {_show(value)}")
+    num_frames = clip.get("num_frames")
+    if not _is_int(num_frames) or num_frames <= 0:
+        v.fail("clip.num_frames", f"expected a positive integer, got {_show(num_frames)}")
     video = clip.get("video")
-    if video is not None and not isinstance(video, str):
-        v.fail("clip.video", f"expected a relative path string, got {video!r}")
+    if video is not None and (not isinstance(video, str) or not video or "\x00" in video):
+        v.fail("clip.video", f"expected a relative path string, got {_show(video)}")
     v.raise_if_any()
     return Clip(name, float(fps), clip["width"], clip["height"], clip["num_frames"], video)
 
@@ -241,28 +294,34 @@ def _parse_labels(v: _Validator, labels: Any) -> tuple[str, ...]:
     if not isinstance(labels, list) or not labels or not all(isinstance(x, str) for x in labels):
         v.fail("labels", "expected a non-empty list of label strings")
         return ()
-    dupes = sorted({x for x in labels if labels.count(x) > 1})
+    for i, label in enumerate(labels):
+        if not label.strip() or not label.isprintable():
+            v.fail(f"labels[{i}]", f"expected a printable, non-empty label, got {_show(label)}")
+    dupes = sorted(x for x, n in Counter(labels).items() if n > 1)
     if dupes:
-        v.fail("labels", f"duplicate labels {dupes}")
+        v.fail("labels", f"duplicate labels {_show(dupes)}")
     return tuple(labels)
 
 
 def _check_box(v: _Validator, field: str, box: Any) -> bool:
     if not isinstance(box, list) or len(box) != 4:
-        v.fail(field, f"expected [x1, y1, x2, y2], got {box!r}")
+        v.fail(field, f"expected [x1, y1, x2, y2], got {_show(box)}")
         return False
     if not all(_is_number(c) for c in box):
-        v.fail(field, f"coordinates must be finite numbers, got {box!r}")
+        v.fail(field, f"coordinates must be finite numbers, got {_show(box)}")
+        return False
+    if not all(abs(c) <= MAX_COORDINATE for c in box):
+        v.fail(field, f"coordinates must lie within ±{MAX_COORDINATE:.0e} px, got {_show(box)}")
         return False
     if box[2] < box[0] or box[3] < box[1]:
-        v.fail(field, f"inverted box {box!r} (needs x1 <= x2 and y1 <= y2)")
+        v.fail(field, f"inverted box {_show(box)} (needs x1 <= x2 and y1 <= y2)")
         return False
     return True
 
 
 def _check_score(v: _Validator, field: str, score: Any) -> bool:
     if not _is_number(score) or score < 0:
-        v.fail(field, f"expected a non-negative number, got {score!r}")
+        v.fail(field, f"expected a non-negative number, got {_show(score)}")
         return False
     return True
 
@@ -301,10 +360,10 @@ def _parse_hands(v, where, index, hands, rows) -> None:
         person, side = hand.get("person"), hand.get("side")
         ok = True
         if not _is_int(person) or person < 0:
-            v.fail(f"{field}.person", f"expected a non-negative integer, got {person!r}")
+            v.fail(f"{field}.person", f"expected a non-negative integer, got {_show(person)}")
             ok = False
         if side not in ("left", "right"):
-            v.fail(f"{field}.side", f"unknown side {side!r} (expected 'left' or 'right')")
+            v.fail(f"{field}.side", f"unknown side {_show(side)} (expected 'left' or 'right')")
             ok = False
         ok &= _check_box(v, f"{field}.box", hand.get("box"))
         ok &= _check_score(v, f"{field}.score", hand.get("score"))
@@ -333,7 +392,7 @@ def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
         track = obj.get("track")
         ok = True
         if not _is_int(track):
-            v.fail(f"{field}.track", f"expected an integer track id, got {track!r}")
+            v.fail(f"{field}.track", f"expected an integer track id, got {_show(track)}")
             ok = False
         ok &= _check_box(v, f"{field}.box", obj.get("box"))
         ok &= _check_score(v, f"{field}.score", obj.get("score"))
@@ -353,7 +412,7 @@ def _parse_persons(v, where, index, persons, rows) -> None:
         pid = person.get("id")
         ok = _is_int(pid) and pid >= 0
         if not ok:
-            v.fail(f"{field}.id", f"expected a non-negative integer, got {pid!r}")
+            v.fail(f"{field}.id", f"expected a non-negative integer, got {_show(pid)}")
         ok &= _check_box(v, f"{field}.box", person.get("box"))
         ok &= _check_score(v, f"{field}.score", person.get("score"))
         if ok and pid in seen:
