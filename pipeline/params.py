@@ -62,14 +62,20 @@ class Knobs:
 
     @classmethod
     def load_toml(cls, path: str | Path):
+        from .inputfile import InputFileError, read_text
         path = Path(path)
         try:
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+            doc = tomllib.loads(read_text(path))
+        except InputFileError as exc:
+            raise ParamsError(str(exc)) from None
         except tomllib.TOMLDecodeError as exc:
             raise ParamsError(f"{path}: not TOML: {exc}") from None
-        return cls.from_dict(doc.get("params", doc), source=str(path))
+        except RecursionError:
+            raise ParamsError(f"{path}: not TOML this tool reads: nested too deeply") from None
+        table = doc.get("params", doc)
+        if not isinstance(table, dict):
+            raise ParamsError(f"{path}: params: expected a table of parameters, got {type(table).__name__}")
+        return cls.from_dict(table, source=str(path))
 
     def to_toml(self) -> str:
         lines = ["# collabviz parameters (pipeline.Params)", "[params]"]
