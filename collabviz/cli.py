@@ -24,9 +24,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return args.handler(args) or 0
+        status = args.handler(args) or 0
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return status
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        if not _stdout_closed():
+            if args.debug:
+                raise
+            print(f"collabviz: {_user_lines(OSError('broken pipe'))[0]}", file=sys.stderr)
+            return 1
+        _quiet_stdout()  # `collabviz ... | head -1`: the reader has all it wanted
+        return 0
     except Exception as exc:  # noqa: BLE001 - the one place errors become messages
         if args.debug:
             raise
@@ -35,12 +45,38 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE if _is_user_error(exc) else 1
 
 
+def _stdout_closed() -> bool:
+    """Whether standard output is a pipe nobody reads any more."""
+    import select
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(event & (select.POLLERR | select.POLLHUP) for _, event in poll.poll(0))
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at /dev/null so the interpreter's final flush of what
+    is still buffered does not raise again on the way out."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (AttributeError, OSError, ValueError):
+        pass
+
+
 def _is_user_error(exc: Exception) -> bool:
     from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
+    from pipeline.inputfile import InputFileError
+    from pipeline.language import CorpusError
     from pipeline.perception.detect import InputError
     from pipeline.perception.models import ModelError
+    from .truth import TruthError
     return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError))
+                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError))
 
 
 def _user_lines(exc: Exception) -> list[str]:
@@ -49,6 +85,9 @@ def _user_lines(exc: Exception) -> list[str]:
         return exc.problems
     if isinstance(exc, UserError):
         return list(exc.lines)
+    if isinstance(exc, MemoryError):
+        return [f"out of memory{': ' + str(exc) if str(exc) else ''} (the input needs more memory than "
+                "this process may use)"]
     if isinstance(exc, OSError) and exc.filename:
         return [f"{exc.filename}: {exc.strerror or exc}"]
     if _is_user_error(exc):
@@ -67,8 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "record every stage for Rerun")
     p.add_argument("clip", help="a detections JSON file or a clip directory holding detections.json")
     p.add_argument("--params", metavar="P.toml", help="parameter file (see `collabviz params`)")
-    p.add_argument("--json", metavar="OUT.json", help="also write the full result (collabviz.result v1)")
-    p.add_argument("--rrd", metavar="OUT.rrd", help="write the Rerun recording (headless)")
+    p.add_argument("--json", metavar="OUT.json", help="also write the full result (collabviz.result v1); "
+                   "- for standard output")
+    p.add_argument("--rrd", metavar="OUT.rrd", help="write the Rerun recording (headless); - for standard output")
     p.add_argument("--quiet", action="store_true", help="print only what was written")
     p.add_argument("--actions-table", metavar="TABLE.json", help="action table instead of the shipped one")
     params_mod.add_arguments(p)
@@ -107,23 +147,34 @@ def _extensions():
 
 def cmd_run(args) -> int:
     import pipeline
-    from .clip import open_clip, verdict
+    from .clip import input_files, open_clip, verdict
+    from .detect_cli import detector_inputs
+    from .outputs import describe, is_stdout, refuse_clashes, write_output
     from .report import print_result
+    outputs = {"--json": args.json, "--rrd": args.rrd}
+    named = {"clip": args.clip, "parameter file": args.params, "action table": args.actions_table,
+             **detector_inputs(args)}
+    refuse_clashes(outputs, named)  # before any detection runs
     clip = open_clip(args.clip, args)
+    refuse_clashes(outputs, {**named, **input_files(clip)})
     params = params_mod.from_arguments(args)
     result = pipeline.run(clip.detections, params, load_action_model(args.actions_table))
     truth = verdict(clip, result)
-    if not args.quiet:
+    to_stdout = is_stdout(args.json) or is_stdout(args.rrd)
+    report = sys.stderr if to_stdout else sys.stdout  # standard output carries the data
+    if not (args.quiet or to_stdout):
         print_result(result)
         if truth is not None:
             print(f"\ntruth: {'correct' if truth.correct else 'INCORRECT'} ({truth.caption})")
     if args.json:
-        result.save_json(args.json)
-        print(f"wrote {args.json}")
+        write_output(args.json, result.to_json(indent=1))
+        if describe(args.json):
+            print(describe(args.json), file=report)
     if args.rrd:
-        from .recording import write_rrd
-        write_rrd(result, Path(args.rrd), clip.video, truth)
-        print(f"wrote {args.rrd}")
+        from .recording import rrd_bytes
+        write_output(args.rrd, rrd_bytes(result, clip.video, truth))
+        if describe(args.rrd):
+            print(describe(args.rrd), file=report)
     return 0
 
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import pipeline
+
+from .truth import FILENAME, Truth, TruthError, Verdict, load_truth
 
 
 @dataclass(frozen=True)
@@ -14,13 +15,13 @@ class ClipInput:
     detections_path: Path
     detections: pipeline.Detections
     video: Path | None
-    truth: dict | None
+    truth: Truth | None
 
 
 def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
     """``detector_args``: parsed CLI flags carrying detector settings, used when
     ``arg`` is a video or image (detect once, then the cache)."""
-    from .errors import UserError
+    from .errors import UserError, warn
     path = Path(arg)
     if path.is_dir() and not (path / "detections.json").exists() or _is_media(path):
         path = _detections_for_media(path, detector_args)
@@ -34,15 +35,21 @@ def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
         video = path.parent / det.clip.video
         if not video.exists():
             raise UserError(f"{path}: clip.video: {video} does not exist")
-    truth_path = path.parent / "truth.json"
+    truth_path = path.parent / FILENAME
     truth = None
     if truth_path.exists():
         try:
-            truth = json.loads(truth_path.read_text())
-            truth["expected"]
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise UserError(f"{truth_path}: not a collabviz.truth file ({exc})") from None
+            truth = load_truth(truth_path)
+        except TruthError as exc:  # someone else's truth.json beside the detections: run anyway
+            warn(f"{exc}; running without a verdict")
     return ClipInput(path, det, video, truth)
+
+
+def input_files(clip: ClipInput) -> dict[str, Path | None]:
+    """The files a run on ``clip`` reads (an output must not be one of them)."""
+    truth = clip.detections_path.parent / FILENAME
+    return {"detections": clip.detections_path, "video": clip.video,
+            "truth file": truth if truth.exists() else None}
 
 
 def _is_media(path: Path) -> bool:
@@ -66,12 +73,9 @@ def _detections_for_media(path: Path, detector_args) -> Path:
     return cached
 
 
-def verdict(clip: ClipInput, result):
+def verdict(clip: ClipInput, result) -> Verdict | None:
     """The eval verdict of ``result`` against the clip's truth, or None."""
     if clip.truth is None:
         return None
     from .evaluate import score_clip
-    from .recording import Truth
-    score = score_clip(clip.truth, result)
-    return Truth(clip.truth.get("caption", ""), [e["tokens"] for e in clip.truth["expected"]],
-                 score.correct, score.missing, score.extra)
+    return score_clip(clip.truth, result)

@@ -21,6 +21,19 @@ def settings_from(args):
     return params_mod.from_arguments(args, cls=DetectSettings)
 
 
+def detector_inputs(args) -> dict[str, list[Path]]:
+    """The model, class-name and class-map files the detector flags name (an output
+    must not overwrite them)."""
+    files = []
+    for name in ("objects", "poses", "classes", "class_map"):
+        value = getattr(args, f"param_{name}", None)
+        if value:
+            files.append(Path(value))
+            if Path(value).suffix == ".cfg":
+                files.append(Path(value).with_suffix(".weights"))
+    return {"model file": files}
+
+
 class Progress:
     """One line on stderr: frames done, frames per second; redrawn in place on a terminal."""
 

@@ -17,6 +17,12 @@ class UserError(Exception):
         super().__init__("\n".join(lines))
 
 
+def warn(line: str) -> None:
+    """A problem that does not stop the command: one line on stderr."""
+    import sys
+    print(f"collabviz: warning: {line}", file=sys.stderr, flush=True)
+
+
 def load_action_model(path: str | None):
     """The action table named by ``--actions-table``, else the shipped one."""
     from pipeline import ActionModel

@@ -12,11 +12,12 @@ wrong); plus sentence precision and recall.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.atomic import write_text_atomic
 from pipeline.types import COLLABORATIONS, is_hand_token
+
+from .truth import FILENAME, Expected, Truth, Verdict, load_truth
 
 
 def action_slot(tokens: list[str]) -> int | None:
@@ -35,48 +36,34 @@ def skeleton(tokens: list[str]) -> tuple:
     return (len(tokens), tuple(t for t in tokens if is_hand_token(t) or t in COLLABORATIONS))
 
 
-def matches(expected: dict, generated: list[str]) -> bool:
-    tokens = expected["tokens"]
+def allowed_actions(expected: Expected) -> set[str]:
+    slot = action_slot(list(expected.tokens))
+    return set(expected.actions or ([expected.tokens[slot]] if slot is not None else []))
+
+
+def matches(expected: Expected, generated: list[str]) -> bool:
+    tokens = list(expected.tokens)
     if len(tokens) != len(generated):
         return False
     slot = action_slot(tokens)
-    allowed = set(expected.get("actions") or ([tokens[slot]] if slot is not None else []))
+    allowed = allowed_actions(expected)
     return all(g in allowed if i == slot else g == t
                for i, (t, g) in enumerate(zip(tokens, generated)))
 
 
-@dataclass
-class ClipScore:
-    name: str
-    category: str
-    caption: str
-    failure: str | None
-    expected: list[dict]
-    generated: list[list[str]]
-    missing: list[list[str]] = field(default_factory=list)
-    extra: list[list[str]] = field(default_factory=list)
-    objects: tuple[int, int] = (0, 0)   # correct, total
-    actions: tuple[int, int] = (0, 0)
-    action_probs: list[dict] = field(default_factory=list)
-
-    @property
-    def correct(self) -> bool:
-        return not self.missing and not self.extra
-
-
-def score_clip(truth: dict, result) -> ClipScore:
+def score_clip(truth: Truth, result) -> Verdict:
     generated = [list(s.tokens) for s in result.sentences]
     unmatched = list(range(len(generated)))
     missing = []
-    for e in truth["expected"]:
+    for e in truth.expected:
         hit = next((i for i in unmatched if matches(e, generated[i])), None)
         if hit is None:
-            missing.append(e["tokens"])
+            missing.append(list(e.tokens))
         else:
             unmatched.remove(hit)
     obj_ok = obj_all = act_ok = act_all = 0
-    for e in truth["expected"]:
-        tokens = e["tokens"]
+    for e in truth.expected:
+        tokens = list(e.tokens)
         same_form = [g for g in generated if skeleton(g) == skeleton(tokens)]
         best = max(same_form, key=lambda g: sum(a == b for a, b in zip(tokens, g)), default=None)
         slots = object_slots(tokens)
@@ -86,24 +73,22 @@ def score_clip(truth: dict, result) -> ClipScore:
         slot = action_slot(tokens)
         if slot is not None:
             act_all += 1
-            allowed = set(e.get("actions") or [tokens[slot]])
-            act_ok += best is not None and best[slot] in allowed
+            act_ok += best is not None and best[slot] in allowed_actions(e)
     probs = [{a: round(float(p), 3) for a, p in zip(result.actions.actions, s.action_probs)}
              if s.action_probs is not None else {} for s in result.sentences]
-    return ClipScore(truth["clip"], truth.get("category", ""), truth.get("caption", ""),
-                     truth.get("failure"), truth["expected"], generated, missing,
-                     [generated[i] for i in unmatched], (obj_ok, obj_all), (act_ok, act_all), probs)
+    return Verdict(truth, generated, missing, [generated[i] for i in unmatched],
+                   (obj_ok, obj_all), (act_ok, act_all), probs)
 
 
 def clip_dirs(root: Path) -> list[Path]:
-    return sorted(p.parent for p in root.rglob("truth.json") if (p.parent / "detections.json").exists())
+    return sorted(p.parent for p in root.rglob(FILENAME) if (p.parent / "detections.json").exists())
 
 
 def evaluate(root: Path, params, model=None) -> dict:
     import pipeline
     scores = []
     for d in clip_dirs(root):
-        truth = json.loads((d / "truth.json").read_text())
+        truth = load_truth(d / FILENAME)
         result = pipeline.run(pipeline.load_detections(d / "detections.json"), params, model)
         scores.append(score_clip(truth, result))
     return summarise(scores, params)
@@ -113,9 +98,9 @@ def _ratio(a: int, b: int) -> float | None:
     return round(a / b, 4) if b else None
 
 
-def summarise(scores: list[ClipScore], params) -> dict:
+def summarise(scores: list[Verdict], params) -> dict:
     n_gen = sum(len(s.generated) for s in scores)
-    n_exp = sum(len(s.expected) for s in scores)
+    n_exp = sum(len(s.truth.expected) for s in scores)
     matched_gen = n_gen - sum(len(s.extra) for s in scores)
     matched_exp = n_exp - sum(len(s.missing) for s in scores)
     return {
@@ -125,10 +110,10 @@ def summarise(scores: list[ClipScore], params) -> dict:
         "object_accuracy": _ratio(sum(s.objects[0] for s in scores), sum(s.objects[1] for s in scores)),
         "action_accuracy": _ratio(sum(s.actions[0] for s in scores), sum(s.actions[1] for s in scores)),
         "params": params.to_dict(),
-        "clips": [{"name": s.name, "category": s.category, "caption": s.caption,
-                   "correct": s.correct, "failure_expected": s.failure,
-                   "expected": [e["tokens"] for e in s.expected],
-                   "allowed_actions": [e.get("actions", []) for e in s.expected],
+        "clips": [{"name": s.truth.clip, "category": s.truth.category, "caption": s.caption,
+                   "correct": s.correct, "failure_expected": s.truth.failure,
+                   "expected": s.expected,
+                   "allowed_actions": [list(e.actions) for e in s.truth.expected],
                    "generated": s.generated, "missing": s.missing, "extra": s.extra,
                    "action_probs": s.action_probs} for s in scores],
     }

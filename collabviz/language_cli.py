@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shlex
 import sys
 import time
@@ -32,8 +33,8 @@ def add_commands(sub) -> None:
 
 
 def cmd_lm_build(args) -> int:
-    from pipeline.atomic import write_text_atomic
     from pipeline.language import build_from_files
+    from .outputs import is_stdout, refuse_clashes, write_output
     try:
         import lemminflect  # noqa: F401
     except ImportError:
@@ -41,15 +42,16 @@ def cmd_lm_build(args) -> int:
     for path in args.corpus:
         if not Path(path).is_file():
             raise UserError(f"{path}: no such corpus file")
+    refuse_clashes({"--out": args.out}, {"corpus": args.corpus})
     start = time.perf_counter()
     command = "collabviz lm build --corpus " + " ".join(
         shlex.quote(Path(p).name) for p in args.corpus) + " --out " + shlex.quote(Path(args.out).name)
     table = build_from_files(args.corpus, command=command)
-    write_text_atomic(Path(args.out), json.dumps(table, separators=(",", ":")) + "\n")
+    write_output(args.out, json.dumps(table, separators=(",", ":")) + "\n")
     prov = table["provenance"]
     print(f"{prov['sentences']} sentences, {prov['trigrams']} trigrams, "
-          f"{prov['observed_pairs']} object pairs with evidence -> {args.out} "
-          f"({time.perf_counter() - start:.1f} s)")
+          f"{prov['observed_pairs']} object pairs with evidence -> {'standard output' if is_stdout(args.out) else args.out} "
+          f"({time.perf_counter() - start:.1f} s)", file=sys.stderr if is_stdout(args.out) else sys.stdout)
     return 0
 
 
@@ -67,9 +69,10 @@ def parse_beliefs(spec: str, objects: tuple[str, ...]) -> np.ndarray:
             weight = float(value) if value else 1.0
         except ValueError:
             raise UserError(f"{part!r}: expected label=probability") from None
-        if not weight >= 0:
-            raise UserError(f"{part!r}: probabilities must be non-negative")
+        if not (weight >= 0 and math.isfinite(weight)):
+            raise UserError(f"{part!r}: probabilities must be finite and non-negative")
         vec[objects.index(key)] += weight
+    vec = vec / vec.max() if vec.max() > 0 else vec  # 1e308 + 1e308 must not overflow the sum
     if vec.sum() <= 0:
         raise UserError(f"{spec!r}: beliefs sum to zero")
     return vec / vec.sum()

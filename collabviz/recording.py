@@ -21,7 +21,6 @@ at a frame clears what the previous frame showed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -34,23 +33,13 @@ from pipeline.grammar import bracket
 from pipeline.pairing import NONE
 from pipeline.result import Result
 
+from .truth import Verdict
 from .video import TIMELINE, frame_index, log_video
 
 APP_ID = "collabviz"
 PERSON_COLOURS = [(235, 87, 87), (60, 180, 90), (70, 130, 230), (240, 170, 40), (170, 90, 210), (40, 190, 200)]
 OBJECT_COLOUR = (250, 250, 250)
 DROPPED = (150, 150, 150, 110)
-
-
-@dataclass(frozen=True)
-class Truth:
-    """A clip's ``truth.json`` and the eval verdict for this run."""
-
-    caption: str
-    expected: list[list[str]]
-    correct: bool
-    missing: list[list[str]]
-    extra: list[list[str]]
 
 
 def person_colour(person: int) -> tuple[int, int, int]:
@@ -68,7 +57,7 @@ def new_recording(name: str) -> rr.RecordingStream:
 
 
 def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = None,
-               truth: Truth | None = None) -> None:
+               truth: Verdict | None = None) -> None:
     log_video(rec, result.detections.num_frames, video)
     log_detections(rec, result)
     log_links(rec, result)
@@ -280,7 +269,7 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> None:
+def log_run(rec: rr.RecordingStream, result: Result, truth: Verdict | None) -> None:
     from pipeline import params as params_mod
     rows = ["| parameter | value | unit |", "|---|---|---|"]
     for f in params_mod.fields():
@@ -303,7 +292,7 @@ def log_run(rec: rr.RecordingStream, result: Result, truth: Truth | None) -> Non
 
 # --- layout and files -------------------------------------------------------
 
-def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
+def blueprint(result: Result, truth: Verdict | None = None) -> rrb.Blueprint:
     n = len(result.sentences)
     trees = []
     for i, s in enumerate(result.sentences, 1):
@@ -336,13 +325,25 @@ def _distance_axis_top(params) -> float:
     return max(0.05, 4 * max(params.hand_object_threshold, params.tool_object_threshold))
 
 
-def write_rrd(result: Result, path: Path, video: Path | None = None, truth: Truth | None = None) -> Path:
+def rrd_bytes(result: Result, video: Path | None = None, truth: Verdict | None = None) -> bytes:
+    """The recording as ``.rrd`` bytes, encoded in memory.
+
+    Python, not Rerun's file sink, then writes them: that sink reports a full
+    disk only as "File-writer thread shut down prematurely" on stderr and then
+    stalls for seconds, where a Python write is an OSError naming the file."""
+    rec = new_recording(result.detections.clip.name)
+    stream = rec.binary_stream()
+    rec.send_blueprint(blueprint(result, truth), make_active=False, make_default=True)
+    log_result(rec, result, video, truth)
+    data = stream.read(flush=True)
+    rec.disconnect()
+    return data or b""
+
+
+def write_rrd(result: Result, path: Path, video: Path | None = None, truth: Verdict | None = None) -> Path:
     """Write the recording headless, atomically (temporary file, then rename)."""
     path = Path(path)
+    data = rrd_bytes(result, video, truth)
     with atomic_path(path) as tmp:
-        rec = new_recording(result.detections.clip.name)
-        rec.save(tmp, default_blueprint=blueprint(result, truth))
-        log_result(rec, result, video, truth)
-        rec.flush()
-        rec.disconnect()
+        tmp.write_bytes(data)
     return path

@@ -19,8 +19,8 @@ from pipeline import Params
 
 from .clip import ClipInput, open_clip, verdict
 
-if TYPE_CHECKING:  # rerun loads only when a run is recorded
-    from .recording import Truth
+if TYPE_CHECKING:
+    from .truth import Verdict
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Outcome:
     clip: str
     params: Params
     result: pipeline.Result
-    truth: Truth | None
+    truth: Verdict | None
     latency_s: float          # request → recording sent
 
 

@@ -22,6 +22,8 @@ from .types import ACTIONS
 FORMAT = "collabviz.actions"
 VERSION = 1
 DEFAULT_TABLE = "action_table.json"
+#: Object vocabulary of a table: its [O, O, actions] array must fit in memory.
+MAX_OBJECTS = 2000
 
 
 class ActionTableError(ValueError):
@@ -57,51 +59,87 @@ class ActionModel:
     provenance: dict[str, Any]
 
     @classmethod
-    def from_dict(cls, doc: dict[str, Any], source: str = "<table>") -> "ActionModel":
-        if doc.get("format") != FORMAT or doc.get("version") != VERSION:
+    def from_dict(cls, doc: Any, source: str = "<table>") -> "ActionModel":
+        """Validate a table document; every problem is one ActionTableError line
+        naming ``source`` and the field."""
+        def fail(where: str, message: str):
+            raise ActionTableError(f"{source}: {where}: {message}")
+
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT or doc.get("version") != VERSION:
             raise ActionTableError(f"{source}: not a {FORMAT} v{VERSION} table")
-        actions = tuple(doc.get("actions", ACTIONS))
-        objects = tuple(canonical(o) for o in doc["objects"])
+        actions = doc.get("actions", list(ACTIONS))
+        if not _names(actions) or not actions or len(set(actions)) != len(actions):
+            fail("actions", "expected a non-empty list of distinct action names")
+        raw_objects = doc.get("objects")
+        if not _names(raw_objects) or not raw_objects:
+            fail("objects", "expected a non-empty list of object names")
+        if len(raw_objects) > MAX_OBJECTS:
+            fail("objects", f"{len(raw_objects)} objects, more than the limit of {MAX_OBJECTS}")
+        actions = tuple(actions)
+        objects = tuple(canonical(o) for o in raw_objects)
         index = {o: i for i, o in enumerate(objects)}
         A, O = len(actions), len(objects)
 
         def vector(values, where) -> np.ndarray:
-            v = np.asarray(values, dtype=float)
+            try:
+                v = np.asarray(values, dtype=float)
+            except (TypeError, ValueError, OverflowError):
+                v = np.zeros(0)
             if v.shape != (A,) or not np.all(np.isfinite(v)) or np.any(v < 0) or v.sum() <= 0:
-                raise ActionTableError(f"{source}: {where}: expected {A} non-negative scores")
+                fail(where, f"expected {A} non-negative scores")
             return v / v.sum()
 
+        def object_index(name, where) -> int:
+            if not isinstance(name, str) or canonical(name) not in index:
+                fail(where, f"names an object not in objects: {str(name)[:40]!r}")
+            return index[canonical(name)]
+
         backoff = doc.get("backoff", {})
+        if not isinstance(backoff, dict):
+            fail("backoff", "expected an object")
         prior = vector(backoff["prior"], "backoff.prior") if "prior" in backoff else np.full(A, 1.0 / A)
-        first = {index[canonical(o)]: vector(p, f"backoff.first.{o}")
-                 for o, p in backoff.get("first", {}).items()}
-        second = {index[canonical(o)]: vector(p, f"backoff.second.{o}")
-                  for o, p in backoff.get("second", {}).items()}
-        table = np.empty((O, O, A))
-        for i in range(O):
-            for j in range(O):
-                table[i, j] = backoff_estimate(first.get(i), second.get(j), prior)
+        alone = {}
+        for side in ("first", "second"):
+            given = backoff.get(side, {})
+            if not isinstance(given, dict):
+                fail(f"backoff.{side}", "expected an object of object name: scores")
+            alone[side] = {object_index(o, f"backoff.{side}"): vector(p, f"backoff.{side}.{o}")
+                           for o, p in given.items()}
+        table = backoff_table(O, alone["first"], alone["second"], prior)
         observed = np.zeros((O, O), dtype=bool)
         counts = np.zeros((O, O), dtype=np.int64)
-        for entry in doc.get("pairs", []):
-            try:
-                i, j = index[canonical(entry["first"])], index[canonical(entry["second"])]
-            except KeyError as exc:
-                raise ActionTableError(f"{source}: pair names unknown object {exc}") from None
-            table[i, j] = vector(entry["probs"], f"pair {entry['first']}/{entry['second']}")
+        pairs = doc.get("pairs", [])
+        if not isinstance(pairs, list):
+            fail("pairs", "expected a list")
+        for n, entry in enumerate(pairs):
+            where = f"pairs[{n}]"
+            if not isinstance(entry, dict):
+                fail(where, "expected an object with first, second, probs")
+            i = object_index(entry.get("first"), f"{where}.first")
+            j = object_index(entry.get("second"), f"{where}.second")
+            table[i, j] = vector(entry.get("probs"), f"{where}.probs")
             observed[i, j] = True
-            counts[i, j] = int(entry.get("count", 0))
-        for first_name, second_name, n in doc.get("rare", []):
-            counts[index[canonical(first_name)], index[canonical(second_name)]] = int(n)
-        return cls(objects, actions, table, observed, counts, prior, dict(doc.get("provenance", {})))
+            counts[i, j] = _count(entry.get("count", 0), f"{where}.count", fail)
+        rare = doc.get("rare", [])
+        if not isinstance(rare, list):
+            fail("rare", "expected a list of [first, second, count]")
+        for n, entry in enumerate(rare):
+            if not isinstance(entry, list) or len(entry) != 3:
+                fail(f"rare[{n}]", "expected [first, second, count]")
+            i = object_index(entry[0], f"rare[{n}]")
+            j = object_index(entry[1], f"rare[{n}]")
+            counts[i, j] = _count(entry[2], f"rare[{n}]", fail)
+        provenance = doc.get("provenance", {})
+        return cls(objects, actions, table, observed, counts, prior,
+                   dict(provenance) if isinstance(provenance, dict) else {})
 
     @classmethod
     def load(cls, path: str | Path) -> "ActionModel":
-        path = Path(path)
+        from .inputfile import InputFileError, read_json
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ActionTableError(f"{path}: cannot read action table: {exc}") from None
+            doc = read_json(path)
+        except InputFileError as exc:
+            raise ActionTableError(f"{exc.path}: action table: {exc.problem}") from None
         return cls.from_dict(doc, source=str(path))
 
     @classmethod
@@ -152,6 +190,34 @@ def backoff_estimate(first: np.ndarray | None, second: np.ndarray | None,
         return prior.copy()
     mean = np.mean(parts, axis=0)
     return mean / mean.sum()
+
+
+def backoff_table(num_objects: int, first: dict[int, np.ndarray], second: dict[int, np.ndarray],
+                  prior: np.ndarray) -> np.ndarray:
+    """``backoff_estimate`` for every (first, second) pair at once: ``[O, O, A]``."""
+    O, A = num_objects, len(prior)
+    f, s = np.zeros((O, A)), np.zeros((O, A))
+    has_f, has_s = np.zeros(O), np.zeros(O)
+    for i, v in first.items():
+        f[i], has_f[i] = v, 1.0
+    for j, v in second.items():
+        s[j], has_s[j] = v, 1.0
+    n = has_f[:, None] + has_s[None, :]
+    mean = (f[:, None, :] + s[None, :, :]) / np.maximum(n, 1.0)[..., None]
+    total = mean.sum(axis=2, keepdims=True)
+    table = mean / np.where(total > 0, total, 1.0)
+    table[n == 0] = prior
+    return table
+
+
+def _names(x: Any) -> bool:
+    return isinstance(x, list) and all(isinstance(t, str) and t.strip() for t in x)
+
+
+def _count(x: Any, where: str, fail) -> int:
+    if not isinstance(x, int) or isinstance(x, bool) or not 0 <= x < 2**62:
+        fail(where, f"expected a non-negative integer count, got {str(x)[:40]}")
+    return x
 
 
 @lru_cache(maxsize=1)

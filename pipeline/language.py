@@ -31,6 +31,7 @@ import gzip
 import io
 import re
 import time
+import zlib
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -173,17 +174,27 @@ def _verb_forms(lemma: str) -> set[str]:
     return forms
 
 
+class CorpusError(ValueError):
+    """A corpus that cannot be read or holds no evidence; one line naming the file."""
+
+
 def read_sentences(paths: Sequence[str | Path]) -> Iterator[str]:
     """Lines of plain or gzipped files (gzip detected by content, not name)."""
     for path in paths:
         with open(path, "rb") as raw:
             magic = raw.read(2)
         opener = gzip.open if magic == b"\x1f\x8b" else open
-        with opener(path, "rb") as fh:
-            for line in io.TextIOWrapper(fh, encoding="utf-8", errors="replace"):
-                line = line.strip()
-                if line:
-                    yield line
+        lines = 0
+        try:
+            with opener(path, "rb") as fh:
+                for line in io.TextIOWrapper(fh, encoding="utf-8", errors="replace"):
+                    lines += 1
+                    line = line.strip()
+                    if line:
+                        yield line
+        except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
+            raise CorpusError(f"{path}: truncated or corrupt gzip data after {lines} lines "
+                              f"({exc or type(exc).__name__})") from None
 
 
 @dataclass
@@ -289,6 +300,10 @@ def build_from_files(paths: Sequence[str | Path], command: str = "") -> dict:
     start = time.perf_counter()
     vocab = Vocabulary()
     counts = count(read_sentences(paths), vocab)
+    if not counts.trigrams:
+        names = ", ".join(str(p) for p in paths)
+        raise CorpusError(f"{names}: no trigrams found in {counts.sentences} lines (an action verb near "
+                          f"two objects); expected plain or gzipped English text, one sentence per line")
     provenance = {"corpus": [Path(p).name for p in paths], "command": command,
                   "built": time.strftime("%Y-%m-%d"),
                   "seconds": round(time.perf_counter() - start, 2)}

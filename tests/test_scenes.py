@@ -6,6 +6,7 @@ import pytest
 
 from pipeline import Params, parse_detections, run
 from collabviz.evaluate import action_slot, evaluate, score_clip
+from collabviz.truth import parse_truth
 from collabviz.scenes.clips import LABELS, SCENES
 from collabviz.scenes.generate import dumps_detections, generate, seed_of, truth_document
 from collabviz.scenes.noise import detect
@@ -90,8 +91,9 @@ def test_an_allowed_alternative_action_counts_as_correct():
     class R:
         sentences = [S(("RH_P1", "knife", "Chop", "LH_P1", "meat"))]
         actions = None
-    truth = {"clip": "x", "expected": [{"tokens": ["RH_P1", "knife", "Cut", "LH_P1", "meat"],
-                                        "actions": ["Cut", "Chop"]}]}
+    truth = parse_truth({"format": "collabviz.truth", "version": 1, "clip": "x",
+                         "expected": [{"tokens": ["RH_P1", "knife", "Cut", "LH_P1", "meat"],
+                                       "actions": ["Cut", "Chop"]}]})
     assert score_clip(truth, R()).correct
 
 

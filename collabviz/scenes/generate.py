@@ -13,11 +13,10 @@ from pathlib import Path
 
 from pipeline.atomic import atomic_path, write_text_atomic
 
+from ..truth import Expected, Truth
 from .clips import LABELS, SCENES
 from .model import Scene
 from .noise import detect
-
-TRUTH_FORMAT = "collabviz.truth"
 
 
 def seed_of(scene: Scene) -> int:
@@ -25,9 +24,8 @@ def seed_of(scene: Scene) -> int:
 
 
 def truth_document(scene: Scene) -> dict:
-    return {"format": TRUTH_FORMAT, "version": 1, "clip": scene.name, "caption": scene.caption,
-            "category": scene.category, "failure": scene.failure,
-            "expected": [{"tokens": list(e.tokens), "actions": list(e.actions)} for e in scene.expected]}
+    return Truth(scene.name, tuple(Expected(tuple(e.tokens), tuple(e.actions)) for e in scene.expected),
+                 scene.caption, scene.category, scene.failure).to_dict()
 
 
 def dumps_detections(doc: dict) -> str:
