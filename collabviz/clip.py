@@ -35,6 +35,9 @@ def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
         video = path.parent / det.clip.video
         if not video.exists():
             raise UserError(f"{path}: clip.video: {video} does not exist")
+        if not video.is_file():
+            warn(f"{path}: clip.video: {video} is not a file (a directory?); recordings will have no video")
+            video = None
     truth_path = path.parent / FILENAME
     truth = None
     if truth_path.exists():

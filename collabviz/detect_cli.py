@@ -57,12 +57,15 @@ class Progress:
         print(f"detect {bar}  {fps:5.1f} frames/s", end=end, file=self.stream, flush=True)
 
     def close(self) -> None:
-        if self.tty:
+        if self.tty and self.last:
             print(file=self.stream)
+        self.last = 0  # closed: a second close prints nothing
 
 
 def frame_count(path: Path) -> int | None:
     import cv2
+    from pipeline.perception.detect import quiet_ffmpeg
+    quiet_ffmpeg()
     cap = cv2.VideoCapture(str(path))
     n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     cap.release()
@@ -74,12 +77,19 @@ def detect_input(path: Path, settings, quiet: bool = False) -> tuple[Path, bool]
     total = frame_count(path) if path.is_file() else None
     if total and settings.max_frames:
         total = min(total, settings.max_frames)
+    from .errors import warn
     progress = None if quiet else Progress(total)
     try:
-        return cached_detections(path, settings, progress)
+        return cached_detections(path, settings, progress, warn=lambda line: _warn_after(progress, line, warn))
     finally:
         if progress is not None:
             progress.close()
+
+
+def _warn_after(progress, line: str, warn) -> None:
+    if progress is not None:
+        progress.close()  # the warning starts its own line, not after a redrawn bar
+    warn(line)
 
 
 def add_commands(sub) -> None:
@@ -94,15 +104,20 @@ def add_commands(sub) -> None:
 def cmd_detect(args) -> int:
     import json
     import os
-    from pipeline.atomic import write_text_atomic
+    from .outputs import describe, is_stdout, refuse_clashes, write_output
     source = Path(args.input)
-    path, cached = detect_input(source, settings_from(args), args.quiet)
-    print(f"{'cached' if cached else 'detected'}: {path}")
+    files = sorted(p for p in source.iterdir() if p.is_file()) if source.is_dir() else [source]
+    refuse_clashes({"--out": args.out}, {"input": files, **detector_inputs(args)})
+    path, cached = detect_input(source, settings_from(args), args.quiet or is_stdout(args.out))
+    report = sys.stderr if is_stdout(args.out) else sys.stdout
+    print(f"{'cached' if cached else 'detected'}: {path}", file=report)
     if args.out:
         doc = json.loads(path.read_text())
         if "video" in doc["clip"]:  # keep the video reachable from the new location
             video = (path.parent / doc["clip"]["video"]).resolve()
-            doc["clip"]["video"] = os.path.relpath(video, Path(args.out).resolve().parent)
-        write_text_atomic(Path(args.out), json.dumps(doc, separators=(",", ":")))
-        print(f"wrote {args.out}")
+            where = Path.cwd() if is_stdout(args.out) else Path(args.out).resolve().parent
+            doc["clip"]["video"] = os.path.relpath(video, where)
+        write_output(args.out, json.dumps(doc, separators=(",", ":")))
+        if describe(args.out):
+            print(describe(args.out), file=report)
     return 0

@@ -178,6 +178,13 @@ def cmd_eval(args) -> int:
         raise UserError(f"{root}: not a directory")
     if not clip_dirs(root):
         raise UserError(f"{root}: no clip directories (detections.json + truth.json) below it")
+    if args.out:
+        from .outputs import refuse_clashes
+        out = Path(args.out)
+        clips = clip_dirs(root)
+        refuse_clashes({"--out (eval.json)": out / "eval.json", "--out (eval.md)": out / "eval.md"},
+                       {"detections": [d / "detections.json" for d in clips],
+                        "truth file": [d / FILENAME for d in clips], "parameter file": args.params})
     report = evaluate(root, params_mod.from_arguments(args))
     if args.json:
         print(json.dumps(report))

@@ -62,6 +62,9 @@ def video_payload(path: str, mtime_ns: int, size: int, num_frames: int) -> Video
             break
         blobs.append(cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes())
     cap.release()
+    if not blobs:
+        from .errors import warn
+        warn(f"{path}: clip.video: not a video OpenCV can decode; the recording has no video")
     return VideoPayload(jpegs=tuple(blobs))
 
 

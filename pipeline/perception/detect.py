@@ -54,19 +54,23 @@ class InputError(ValueError):
 
 
 def load_class_map(path: str | Path | None) -> dict[str, str]:
+    from ..inputfile import InputFileError, read_text
     if path is None:
         text = (resources.files("pipeline") / "data" / "coco_classmap.toml").read_text()
         source = "coco_classmap.toml"
     else:
         try:
-            text, source = Path(path).read_text(), str(path)
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read class map ({exc.strerror})") from None
+            text, source = read_text(path), str(path)
+        except InputFileError as exc:
+            raise InputError(f"{exc.path}: class map: {exc.problem}") from None
     try:
         table = tomllib.loads(text).get("classes", {})
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not TOML: {exc}") from None
-    if not table or not all(isinstance(v, str) for v in table.values()):
+    except RecursionError:
+        raise InputError(f"{source}: not TOML this tool reads: nested too deeply") from None
+    if not isinstance(table, dict) or not table or \
+            not all(isinstance(v, str) and v.strip() and v.isprintable() for v in table.values()):
         raise InputError(f"{source}: expected a [classes] table of model class = label")
     return dict(table)
 
@@ -79,6 +83,7 @@ class FrameSource:
     width: int
     height: int
     frames: Callable[[], Iterator[np.ndarray]]
+    listed_frames: int | None = None   # what the container says it holds (a video), if it says
 
 
 def quiet_ffmpeg() -> None:
@@ -106,6 +111,7 @@ def open_source(path: str | Path) -> FrameSource:
     cap = cv2.VideoCapture(str(path))
     ok, frame = cap.read() if cap.isOpened() else (False, None)
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    listed = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     cap.release()
     if not ok:
         raise InputError(f"{path}: cannot decode a frame (not a video OpenCV can read, or corrupt)")
@@ -120,7 +126,8 @@ def open_source(path: str | Path) -> FrameSource:
                 yield frame
         finally:
             cap.release()
-    return FrameSource(path, "video", float(fps), frame.shape[1], frame.shape[0], frames)
+    return FrameSource(path, "video", float(fps), frame.shape[1], frame.shape[0], frames,
+                       listed if listed > 0 else None)
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -188,8 +195,10 @@ def _probs(p: np.ndarray) -> list[float]:
 
 
 def detect(source: FrameSource, settings: DetectSettings,
-           progress: Callable[[int, float], None] | None = None, video_ref: str | None = None) -> dict:
-    """Run the detectors over every frame; the v1 document."""
+           progress: Callable[[int, float], None] | None = None, video_ref: str | None = None,
+           warn: Callable[[str], None] | None = None) -> dict:
+    """Run the detectors over every frame; the v1 document. ``warn`` hears of a
+    video that ends before the frame count its container lists (a truncated file)."""
     detector = Detector(settings)
     object_tracker, person_tracker = IoUTracker(), IoUTracker()
     frames, start, count = [], time.perf_counter(), 0
@@ -202,6 +211,11 @@ def detect(source: FrameSource, settings: DetectSettings,
         count += 1
         if progress is not None:
             progress(count, time.perf_counter() - start)
+    wanted = min(source.listed_frames, settings.max_frames or source.listed_frames) \
+        if source.listed_frames else None
+    if wanted and count < wanted and warn is not None:
+        warn(f"{source.path}: decoded only {count} of the {source.listed_frames} frames its container lists "
+             f"(truncated or corrupt?); the detections cover frames 0-{count - 1}")
     clip = {"name": source.path.stem, "fps": source.fps, "width": source.width,
             "height": source.height, "num_frames": max(count, 1)}
     if video_ref is not None:
@@ -247,7 +261,8 @@ def cache_path(source: Path, settings: DetectSettings) -> Path:
 
 
 def cached_detections(source: str | Path, settings: DetectSettings,
-                      progress: Callable[[int, float], None] | None = None) -> tuple[Path, bool]:
+                      progress: Callable[[int, float], None] | None = None,
+                      warn: Callable[[str], None] | None = None) -> tuple[Path, bool]:
     """The cached detections file for ``source``; detects first if there is none.
     Returns (path, whether it was already cached)."""
     import os
@@ -256,7 +271,7 @@ def cached_detections(source: str | Path, settings: DetectSettings,
     if path.exists():
         return path, True
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
-    doc = detect(src, settings, progress, video_ref=ref)
+    doc = detect(src, settings, progress, video_ref=ref, warn=warn)
     write_text_atomic(path, json.dumps(doc, separators=(",", ":")))
     return path, False
 

@@ -290,11 +290,12 @@ def load_object_detector(path: str | Path, classes: Sequence[str] | None = None)
 
 
 def read_class_names(path: str | Path) -> list[str]:
+    from ..inputfile import InputFileError, read_text
     path = Path(path)
     try:
-        names = [line.strip() for line in path.read_text().splitlines() if line.strip()]
-    except OSError as exc:
-        raise ModelError(f"{path}: cannot read class names ({exc.strerror})") from None
+        names = [line.strip() for line in read_text(path).splitlines() if line.strip()]
+    except InputFileError as exc:
+        raise ModelError(f"{exc.path}: class names: {exc.problem}") from None
     if not names:
         raise ModelError(f"{path}: no class names in it")
     return names
