@@ -22,7 +22,8 @@ def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
     """``detector_args``: parsed CLI flags carrying detector settings, used when
     ``arg`` is a video or image (detect once, then the cache)."""
     from .errors import UserError, warn
-    path = Path(arg)
+    from .samples import resolve
+    path = resolve(arg)
     if path.is_dir() and not (path / "detections.json").exists() or _is_media(path):
         path = _detections_for_media(path, detector_args)
     elif path.is_dir():

@@ -173,7 +173,8 @@ def add_commands(sub) -> None:
 def cmd_eval(args) -> int:
     from pipeline import params as params_mod
     from .errors import UserError
-    root = Path(args.dir)
+    from .samples import resolve
+    root = resolve(args.dir)
     if not root.is_dir():
         raise UserError(f"{root}: not a directory")
     if not clip_dirs(root):

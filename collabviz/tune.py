@@ -18,13 +18,13 @@ from typing import Callable
 
 from .clip import open_clip
 
-SAMPLE_CLIPS = Path(__file__).resolve().parent.parent / "sample_clips"
-DEMO_CLIP = "l-not-touching-the-bowl"
+from .samples import DEMO_CLIP, bundled_clips, resolve, sample_clips_dir
+
+SAMPLE_CLIPS = sample_clips_dir() or Path(__file__).resolve().parent.parent / "sample_clips"
 
 
 def clip_choices(clip: Path | None) -> dict[str, Path]:
-    clips = {p.name: p for p in sorted(SAMPLE_CLIPS.iterdir()) if (p / "detections.json").exists()} \
-        if SAMPLE_CLIPS.is_dir() else {}
+    clips = bundled_clips()
     if clip is not None:
         clips[clip_name(clip)] = clip
     return clips
@@ -74,8 +74,12 @@ def add_commands(sub) -> None:
         p = sub.add_parser(name, help=help_text)
         if name == "tune":
             p.add_argument("clip", help="a clip directory, detections file, or video (its cached detections)")
-        p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
-        p.add_argument("--port", type=int, default=8080, help="panel port (default 8080)")
+        p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; "
+                       "any other needs --allow-remote)")
+        p.add_argument("--allow-remote", action="store_true",
+                       help="allow a --host other than loopback: anyone who reaches it can use the panel, "
+                            "whose buttons write files, and the viewer; there is no authentication")
+        p.add_argument("--port", default="8080", help="panel port, 1-65535 (default 8080)")
         p.add_argument("--no-browser", action="store_true", help="do not open a browser")
         if name == "tune":
             from .detect_cli import add_detector_arguments
@@ -91,11 +95,60 @@ def _stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, interrupt)
 
 
+def is_loopback(host: str) -> bool:
+    import ipaddress
+    if host.lower() in ("localhost", "localhost."):
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a host name: not resolved here, so not known to be loopback
+
+
+def checked_address(host: str, port: str, allow_remote: bool) -> tuple[str, int]:
+    """The address to serve on, or UserError before anything starts."""
+    from .errors import UserError, warn
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not 1 <= number <= 65535:
+        raise UserError(f"--port {port}: expected a port number from 1 to 65535")
+    if not is_loopback(host):
+        if not allow_remote:
+            raise UserError(f"--host {host}: not a loopback address; the panel has no authentication and its "
+                            f"buttons write files, so serving it to other machines needs --allow-remote")
+        warn(f"SERVING ON {host} WITHOUT AUTHENTICATION: anyone who can reach this machine can change "
+             f"parameters, write export files through the panel and read the viewer's data")
+    if not port_free(host, number):
+        raise UserError(f"--port {number}: {host}:{number} is in use or cannot be bound; choose another port")
+    return host, number
+
+
+def port_free(host: str, port: int) -> bool:
+    """Whether a server could listen on ``host:port`` now (viser would otherwise
+    quietly move to another port than the one asked for)."""
+    import socket
+    try:
+        infos = socket.getaddrinfo(host.strip("[]"), port, type=socket.SOCK_STREAM)
+    except OSError:
+        return False
+    for family, kind, proto, _, address in infos[:1]:
+        with socket.socket(family, kind, proto) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind(address)
+            except OSError:
+                return False
+    return True
+
+
 def cmd_tune(args) -> int:
     _stop_on_sigterm()
-    clip = Path(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
+    host, port = checked_address(args.host, args.port, args.allow_remote)
+    clip = resolve(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
     server, panel, session, viewer = serve(
-        clip, host=args.host, port=args.port, open_browser=not args.no_browser,
+        clip, host=host, port=port, open_browser=not args.no_browser,
         ready=lambda url: print(f"collabviz panel: {url}", flush=True),
         detector_args=args if getattr(args, "clip", None) else None)
     if viewer is not None:

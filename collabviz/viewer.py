@@ -52,6 +52,35 @@ def wait_for_port(host: str, port: int, timeout: float, proc: subprocess.Popen |
     raise ViewerError(f"nothing listens on {host}:{port} after {timeout:.0f} s")
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent():
+    """A ``preexec_fn`` that makes the child get SIGKILL when its parent dies,
+    however it dies (SIGKILL included): Linux's ``PR_SET_PDEATHSIG``. The viewer
+    runs in its own session so that stopping it reaches its whole group, and so
+    it would otherwise outlive a killed ``collabviz tune``, still listening.
+
+    The death signal follows the *thread* that started the child: start the
+    viewer from a thread that lives as long as the program (the main one).
+    libc is looked up here, before the fork; the child only calls it. None off Linux."""
+    import ctypes
+    import sys
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    parent = os.getpid()
+
+    def preexec() -> None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before prctl took effect
+            os._exit(1)
+    return preexec
+
+
 class RerunWebViewer:
     """``with RerunWebViewer() as v: ...`` — v.grpc_url for the SDK, v.web_url for a browser."""
 
@@ -84,7 +113,7 @@ class RerunWebViewer:
              "--web-viewer-port", str(self.web_port), "--hide-welcome-screen",
              "--server-memory-limit", self.memory_limit, "--newest-first"],
             env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            start_new_session=True)
+            start_new_session=True, preexec_fn=die_with_parent())
         try:
             wait_for_port(self.host, self.grpc_port, timeout, self.proc)
             wait_for_port(self.host, self.web_port, timeout, self.proc)
