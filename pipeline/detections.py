@@ -35,6 +35,8 @@ MAX_ARRAY_BYTES = 2 << 30
 MAX_COORDINATE = 1e9
 #: Frame width and height (pixels).
 MAX_SIDE = 1_000_000
+#: Hand slots (person, side) in one clip: Alg. 2 visits every pair of persons.
+MAX_HANDS = 512
 
 
 class DetectionsError(ValueError):
@@ -244,12 +246,14 @@ def _show(x: Any, limit: int = 60) -> str:
 
 def estimated_bytes(num_frames: int, hands: int, tracks: int, labels: int, persons: int = 0,
                     grasps: bool = False) -> int:
-    """Memory a run on such a clip needs, roughly: the dense detection arrays
-    (box, score, label beliefs, grasp per slot and frame), Alg. 1's [frame, hand,
-    object] distance tensors with their temporaries, and the action table
-    aligned to the labels."""
+    """Memory a run on such a clip needs, roughly (measured peaks are about half
+    of it): the dense detection arrays (box, score, label beliefs, grasp per slot
+    and frame), Alg. 1's [frame, hand, object] distance tensors with their
+    temporaries, Alg. 2's per-frame arrays for every pair of hands (counted here as
+    work: a thousand persons in a long clip would run for hours), and the action
+    table aligned to the labels."""
     per_frame = (hands * (4 + 1 + (len(GRASP_TYPES) if grasps else 0) + 8)
-                 + 2 * tracks * (4 + 1 + labels) + persons * 5 + 16 * hands * tracks)
+                 + 2 * tracks * (4 + 1 + labels) + persons * 5 + 16 * hands * tracks + hands * hands)
     return 8 * (num_frames * per_frame + labels * labels * len(ACTIONS) * 2)
 
 
@@ -257,6 +261,10 @@ def _check_size(v, clip, labels, hand_rows, object_rows, person_rows, seen_frame
     hands = len({r[1] for r in hand_rows})
     tracks = len({r[1] for r in object_rows})
     persons = len({r[1] for r in person_rows})
+    if hands > MAX_HANDS:
+        v.fail("hands", f"{hands} distinct (person, side) hands, more than the limit of {MAX_HANDS} "
+                        f"({MAX_HANDS // 2} persons): every pair of persons is searched for interactions")
+        v.raise_if_any()
     need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons,
                            any(r[4] is not None for r in hand_rows))
     if need > MAX_ARRAY_BYTES:

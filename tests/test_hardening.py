@@ -1,0 +1,575 @@
+"""Issue 14: hostile inputs get one line naming file, frame or field and exit 2
+(or a warning and exit 0); no output overwrites an input; nothing is left behind.
+
+Each case checks the exit status, that stderr is exactly one line without a
+traceback, and that the user's files are untouched (bytes and mode).
+"""
+
+import copy
+import gzip
+import json
+import os
+import re
+import resource
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from urllib.parse import unquote
+
+import pytest
+
+from collabviz.cli import main
+
+from conftest import ROOT, shared
+
+CLIP_C = ROOT / "sample_clips" / "c-hold-pot-for-stir"
+QUICKSTART = ROOT / "sample_clips" / "quickstart.json"
+
+
+# --- helpers ----------------------------------------------------------------
+
+def run_main(capsys, *args):
+    """The CLI in this process (fast): (status, stdout, stderr lines)."""
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err.strip().splitlines()
+
+
+def cli(*args, cwd=ROOT, preexec_fn=None, timeout=120, **kw):
+    return subprocess.run([sys.executable, "-m", "collabviz", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, preexec_fn=preexec_fn, timeout=timeout, **kw)
+
+
+def one_line(lines, *needles) -> str:
+    assert len(lines) == 1, lines
+    line = lines[0]
+    assert "Traceback" not in line and "internal error" not in line, line
+    for needle in needles:
+        assert str(needle) in line, (needle, line)
+    return line
+
+
+def snapshot(*paths) -> dict:
+    out = {}
+    for p in paths:
+        for f in ([p] if Path(p).is_file() else sorted(Path(p).rglob("*"))):
+            if f.is_file():
+                out[str(f)] = (f.read_bytes(), f.stat().st_mode)
+    return out
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in Path(folder).iterdir() if p.name.endswith(".tmp"))
+
+
+@pytest.fixture
+def clip(tmp_path) -> Path:
+    """A copy of sample clip (c): detections, video, truth."""
+    d = tmp_path / "c"
+    shutil.copytree(CLIP_C, d)
+    return d
+
+
+def detections_doc() -> dict:
+    return json.loads((CLIP_C / "detections.json").read_text())
+
+
+# --- 1, 5: detections files that are small but claim a lot, or are not UTF-8 JSON
+
+def mutate(**where):
+    def apply(doc):
+        for path, value in where.items():
+            node = doc
+            keys = path.split(".")
+            for k in keys[:-1]:
+                node = node[int(k)] if isinstance(node, list) else node[k]
+            last = keys[-1]
+            node[int(last) if isinstance(node, list) else last] = value
+        return doc
+    return apply
+
+
+DETECTION_CASES = {
+    "num_frames 10**8": (mutate(**{"clip.num_frames": 10**8}), ["clip.num_frames", "limit"]),
+    "num_frames 10**12": (mutate(**{"clip.num_frames": 10**12}), ["clip.num_frames", "limit"]),
+    "box of 10**400": (mutate(**{"frames.0.hands.0.box": [10**400, 1, 2, 3]}), ["frame 0", "hands[0].box"]),
+    "box beyond 1e9": (mutate(**{"frames.0.objects.0.box": [-1e300, 1, 2, 3]}), ["frame 0", "objects[0].box"]),
+    "width 10**400": (mutate(**{"clip.width": 10**400}), ["clip.width"]),
+    "empty label": (mutate(**{"labels.0": ""}), ["labels[0]"]),
+    "label with a newline": (mutate(**{"labels.1": "po\nt"}), ["labels[1]"]),
+}
+
+
+@pytest.mark.parametrize("case", DETECTION_CASES)
+def test_hostile_detections_are_one_line(capsys, clip, case):
+    change, needles = DETECTION_CASES[case]
+    path = clip / "detections.json"
+    path.write_text(json.dumps(change(detections_doc())))
+    before = snapshot(clip)
+    start = time.perf_counter()
+    status, _, err = run_main(capsys, "run", clip, "--quiet")
+    assert status == 2 and time.perf_counter() - start < 10  # refused, not allocated
+    one_line(err, path, *needles)
+    assert snapshot(clip) == before
+
+
+ENCODED = {
+    "UTF-16": (lambda text: text.encode("utf-16"), "encoded as UTF-16"),
+    "Latin-1": (lambda text: text.replace('"pot"', '"p\u00f4t"').encode("latin-1"), "not UTF-8 text (byte 0xf4"),
+    "binary": (lambda text: os.urandom(3000) + b"\x00" + text.encode(), "binary data"),
+    "nesting 100,000 deep": (lambda text: ("[" * 100_000 + "]" * 100_000).encode(), "nested too deeply"),
+    "an integer of 5000 digits": (lambda text: text.replace('"num_frames":100', '"num_frames":1' + "0" * 5000)
+                                  .encode(), "4300 digits"),
+    "truncated": (lambda text: text[: len(text) // 2].encode(), "not JSON"),
+}
+
+
+@pytest.mark.parametrize("case", ENCODED)
+def test_detections_in_another_encoding_are_one_line(capsys, clip, case):
+    encode, needle = ENCODED[case]
+    path = clip / "detections.json"
+    path.write_bytes(encode(path.read_text()))
+    status, _, err = run_main(capsys, "run", path, "--quiet")
+    assert status == 2
+    one_line(err, path, needle)
+
+
+def test_the_memory_limit_is_checked_before_any_allocation(tmp_path):
+    """A child limited to 1.5 GB of address space: the refusal comes first, no MemoryError."""
+    path = tmp_path / "big.json"
+    doc = detections_doc()
+    doc["clip"]["num_frames"] = 10**8
+    del doc["clip"]["video"]
+    path.write_text(json.dumps(doc))
+    r = cli("run", path, preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (1536 << 20,) * 2))
+    assert r.returncode == 2
+    one_line(r.stderr.splitlines(), "clip.num_frames", "GiB", "the file lists frames up to 99")
+
+
+# --- 5: params TOML, action tables, beliefs ----------------------------------
+
+@pytest.mark.parametrize("text, needle", [
+    (b"params = 5\n", "params: expected a table"),
+    (b'params = "k1"\n', "params: expected a table"),
+    (b"[params]\nk1 = 3\n# caf\xe9\n", "not UTF-8"),
+    (b"\xff\xfe[\x00p\x00", "UTF-16"),
+    (b"a = " + b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+])
+def test_hostile_params_toml_is_one_line(capsys, tmp_path, text, needle):
+    toml = tmp_path / "p.toml"
+    toml.write_bytes(text)
+    status, _, err = run_main(capsys, "run", QUICKSTART, "--params", toml, "--quiet")
+    assert status == 2
+    one_line(err, toml, needle)
+    assert toml.read_bytes() == text
+
+
+def shipped_table() -> dict:
+    return json.loads((ROOT / "pipeline" / "data" / "action_table.json").read_text())
+
+
+@pytest.mark.parametrize("case", ["utf16", "objects", "pair", "probs", "huge"])
+def test_hostile_action_tables_are_one_line(capsys, tmp_path, case):
+    table = shipped_table()
+    path = tmp_path / "t.json"
+    if case == "utf16":
+        path.write_bytes(json.dumps(table).encode("utf-16"))
+        needle = "UTF-16"
+    else:
+        if case == "objects":
+            table["objects"], needle = 5, "objects"
+        elif case == "pair":
+            table["pairs"], needle = [{"first": "knife", "second": "unicorn", "probs": [1] * 10}], "pairs[0].second"
+        elif case == "probs":
+            table["pairs"], needle = [{"first": "knife", "second": "meat", "probs": ["x"] * 10}], "pairs[0].probs"
+        else:
+            table["objects"], needle = [f"o{i}" for i in range(50_000)], "limit"
+        path.write_text(json.dumps(table))
+    for command in (["actions", "knife", "meat"], ["run", QUICKSTART, "--quiet"]):
+        status, _, err = run_main(capsys, *command, "--actions-table", path)
+        assert status == 2
+        one_line(err, path, needle)
+
+
+@pytest.mark.parametrize("belief", ["knife=inf", "knife=nan", "knife=1e400", "knife=-1", "knife=0"])
+def test_hostile_beliefs_are_one_line(capsys, belief):
+    status, _, err = run_main(capsys, "actions", belief, "meat")
+    assert status == 2
+    one_line(err, belief)
+
+
+def test_beliefs_near_the_float_limit_do_not_overflow(capsys):
+    status, out, err = run_main(capsys, "actions", "knife=1e308,spoon=1e308", "meat", "--json")
+    assert status == 0 and err == []
+    assert abs(sum(v for k, v in json.loads(out).items() if k not in ("backoff", "evidence")) - 1) < 1e-6
+
+
+# --- 5, 6: truth files ---------------------------------------------------------
+
+TRUTHS = {
+    "broken JSON": ('{"format":', "not JSON"),
+    "foreign format": ('{"format": "labelme", "shapes": []}', "format"),
+    "no expected list": ('{"format": "collabviz.truth", "version": 1, "expected": 3}', "expected"),
+    "tokens not a list": ('{"format": "collabviz.truth", "version": 1, "expected": [{"tokens": "RH_P1"}]}',
+                          "expected[0].tokens"),
+    "a list": ("[1, 2]", "top level"),
+}
+
+
+@pytest.mark.parametrize("case", TRUTHS)
+def test_eval_reports_a_bad_truth_file_as_one_line(capsys, tmp_path, case):
+    text, needle = TRUTHS[case]
+    d = tmp_path / "clips" / "x"
+    shutil.copytree(CLIP_C, d)
+    (d / "truth.json").write_text(text)
+    before = snapshot(tmp_path / "clips")
+    status, _, err = run_main(capsys, "eval", tmp_path / "clips")
+    assert status == 2
+    one_line(err, d / "truth.json", needle)
+    assert snapshot(tmp_path / "clips") == before
+
+
+@pytest.mark.parametrize("case", TRUTHS)
+def test_run_warns_about_a_foreign_truth_file_and_runs(capsys, clip, case):
+    (clip / "truth.json").write_text(TRUTHS[case][0])
+    status, out, err = run_main(capsys, "run", clip)
+    assert status == 0 and "Action Stir(spoon, pot)" in out and "truth:" not in out
+    assert one_line(err, clip / "truth.json", "running without a verdict").startswith("collabviz: warning:")
+
+
+# --- 2: outputs never overwrite inputs ----------------------------------------
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--json", "{c}/detections.json"], "the detections"),
+    (["--rrd", "{c}/video.mp4"], "the video"),
+    (["--json", "{c}/truth.json"], "the truth file"),
+    (["--json", "{c}/./../c/detections.json"], "the detections"),
+    (["--json", "{c}/link.json"], "the detections"),
+    (["--json", "{c}/out", "--rrd", "{c}/out"], "both --json and --rrd"),
+    (["--json", "-", "--rrd", "-"], "standard output"),
+    (["--params", "{c}/p.toml", "--json", "{c}/p.toml"], "the parameter file"),
+])
+def test_run_refuses_outputs_that_are_inputs(capsys, clip, flags, needle):
+    (clip / "p.toml").write_text("[params]\nk1 = 3\n")
+    (clip / "link.json").symlink_to("detections.json")
+    before = snapshot(clip)
+    status, _, err = run_main(capsys, "run", clip, *[f.format(c=clip) for f in flags])
+    assert status == 2
+    one_line(err, needle)
+    assert snapshot(clip) == before and (clip / "link.json").is_symlink()
+
+
+def test_json_dash_is_standard_output(capsys, clip):
+    status, out, err = run_main(capsys, "run", clip, "--json", "-")
+    assert status == 0 and err == []
+    assert json.loads(out)["format"] == "collabviz.result"
+
+
+def test_rrd_dash_is_standard_output(capsysbinary, clip, tmp_path):
+    status = main(["run", str(clip), "--rrd", "-"])
+    out, err = capsysbinary.readouterr()
+    assert status == 0 and err == b"" and out[:4] == b"RRF2"
+    (tmp_path / "x.rrd").write_bytes(out)
+    from rerun.chunk import RrdReader
+    assert "/scene/video" in RrdReader(str(tmp_path / "x.rrd")).store().summary()
+
+
+def test_writing_through_a_symlink_writes_its_target_and_keeps_mode(capsys, clip, tmp_path):
+    target = tmp_path / "result.json"
+    target.write_text("old")
+    os.chmod(target, 0o640)
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    status, _, _ = run_main(capsys, "run", clip, "--json", link, "--quiet")
+    assert status == 0 and link.is_symlink() and os.readlink(link) == str(target)
+    assert json.loads(target.read_text())["format"] == "collabviz.result"
+    assert target.stat().st_mode & 0o777 == 0o640
+    assert leftovers(tmp_path) == []
+
+
+def test_a_new_output_gets_the_umask_mode(capsys, clip, tmp_path):
+    old = os.umask(0o027)
+    try:
+        status, _, _ = run_main(capsys, "run", clip, "--json", tmp_path / "new.json", "--quiet")
+    finally:
+        os.umask(old)
+    assert status == 0 and (tmp_path / "new.json").stat().st_mode & 0o777 == 0o640
+
+
+def test_lm_build_refuses_to_overwrite_its_corpus(capsys, tmp_path):
+    corpus = tmp_path / "x.txt"
+    corpus.write_text("Cut the tomato with a knife.\n")
+    before = snapshot(corpus)
+    status, _, err = run_main(capsys, "lm", "build", "--corpus", corpus, "--out", corpus)
+    assert status == 2
+    one_line(err, corpus, "the corpus")
+    assert snapshot(corpus) == before
+
+
+def test_detect_refuses_to_overwrite_its_input(capsys, tmp_path):
+    image = tmp_path / "v.jpg"
+    image.write_bytes(b"\xff\xd8\xff\xe0 not much of a jpeg")
+    before = snapshot(image)
+    status, _, err = run_main(capsys, "detect", image, "--out", image, "--objects", tmp_path / "m.onnx")
+    assert status == 2
+    one_line(err, image, "the input")
+    assert snapshot(image) == before
+
+
+def test_eval_out_refuses_to_overwrite_a_clip_file(capsys, tmp_path):
+    d = tmp_path / "clips" / "x"
+    shutil.copytree(CLIP_C, d)
+    (tmp_path / "clips" / "eval.json").symlink_to(d / "detections.json")
+    before = snapshot(d)
+    status, _, err = run_main(capsys, "eval", tmp_path / "clips", "--out", tmp_path / "clips")
+    assert status == 2
+    one_line(err, "eval.json", "the detections")
+    assert snapshot(d) == before
+
+
+# --- 5: lm build on broken corpora ---------------------------------------------
+
+@pytest.mark.parametrize("case, needle", [("truncated gzip", "truncated or corrupt gzip"),
+                                          ("empty", "no trigrams found"), ("binary", "no trigrams found")])
+def test_lm_build_refuses_a_corpus_without_evidence(capsys, tmp_path, case, needle):
+    pytest.importorskip("lemminflect")
+    corpus = tmp_path / "corpus.txt"
+    if case == "truncated gzip":
+        corpus.write_bytes(gzip.compress(b"Stir the pot with a spoon.\n" * 200)[:40])
+    elif case == "binary":
+        corpus.write_bytes(bytes(range(256)) * 20)
+    else:
+        corpus.write_bytes(b"")
+    out = tmp_path / "table.json"
+    status, _, err = run_main(capsys, "lm", "build", "--corpus", corpus, "--out", out)
+    assert status == 2
+    one_line(err, corpus, needle)
+    assert not out.exists() and leftovers(tmp_path) == []
+
+
+# --- 5, 7: full disk, SIGTERM, error messages name the user's path -------------
+
+def small_files():
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG, like a full disk
+    resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+
+@pytest.mark.parametrize("flag", ["--rrd", "--json"])
+def test_a_full_disk_is_one_line_naming_the_output(clip, tmp_path, flag):
+    out = tmp_path / "out" / "result.out"
+    out.parent.mkdir()
+    start = time.perf_counter()
+    r = cli("run", clip, "--quiet", flag, out, preexec_fn=small_files)
+    assert r.returncode == 2 and time.perf_counter() - start < 60
+    line = one_line(r.stderr.splitlines(), out, "File too large")
+    assert ".tmp" not in line
+    assert not out.exists() and leftovers(out.parent) == []
+
+
+def test_sigterm_during_a_write_leaves_no_temporary_file(tmp_path):
+    target = tmp_path / "out.json"
+    target.write_text("previous")
+    code = f"""
+import os, signal, sys
+sys.path.insert(0, {str(ROOT)!r})
+from pipeline.atomic import atomic_path
+with atomic_path({str(target)!r}) as tmp:
+    tmp.write_text("half")
+    print(tmp, flush=True)
+    os.kill(os.getpid(), signal.SIGTERM)
+    import time; time.sleep(5)
+print("not reached")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == -signal.SIGTERM and "not reached" not in r.stdout
+    assert Path(r.stdout.strip()).name.endswith(".tmp")   # it existed while writing
+    assert leftovers(tmp_path) == [] and target.read_text() == "previous"
+
+
+def test_an_exception_during_a_write_leaves_the_old_file(tmp_path):
+    from pipeline.atomic import atomic_path
+    target = tmp_path / "out.json"
+    target.write_text("previous")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise KeyboardInterrupt
+    assert leftovers(tmp_path) == [] and target.read_text() == "previous"
+
+
+def test_write_errors_name_the_users_path(tmp_path):
+    from pipeline.atomic import write_text_atomic
+    folder = tmp_path / "a-folder"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError) as info:
+        write_text_atomic(folder, "x")
+    assert info.value.filename == str(folder) and leftovers(tmp_path) == []
+
+
+# --- 6: silently accepted before ------------------------------------------------
+
+def test_a_truncated_video_warns_how_many_frames_were_read(tmp_path):
+    video = tmp_path / "street.mp4"
+    video.write_bytes(shared("videos", "street-people.mp4").read_bytes()[:100_000])
+    r = cli("detect", video, "--objects", shared("models", "yolox_nano.onnx"), "--quiet")
+    assert r.returncode == 0
+    line = one_line(r.stderr.splitlines(), video, "decoded only", "of the 205 frames")
+    read = int(re.search(r"only (\d+) of", line).group(1))
+    assert 0 < read < 205
+    cache = next((tmp_path / ".collabviz-cache").glob("street-*.json"))
+    assert json.loads(cache.read_text())["clip"]["num_frames"] == read
+
+
+def test_a_whole_video_does_not_warn(tmp_path):
+    import cv2
+    import numpy as np
+    video = tmp_path / "short.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (160, 96))
+    for i in range(12):
+        writer.write(np.full((96, 160, 3), 20 * i, np.uint8))
+    writer.release()
+    r = cli("detect", video, "--objects", shared("models", "yolox_nano.onnx"), "--quiet")
+    assert r.returncode == 0 and r.stderr == ""
+    cache = next((tmp_path / ".collabviz-cache").glob("short-*.json"))
+    assert json.loads(cache.read_text())["clip"]["num_frames"] == 12
+
+
+@pytest.mark.parametrize("flag, data, needle", [
+    ("--classes", "\ufeffcup\n".encode("utf-16"), "class names: encoded as UTF-16"),
+    ("--classes", b"caf\xe9\n", "class names: not UTF-8"),
+    ("--class-map", b'[classes]\ncup = "caf\xe9"\n', "class map: not UTF-8"),
+    ("--class-map", b"classes = 5\n", "expected a [classes] table"),
+])
+def test_class_files_that_do_not_decode_are_one_line(capsys, tmp_path, flag, data, needle):
+    import cv2
+    import numpy as np
+    image = tmp_path / "frame.png"
+    cv2.imwrite(str(image), np.zeros((32, 32, 3), np.uint8))
+    names = tmp_path / "names.txt"
+    names.write_bytes(data)
+    status, _, err = run_main(capsys, "detect", image, "--objects", shared("models", "yolox_nano.onnx"),
+                              flag, names, "--quiet")
+    assert status == 2
+    one_line(err, names, needle)
+
+
+def test_clip_video_that_is_a_directory_or_not_a_video_warns(capsys, clip, tmp_path):
+    (clip / "video.mp4").unlink()
+    (clip / "video.mp4").mkdir()
+    status, _, err = run_main(capsys, "run", clip, "--quiet", "--rrd", tmp_path / "a.rrd")
+    assert status == 0
+    one_line(err, "clip.video", "not a file")
+    (clip / "video.mp4").rmdir()
+    (clip / "video.mp4").write_text("not a video at all\n")
+    status, _, err = run_main(capsys, "run", clip, "--quiet", "--rrd", tmp_path / "b.rrd")
+    assert status == 0
+    one_line(err, "clip.video", "not a video")
+
+
+# --- 8: a closed pipe ends quietly ---------------------------------------------
+
+@pytest.mark.parametrize("args", [["actions", "knife", "tomato"], ["params"]])
+def test_a_closed_pipe_ends_quietly(args):
+    p = subprocess.Popen([sys.executable, "-m", "collabviz", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, cwd=ROOT)
+    p.stdout.close()  # as `| head -1` does once it has its line: every write now fails with EPIPE
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0 and err == b""
+
+
+# --- 3, 4: the tuning panel -------------------------------------------------------
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--host", "0.0.0.0"], "--allow-remote"),
+    (["--host", "192.168.1.5"], "--allow-remote"),
+    (["--port", "99999"], "--port 99999"),
+    (["--port", "http"], "--port http"),
+])
+def test_tune_refuses_a_bad_address_before_starting_anything(flags, needle):
+    start = time.perf_counter()
+    r = cli("tune", "sample_clips/quickstart.json", "--no-browser", *flags, timeout=60)
+    assert r.returncode == 2 and time.perf_counter() - start < 30
+    one_line(r.stderr.splitlines(), needle)
+
+
+def test_tune_refuses_a_busy_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = cli("tune", "sample_clips/quickstart.json", "--no-browser", "--port", port, timeout=60)
+    assert r.returncode == 2
+    one_line(r.stderr.splitlines(), f"--port {port}", "in use")
+
+
+def test_a_remote_host_needs_the_flag_and_is_warned_about(capsys):
+    from collabviz.errors import UserError
+    from collabviz.tune import checked_address, is_loopback
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("example.org")
+    with pytest.raises(UserError, match="--allow-remote"):
+        checked_address("0.0.0.0", "8080", allow_remote=False)
+    assert capsys.readouterr().err == ""
+    with pytest.raises(UserError, match="--port"):
+        checked_address("127.0.0.1", "0", allow_remote=False)
+
+
+def test_the_warning_for_a_remote_host_is_loud(capsys, monkeypatch):
+    from collabviz import tune
+    monkeypatch.setattr(tune, "port_free", lambda host, port: True)  # no socket is opened on 0.0.0.0
+    assert tune.checked_address("0.0.0.0", "8080", allow_remote=True) == ("0.0.0.0", 8080)
+    line = one_line(capsys.readouterr().err.strip().splitlines(), "WITHOUT AUTHENTICATION", "0.0.0.0")
+    assert line.startswith("collabviz: warning:")
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        out += [int(k) for k in Path(f"/proc/{pid}/task/{task}/children").read_text().split()]
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")  # a zombie is dead, only not yet reaped by init
+
+
+def listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_sigkill_of_tune_takes_the_viewer_with_it():
+    from collabviz.viewer import free_port
+    port = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "collabviz", "tune", "sample_clips/quickstart.json",
+                          "--no-browser", "--port", str(port)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
+    try:
+        deadline = time.monotonic() + 90
+        line = ""
+        while not line.startswith("Rerun viewer:") and time.monotonic() < deadline:
+            line = p.stdout.readline()
+            assert line or p.poll() is None, "tune exited early"
+        web = int(re.search(r"127\.0\.0\.1:(\d+)/\?", line).group(1))
+        grpc = int(re.search(r"127\.0\.0\.1:(\d+)/proxy", unquote(line)).group(1))
+        viewer = children(p.pid)
+        assert viewer and all(alive(v) for v in viewer) and listening(web) and listening(grpc)
+    except BaseException:
+        p.kill()
+        raise
+    p.kill()  # SIGKILL: no handler, no finally, no atexit in tune runs
+    p.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (any(alive(v) for v in viewer) or listening(web) or listening(grpc)):
+        time.sleep(0.1)
+    assert not any(alive(v) for v in viewer), "the rerun viewer outlived collabviz tune"
+    assert not listening(web) and not listening(grpc) and not listening(port)

@@ -1,0 +1,126 @@
+"""A regular install: build the wheel, install it into a fresh virtual environment,
+and from another folder run the README's quick start, a bundled clip by name and
+the demo panel — on the wheel's collabviz, not this checkout's.
+
+The venv sees this interpreter's site-packages (``--system-site-packages``) so the
+dependencies are not downloaded again; the wheel is installed with ``--no-deps
+--no-index`` and built with ``--no-build-isolation``: no network at all.
+"""
+
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+SOURCES = ("pyproject.toml", "README.md", "collabviz", "pipeline", "sample_clips")
+
+
+def can_build_wheels() -> bool:
+    import setuptools
+    version = tuple(int(x) for x in setuptools.__version__.split(".")[:2])
+    return version >= (70, 1) or importlib.util.find_spec("wheel") is not None
+
+
+@pytest.fixture(scope="module")
+def venv(tmp_path_factory):
+    if not can_build_wheels():
+        pytest.skip("building a wheel offline needs setuptools>=70.1 or the wheel package (the test extra)")
+    base = tmp_path_factory.mktemp("wheel")
+    src = base / "src"
+    src.mkdir()
+    for name in SOURCES:  # a copy: the build's build/ and *.egg-info stay out of the checkout
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns(
+                "__pycache__", ".collabviz-cache", "*.rrd"))
+        else:
+            shutil.copy(ROOT / name, src / name)
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
+    subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", "-w",
+                    str(base / "dist"), str(src)], check=True, capture_output=True, timeout=300)
+    wheel = next((base / "dist").glob("collabviz-*.whl"))
+    env = base / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(env)],
+                   check=True, timeout=120)
+    python = env / "bin" / "python"
+    subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", "-q", str(wheel)],
+                   check=True, capture_output=True, timeout=300)
+    elsewhere = base / "elsewhere"
+    elsewhere.mkdir()
+    return python, elsewhere, wheel
+
+
+def in_venv(venv, *args, timeout=240):
+    python, elsewhere, _ = venv
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([str(python.parent / "collabviz"), *map(str, args)], capture_output=True, text=True,
+                          cwd=elsewhere, env=env, timeout=timeout)
+
+
+def test_the_wheel_carries_the_sample_clips(venv):
+    import zipfile
+    names = zipfile.ZipFile(venv[2]).namelist()
+    clips = sorted({n.split("/")[2] for n in names if n.startswith("collabviz/sample_clips/") and n.count("/") == 3})
+    assert len(clips) == 12 and "l-not-touching-the-bowl" in clips
+    assert "collabviz/sample_clips/c-hold-pot-for-stir/video.mp4" in names
+    assert "pipeline/grammars/__init__.py" in names and "pipeline/data/action_table.json" in names
+
+
+def test_the_installed_collabviz_is_the_wheels(venv):
+    python, elsewhere, _ = venv
+    r = subprocess.run([str(python), "-c", "import collabviz, pipeline; print(collabviz.__file__); "
+                        "print(pipeline.__file__)"], capture_output=True, text=True, cwd=elsewhere, check=True)
+    prefix = str(python.parent.parent)
+    assert all(line.startswith(prefix) for line in r.stdout.split()), r.stdout
+
+
+def test_quick_start_eval_from_another_folder(venv):
+    r = in_venv(venv, "eval", "sample_clips", "--out", "report")
+    assert r.returncode == 0, r.stderr
+    assert "10/12 clips correct" in r.stdout
+    report = json.loads((venv[1] / "report" / "eval.json").read_text())
+    assert (report["total"], report["correct"]) == (12, 10)
+
+
+def test_run_on_a_bundled_clip_by_name(venv):
+    r = in_venv(venv, "run", "c-hold-pot-for-stir", "--rrd", "c.rrd")
+    assert r.returncode == 0, r.stderr
+    assert "Action Stir(spoon, pot)" in r.stdout and "truth: correct" in r.stdout
+    from rerun.chunk import RrdReader
+    assert "/scene/video" in RrdReader(str(venv[1] / "c.rrd")).store().summary()
+    r = in_venv(venv, "run", "sample_clips/quickstart.json", "--quiet", "--json", "-")
+    assert r.returncode == 0 and json.loads(r.stdout)["format"] == "collabviz.result"
+
+
+def test_demo_serves_the_bundled_clip(venv):
+    from collabviz.viewer import free_port
+    python, elsewhere, _ = venv
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    p = subprocess.Popen([str(python.parent / "collabviz"), "demo", "--no-browser", "--port", str(port)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=elsewhere, env=env)
+    try:
+        deadline = time.monotonic() + 120
+        line = ""
+        while "collabviz panel:" not in line and time.monotonic() < deadline:
+            line = p.stdout.readline()
+            assert line or p.poll() is None, p.stderr.read()
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=10) as response:
+            assert response.status == 200
+    finally:
+        p.send_signal(signal.SIGTERM)
+        try:
+            _, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            _, err = p.communicate()
+    assert p.returncode == 0, err[-3000:]
