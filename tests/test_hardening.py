@@ -93,8 +93,7 @@ def mutate(**where):
     return apply
 
 
-DETECTION_CASES = {
-    "num_frames 10**8": (mutate(**{"clip.num_frames": 10**8}), ["clip.num_frames", "limit"]),
+DETECTION_CASES = {  # in this process: 10**8 frames, which a regression would allocate, runs in a bounded child below
     "num_frames 10**12": (mutate(**{"clip.num_frames": 10**12}), ["clip.num_frames", "limit"]),
     "box of 10**400": (mutate(**{"frames.0.hands.0.box": [10**400, 1, 2, 3]}), ["frame 0", "hands[0].box"]),
     "box beyond 1e9": (mutate(**{"frames.0.objects.0.box": [-1e300, 1, 2, 3]}), ["frame 0", "objects[0].box"]),
