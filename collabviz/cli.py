@@ -17,6 +17,9 @@ from pipeline import params as params_mod
 from .errors import EXIT_USAGE, UserError, load_action_model
 
 
+MAX_PROBLEMS = 20  # a file wrong in every frame: the first lines say what is wrong
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -82,7 +85,11 @@ def _is_user_error(exc: Exception) -> bool:
 def _user_lines(exc: Exception) -> list[str]:
     from pipeline import DetectionsError
     if isinstance(exc, DetectionsError):
-        return exc.problems
+        shown = exc.problems[:MAX_PROBLEMS]
+        if len(exc.problems) > MAX_PROBLEMS:
+            first = exc.problems[0].split(": ", 1)[0]
+            shown.append(f"{first}: ... and {len(exc.problems) - MAX_PROBLEMS} more problems")
+        return shown
     if isinstance(exc, UserError):
         return list(exc.lines)
     if isinstance(exc, MemoryError):
