@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections import Counter
 from dataclasses import dataclass
 from functools import cached_property
@@ -219,7 +220,24 @@ class _Validator:
 
     def raise_if_any(self) -> None:
         if self.problems:
-            raise DetectionsError(self.problems)
+            raise DetectionsError(_alike_once(self.problems))
+
+
+def _alike_once(problems: list[str]) -> list[str]:
+    """One line per kind of problem: the same problem in many frames (a label
+    list one short makes every ``probs`` wrong) is its first line plus a count."""
+    first: dict[str, int] = {}
+    more: dict[str, int] = {}
+    for i, line in enumerate(problems):
+        key = _DIGITS.sub("#", line)
+        if key in first:
+            more[key] = more.get(key, 0) + 1
+        else:
+            first[key] = i
+    return [problems[i] + (f" (and {more[k]} more like it)" if k in more else "") for k, i in first.items()]
+
+
+_DIGITS = re.compile(r"-?\d+(\.\d+)?(e[-+]?\d+)?")
 
 
 def _is_int(x: Any) -> bool:
