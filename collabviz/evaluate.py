@@ -18,7 +18,9 @@ from pipeline.atomic import write_text_atomic
 from pipeline.sentences import kind_of, slots
 from pipeline.types import COLLABORATIONS, is_hand_token
 
-from .truth import FILENAME, Expected, Truth, Verdict, load_truth
+from .truth import FILENAME, Expected, Truth, Verdict, as_truth, load_truth
+
+ClipScore = Verdict  # its name before collabviz/truth.py
 
 
 def action_slot(tokens: list[str]) -> int | None:
@@ -50,7 +52,8 @@ def matches(expected: Expected, generated: list[str]) -> bool:
                for i, (t, g) in enumerate(zip(tokens, generated)))
 
 
-def score_clip(truth: Truth, result) -> Verdict:
+def score_clip(truth: Truth | dict, result) -> Verdict:
+    truth = as_truth(truth)
     generated = [list(s.tokens) for s in result.sentences]
     unmatched = list(range(len(generated)))
     missing = []

@@ -69,6 +69,18 @@ class Verdict:
         return not self.missing and not self.extra
 
     @property
+    def name(self) -> str:
+        return self.truth.clip
+
+    @property
+    def category(self) -> str:
+        return self.truth.category
+
+    @property
+    def failure(self) -> str | None:
+        return self.truth.failure
+
+    @property
     def caption(self) -> str:
         return self.truth.caption
 
@@ -83,6 +95,13 @@ def load_truth(path: str | Path) -> Truth:
     except InputFileError as exc:
         raise TruthError(str(exc)) from None
     return parse_truth(doc, source=str(path), default_clip=Path(path).parent.name)
+
+
+def as_truth(truth: Truth | dict[str, Any]) -> Truth:
+    """A Truth; a plain dict (made in code, without the file header) is validated as one."""
+    if isinstance(truth, Truth):
+        return truth
+    return parse_truth({"format": FORMAT, "version": VERSION, **truth})
 
 
 def parse_truth(doc: Any, source: str = "<memory>", default_clip: str = "") -> Truth:
