@@ -85,6 +85,23 @@ def log_clip(rec: rr.RecordingStream, det: Detections, video: Path | None = None
     log_detections(rec, det)
 
 
+def clip_chunks(det: Detections, video: Path | None = None) -> list:
+    """``log_clip``'s data as Rerun chunks, built once and sent to any number of
+    recordings with ``send_chunks`` (18,000 frames: 0.1 s to send, against
+    1.3 s to build the box columns again)."""
+    import tempfile
+    from rerun.chunk import RrdReader
+    with tempfile.TemporaryDirectory(prefix="collabviz-clip-") as tmp:
+        path = Path(tmp) / "clip.rrd"
+        rec = rr.RecordingStream(APP_ID, send_properties=False)
+        rec.set_log_time_enabled(False)
+        rec.save(path)
+        log_clip(rec, det, video)
+        rec.flush()
+        rec.disconnect()
+        return RrdReader(str(path)).store().stream().to_chunks()
+
+
 def log_pairing_layers(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """What Alg. 1's parameters decide: links, ownership lanes, distances."""
     log_links(rec, result, root)
@@ -100,7 +117,8 @@ def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, c
     f_idx, s_idx = np.nonzero(present)
     b = boxes[f_idx, s_idx]
     cols = rr.Boxes2D.columns(centers=_centres(b), half_sizes=(b[:, 2:] - b[:, :2]) / 2,
-                              labels=labels[f_idx, s_idx].tolist(), colors=colours[s_idx])
+                              labels=pa.array(labels[f_idx, s_idx], type=pa.string()),  # C, not a Python loop
+                              colors=colours[s_idx])
     return cols.partition(present.sum(axis=1))
 
 
@@ -503,6 +521,32 @@ def _compact_layout(result: Result, roots: Roots):
                      rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters"),
                      row_shares=[1, 1]),
         column_shares=[3, 2], name=roots.label or "previous run")
+
+
+class BlueprintSender:
+    """Sends one recording's successive blueprints through a single blueprint stream.
+
+    ``RecordingStream.send_blueprint`` makes a new blueprint stream on every call,
+    and in rerun-sdk 0.41 each one leaves two threads and ~1 MB behind for good:
+    a thousand tuning changes would leave 2,000 threads. One stream, drained by
+    every send, with the layouts at increasing ``blueprint`` times (the newest
+    wins), keeps both flat. It reaches into the SDK's own plumbing
+    (``rerun_bindings``), the same calls ``send_blueprint`` makes."""
+
+    def __init__(self, rec: rr.RecordingStream):
+        import rerun_bindings
+        from rerun.recording_stream import RecordingStream
+        self.rec, self._bindings = rec, rerun_bindings
+        self.stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
+            application_id=APP_ID, make_default=False, make_thread_default=False, default_enabled=True))
+        self.storage = self.stream.memory_recording()
+        self.sent = 0
+
+    def send(self, layout: rrb.Blueprint) -> None:
+        self.stream.set_time("blueprint", sequence=self.sent)
+        layout.to_blueprint()._log_to_stream(self.stream)
+        self._bindings.send_blueprint(self.storage.storage, True, True, recording=self.rec.to_native())
+        self.sent += 1
 
 
 def _distance_axis_top(params) -> float:
