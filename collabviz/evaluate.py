@@ -12,12 +12,15 @@ wrong); plus sentence precision and recall.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.atomic import write_text_atomic
 from pipeline.sentences import kind_of, slots
 from pipeline.types import COLLABORATIONS, is_hand_token
+
+from .truth import FILENAME, Expected, Truth, Verdict, as_truth, load_truth
+
+ClipScore = Verdict  # its name before collabviz/truth.py
 
 
 def action_slot(tokens: list[str]) -> int | None:
@@ -34,48 +37,35 @@ def skeleton(tokens: list[str]) -> tuple:
     return (kind_of(tokens), tuple(t for t in tokens if is_hand_token(t) or t in COLLABORATIONS))
 
 
-def matches(expected: dict, generated: list[str]) -> bool:
-    tokens = expected["tokens"]
+def allowed_actions(expected: Expected) -> set[str]:
+    slot = action_slot(list(expected.tokens))
+    return set(expected.actions or ([expected.tokens[slot]] if slot is not None else []))
+
+
+def matches(expected: Expected, generated: list[str]) -> bool:
+    tokens = list(expected.tokens)
     if len(tokens) != len(generated):
         return False
     slot = action_slot(tokens)
-    allowed = set(expected.get("actions") or ([tokens[slot]] if slot is not None else []))
+    allowed = allowed_actions(expected)
     return all(g in allowed if i == slot else g == t
                for i, (t, g) in enumerate(zip(tokens, generated)))
 
 
-@dataclass
-class ClipScore:
-    name: str
-    category: str
-    caption: str
-    failure: str | None
-    expected: list[dict]
-    generated: list[list[str]]
-    missing: list[list[str]] = field(default_factory=list)
-    extra: list[list[str]] = field(default_factory=list)
-    objects: tuple[int, int] = (0, 0)   # correct, total
-    actions: tuple[int, int] = (0, 0)
-    action_probs: list[dict] = field(default_factory=list)
-
-    @property
-    def correct(self) -> bool:
-        return not self.missing and not self.extra
-
-
-def score_clip(truth: dict, result) -> ClipScore:
+def score_clip(truth: Truth | dict, result) -> Verdict:
+    truth = as_truth(truth)
     generated = [list(s.tokens) for s in result.sentences]
     unmatched = list(range(len(generated)))
     missing = []
-    for e in truth["expected"]:
+    for e in truth.expected:
         hit = next((i for i in unmatched if matches(e, generated[i])), None)
         if hit is None:
-            missing.append(e["tokens"])
+            missing.append(list(e.tokens))
         else:
             unmatched.remove(hit)
     obj_ok = obj_all = act_ok = act_all = 0
-    for e in truth["expected"]:
-        tokens = e["tokens"]
+    for e in truth.expected:
+        tokens = list(e.tokens)
         same_form = [g for g in generated if skeleton(g) == skeleton(tokens)]
         best = max(same_form, key=lambda g: sum(a == b for a, b in zip(tokens, g)), default=None)
         slots = object_slots(tokens)
@@ -85,19 +75,17 @@ def score_clip(truth: dict, result) -> ClipScore:
         slot = action_slot(tokens)
         if slot is not None:
             act_all += 1
-            allowed = set(e.get("actions") or [tokens[slot]])
-            act_ok += best is not None and best[slot] in allowed
+            act_ok += best is not None and best[slot] in allowed_actions(e)
     probs = [{a: round(float(p), 3) for a, p in zip(result.actions.actions, s.action_probs)}
              if s.action_probs is not None else {} for s in result.sentences]
-    return ClipScore(truth["clip"], truth.get("category", ""), truth.get("caption", ""),
-                     truth.get("failure"), truth["expected"], generated, missing,
-                     [generated[i] for i in unmatched], (obj_ok, obj_all), (act_ok, act_all), probs)
+    return Verdict(truth, generated, missing, [generated[i] for i in unmatched],
+                   (obj_ok, obj_all), (act_ok, act_all), probs)
 
 
 def clip_dirs(root: Path) -> list[Path]:
     from .contact_eval import FILE as CONTACT
     return sorted(p.parent for p in root.rglob("detections.json")
-                  if (p.parent / "truth.json").exists() or (p.parent / CONTACT).exists())
+                  if (p.parent / FILENAME).exists() or (p.parent / CONTACT).exists())
 
 
 def evaluate(root: Path, params, model=None) -> dict:
@@ -106,8 +94,8 @@ def evaluate(root: Path, params, model=None) -> dict:
     scores, contact = [], []
     for d in clip_dirs(root):
         result = pipeline.run(pipeline.load_detections(d / "detections.json"), params, model)
-        if (d / "truth.json").exists():
-            scores.append(score_clip(json.loads((d / "truth.json").read_text()), result))
+        if (d / FILENAME).exists():
+            scores.append(score_clip(load_truth(d / FILENAME), result))
         contact += [c for c in [contact_eval.score_dir(d, result)] if c is not None]
     report = summarise(scores, params)
     if contact:
@@ -119,9 +107,9 @@ def _ratio(a: int, b: int) -> float | None:
     return round(a / b, 4) if b else None
 
 
-def summarise(scores: list[ClipScore], params) -> dict:
+def summarise(scores: list[Verdict], params) -> dict:
     n_gen = sum(len(s.generated) for s in scores)
-    n_exp = sum(len(s.expected) for s in scores)
+    n_exp = sum(len(s.truth.expected) for s in scores)
     matched_gen = n_gen - sum(len(s.extra) for s in scores)
     matched_exp = n_exp - sum(len(s.missing) for s in scores)
     return {
@@ -131,10 +119,10 @@ def summarise(scores: list[ClipScore], params) -> dict:
         "object_accuracy": _ratio(sum(s.objects[0] for s in scores), sum(s.objects[1] for s in scores)),
         "action_accuracy": _ratio(sum(s.actions[0] for s in scores), sum(s.actions[1] for s in scores)),
         "params": params.to_dict(),
-        "clips": [{"name": s.name, "category": s.category, "caption": s.caption,
-                   "correct": s.correct, "failure_expected": s.failure,
-                   "expected": [e["tokens"] for e in s.expected],
-                   "allowed_actions": [e.get("actions", []) for e in s.expected],
+        "clips": [{"name": s.truth.clip, "category": s.truth.category, "caption": s.caption,
+                   "correct": s.correct, "failure_expected": s.truth.failure,
+                   "expected": s.expected,
+                   "allowed_actions": [list(e.actions) for e in s.truth.expected],
                    "generated": s.generated, "missing": s.missing, "extra": s.extra,
                    "action_probs": s.action_probs} for s in scores],
     }
@@ -194,11 +182,21 @@ def add_commands(sub) -> None:
 def cmd_eval(args) -> int:
     from pipeline import params as params_mod
     from .errors import UserError
-    root = Path(args.dir)
+    from .samples import resolve
+    root = resolve(args.dir)
     if not root.is_dir():
         raise UserError(f"{root}: not a directory")
     if not clip_dirs(root):
         raise UserError(f"{root}: no clip directories (detections.json + truth.json or contact.json) below it")
+    if args.out:
+        from .contact_eval import FILE as CONTACT
+        from .outputs import refuse_clashes
+        out = Path(args.out)
+        clips = clip_dirs(root)
+        refuse_clashes({"--out (eval.json)": out / "eval.json", "--out (eval.md)": out / "eval.md"},
+                       {"detections": [d / "detections.json" for d in clips],
+                        "truth file": [d / FILENAME for d in clips],
+                        "contact truth": [d / CONTACT for d in clips], "parameter file": args.params})
     report = evaluate(root, params_mod.from_arguments(args))
     from . import contact_eval
     if args.json:

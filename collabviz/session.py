@@ -34,7 +34,8 @@ from .clip import ClipInput, open_clip, verdict
 if TYPE_CHECKING:  # rerun loads only when a run is recorded
     import rerun as rr
 
-    from .recording import BlueprintSender, Roots, Truth
+    from .recording import BlueprintSender, Roots
+    from .truth import Verdict
 
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
 SENTENCE_TABS = 12        # per-sentence tree/command tabs in the live layout (the rest: streams panel)
@@ -47,7 +48,7 @@ class Outcome:
     clip: str
     params: Params
     result: pipeline.Result
-    truth: Truth | None
+    truth: Verdict | None
     latency_s: float          # request → recording sent
     roots: Roots | None = None  # where its layers are in the live recording
 
@@ -196,7 +197,7 @@ class TuningSession:
         return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked, roots)
 
     def _send(self, generation: int, clip_name: str, opened: OpenClip, result: pipeline.Result,
-              truth: Truth | None) -> Roots:
+              truth: Verdict | None) -> Roots:
         """Send what this run changed to the clip's live recording; return where its layers are."""
         from . import recording as rec_mod
         live = self._live
@@ -253,11 +254,20 @@ class TuningSession:
             raise RuntimeError("nothing has run yet")
         stamp = time.strftime("%Y%m%d-%H%M%S")
         path = self.export_dir / f"{outcome.clip}-{stamp}-{outcome.generation}.rrd"
+        self._refuse_clash(path, outcome.clip)
         return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth)
 
     def save_params(self) -> Path:
         outcome = self.latest
         params = outcome.params if outcome else Params()
         path = self.export_dir / "params.toml"
+        if outcome is not None:
+            self._refuse_clash(path, outcome.clip)
         params.save_toml(path)
         return path
+
+    def _refuse_clash(self, path: Path, clip: str) -> None:
+        """An export never overwrites the files of the clip it came from."""
+        from .clip import input_files
+        from .outputs import refuse_clashes
+        refuse_clashes({"export": path}, input_files(self.clip(clip)))

@@ -63,15 +63,20 @@ class Knobs:
     @classmethod
     def load_toml(cls, path: str | Path, base=None):
         """The file's keys over ``base`` (default: the defaults)."""
+        from .inputfile import InputFileError, read_text
         path = Path(path)
         try:
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ParamsError(f"{path}: cannot read: {exc.strerror or exc}") from None
+            doc = tomllib.loads(read_text(path))
+        except InputFileError as exc:
+            raise ParamsError(str(exc)) from None
         except tomllib.TOMLDecodeError as exc:
             raise ParamsError(f"{path}: not TOML: {exc}") from None
+        except RecursionError:
+            raise ParamsError(f"{path}: not TOML this tool reads: nested too deeply") from None
         values = doc.get("params", doc)
-        if base is not None and isinstance(values, dict):
+        if not isinstance(values, dict):
+            raise ParamsError(f"{path}: params: expected a table of parameters, got {type(values).__name__}")
+        if base is not None:
             values = {**base.to_dict(), **values}
         return cls.from_dict(values, source=str(path))
 

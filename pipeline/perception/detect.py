@@ -55,19 +55,23 @@ class InputError(ValueError):
 
 
 def load_class_map(path: str | Path | None) -> dict[str, str]:
+    from ..inputfile import InputFileError, read_text
     if path is None:
         text = (resources.files("pipeline") / "data" / "coco_classmap.toml").read_text()
         source = "coco_classmap.toml"
     else:
         try:
-            text, source = Path(path).read_text(), str(path)
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read class map ({exc.strerror})") from None
+            text, source = read_text(path), str(path)
+        except InputFileError as exc:
+            raise InputError(f"{exc.path}: class map: {exc.problem}") from None
     try:
         table = tomllib.loads(text).get("classes", {})
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not TOML: {exc}") from None
-    if not table or not all(isinstance(v, str) for v in table.values()):
+    except RecursionError:
+        raise InputError(f"{source}: not TOML this tool reads: nested too deeply") from None
+    if not isinstance(table, dict) or not table or \
+            not all(isinstance(v, str) and v.strip() and v.isprintable() for v in table.values()):
         raise InputError(f"{source}: expected a [classes] table of model class = label")
     return dict(table)
 
@@ -80,6 +84,7 @@ class FrameSource:
     width: int
     height: int
     frames: Callable[[], Iterator[np.ndarray]]
+    listed_frames: int | None = None   # what the container says it holds (a video), if it says
 
 
 def quiet_ffmpeg() -> None:
@@ -107,6 +112,7 @@ def open_source(path: str | Path) -> FrameSource:
     cap = cv2.VideoCapture(str(path))
     ok, frame = cap.read() if cap.isOpened() else (False, None)
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    listed = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     cap.release()
     if not ok:
         raise InputError(f"{path}: cannot decode a frame (not a video OpenCV can read, or corrupt)")
@@ -121,7 +127,8 @@ def open_source(path: str | Path) -> FrameSource:
                 yield frame
         finally:
             cap.release()
-    return FrameSource(path, "video", float(fps), frame.shape[1], frame.shape[0], frames)
+    return FrameSource(path, "video", float(fps), frame.shape[1], frame.shape[0], frames,
+                       listed if listed > 0 else None)
 
 
 def _read_image(path: Path) -> np.ndarray:
@@ -190,9 +197,10 @@ def _probs(p: np.ndarray) -> list[float]:
 
 def detect(source: FrameSource, settings: DetectSettings,
            progress: Callable[[int, float], None] | None = None, video_ref: str | None = None,
-           detector: Detector | None = None) -> dict:
+           detector: Detector | None = None, warn: Callable[[str], None] | None = None) -> dict:
     """Run the detectors over every frame; the v1 document. ``detector``: models
-    already loaded for ``settings`` (a batch worker loads them once)."""
+    already loaded for ``settings`` (a batch worker loads them once). ``warn`` hears
+    of a video that ends before the frame count its container lists (a truncated file)."""
     detector = detector or Detector(settings)
     object_tracker, person_tracker = IoUTracker(), IoUTracker()
     frames, start, count = [], time.perf_counter(), 0
@@ -205,6 +213,11 @@ def detect(source: FrameSource, settings: DetectSettings,
         count += 1
         if progress is not None:
             progress(count, time.perf_counter() - start)
+    wanted = min(source.listed_frames, settings.max_frames or source.listed_frames) \
+        if source.listed_frames else None
+    if wanted and count < wanted and warn is not None:
+        warn(f"{source.path}: decoded only {count} of the {source.listed_frames} frames its container lists "
+             f"(truncated or corrupt?); the detections cover frames 0-{count - 1}")
     clip = {"name": source.path.stem, "fps": source.fps, "width": source.width,
             "height": source.height, "num_frames": max(count, 1)}
     if video_ref is not None:
@@ -250,7 +263,8 @@ def cache_path(source: Path, settings: DetectSettings) -> Path:
 
 def cached_detections(source: str | Path, settings: DetectSettings,
                       progress: Callable[[int, float], None] | None = None,
-                      detector: Detector | None = None) -> tuple[Path, bool]:
+                      detector: Detector | None = None,
+                      warn: Callable[[str], None] | None = None) -> tuple[Path, bool]:
     """The cached detections file for ``source``; detects first if there is none.
     Returns (path, whether it was already cached)."""
     import os
@@ -259,7 +273,7 @@ def cached_detections(source: str | Path, settings: DetectSettings,
     if path.exists():
         return path, True
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
-    doc = detect(src, settings, progress, video_ref=ref, detector=detector)
+    doc = detect(src, settings, progress, video_ref=ref, detector=detector, warn=warn)
     write_text_atomic(path, json.dumps(doc, separators=(",", ":")))
     return path, False
 
