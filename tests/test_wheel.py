@@ -124,3 +124,11 @@ def test_demo_serves_the_bundled_clip(venv):
             p.kill()
             _, err = p.communicate()
     assert p.returncode == 0, err[-3000:]
+
+
+def test_every_package_folder_is_in_the_wheel():
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for top in ("pipeline", "collabviz")
+               for p in (ROOT / top).rglob("__init__.py")}
+    assert folders <= listed
