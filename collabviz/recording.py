@@ -328,7 +328,7 @@ def blueprint(result: Result, truth: Truth | None = None) -> rrb.Blueprint:
                 row_shares=[3, 1.3, 1.3]),
             rrb.Vertical(*right, row_shares=[1, 2.2, 1.6][: len(right)]),
             column_shares=[3, 2]),
-        rrb.TimePanel(state="expanded"),
+        rrb.TimePanel(state="expanded", timeline=TIMELINE, fps=result.detections.clip.fps),  # plays at the clip's rate
         collapse_panels=False)
 
 
