@@ -79,6 +79,8 @@ class Panel:
 
         for handle in [self.clip, *self.controls.values()]:
             handle.on_update(lambda _event: self.changed())
+        from .bands import add_bands  # per-slider bands, computed in their own process
+        self.bands = add_bands(gui, self.controls, self.clip, session)
         export.on_click(lambda _e: self._report(lambda: f"exported `{session.export()}`"))
         save.on_click(lambda _e: self._report(lambda: f"saved `{session.save_params()}`"))
         reset.on_click(lambda _e: self.reset())
@@ -114,6 +116,10 @@ class Panel:
             self.status.content = action()
         except Exception as exc:  # noqa: BLE001
             self.status.content = f"**refused:** {exc}"
+
+    def progress(self, message: str) -> None:
+        """The session's progress while a clip opens (a long file takes seconds)."""
+        self.results.content = f"_{message}_"
 
     def show(self, outcome, previous) -> None:
         if isinstance(outcome, Exception):
