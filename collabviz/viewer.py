@@ -56,8 +56,9 @@ class RerunWebViewer:
     """``with RerunWebViewer() as v: ...`` — v.grpc_url for the SDK, v.web_url for a browser."""
 
     def __init__(self, host: str = "127.0.0.1", grpc_port: int | None = None,
-                 web_port: int | None = None, memory_limit: str = "1GiB"):
+                 web_port: int | None = None, memory_limit: str = "1GiB", files: tuple[Path, ...] = ()):
         self.host = host
+        self.files = tuple(str(f) for f in files)  # .rrd files the server loads and serves
         self.grpc_port = grpc_port or free_port(host)
         self.web_port = web_port or free_port(host)
         self.memory_limit = memory_limit
@@ -82,7 +83,7 @@ class RerunWebViewer:
         self.proc = subprocess.Popen(
             [str(binary), "--serve-web", "--bind", self.host, "--port", str(self.grpc_port),
              "--web-viewer-port", str(self.web_port), "--hide-welcome-screen",
-             "--server-memory-limit", self.memory_limit, "--newest-first"],
+             "--server-memory-limit", self.memory_limit, "--newest-first", *self.files],
             env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             start_new_session=True)
         try:

@@ -2,14 +2,20 @@
 video, the sample clips) goes out as a cached Constrained Baseline copy with
 one frame per sample in display order; the timeline plays at the clip's fps."""
 
+import shutil
+import subprocess
+import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from collabviz import video as video_mod
 from collabviz.clip import open_clip
 from collabviz.recording import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
+from collabviz.viewer import RerunWebViewer
 
 from conftest import ROOT, shared
 
@@ -72,3 +78,54 @@ def test_timeline_plays_at_the_clips_fps():
     panel = blueprint(result).time_panel
     assert panel.fps == clip.detections.clip.fps == 30
     assert panel.timeline is not None
+
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+ARTIFACTS = ROOT / "test-artifacts"
+# The default blueprint's scene view ("detections and pairs"), as fractions of a
+# 1400×900 window: left of the left column, top of the video area.
+SCENE = (0.16, 0.10, 0.51, 0.40)
+
+
+def scene_pixels(png: bytes) -> tuple[float, float]:
+    """Spread of grey levels, and the share of near-white pixels, in the scene
+    view: boxes on the white background alone give ~10-18 and > 0.85; a frame
+    of the street video ~40-50 and ~0 (a dimmed stale frame: spread ~14)."""
+    import cv2
+    grey = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE).astype(float)
+    h, w = grey.shape
+    x0, y0, x1, y1 = SCENE
+    region = grey[int(y0 * h):int(y1 * h), int(x0 * w):int(x1 * w)]
+    return float(region.std()), float((region > 245).mean())
+
+
+def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
+    street = shared("videos", "street-people.mp4")
+    objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    det, rrd = tmp_path / "detections.json", tmp_path / "street.rrd"
+    cli = [sys.executable, "-m", "collabviz"]
+    subprocess.run(cli + ["detect", str(street), "--objects", str(objects), "--poses", str(poses),
+                          "--max-frames", "50", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
+    subprocess.run(cli + ["run", str(det), "--rrd", str(rrd), "--quiet"], cwd=ROOT, check=True)
+    shown = []
+    with RerunWebViewer(files=(rrd,)) as viewer, playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(viewer.web_url)
+        deadline = time.monotonic() + 240  # software rendering and decoding on 2 busy cores
+        while time.monotonic() < deadline:
+            png = page.screenshot(timeout=120_000)
+            shown.append(scene_pixels(png))
+            if shown[-1][0] > 25 and shown[-1][1] < 0.3:
+                break
+            time.sleep(2)
+        browser.close()
+    ARTIFACTS.mkdir(exist_ok=True)
+    (ARTIFACTS / "street-video.png").write_bytes(png)
+    spread, white = shown[-1]
+    assert spread > 25 and white < 0.3, f"no video pixels in the scene view: {shown}"
