@@ -1,0 +1,189 @@
+"""What a cue is: a named measurement between anchors and objects, and a rule on it.
+
+A *cue* is one piece of evidence that a hand touches an object (round 1 of
+Alg. 1) or that a held tool acts on another object (round 2). It has
+
+* ``measure``: the value at many (frame, anchor, object) cells at once,
+  vectorised (``Cells``; NaN: no evidence);
+* ``measure_at``: the same value for one frame, anchor and object, written as
+  a literal loop over frames (``pipeline/reference.py`` runs it; the property
+  test checks both agree);
+* ``admits``: which values allow the link — elementwise on floats or arrays,
+  so the fast path and the reference share only this one-line rule;
+* ``params``: its knobs, declared beside it and collected into
+  ``pipeline.Params`` (flags, TOML keys and panel controls follow).
+
+A link is possible only where every active cue admits it; among the possible
+objects the nearest (by the configured box distance) is chosen.
+Anchors are the hands in round 1 and the object tracks (the held tools) in
+round 2, so windowed cues follow one physical box over time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+Box = Sequence[float]
+#: one track over time for the literal loops: a box per frame, None where absent
+Track = Sequence["Box | None"]
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A parameter of a cue; becomes a ``pipeline.Params`` field."""
+
+    type: type
+    default: Any
+    help: str
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+    step: float | None = None
+    choices: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Pairs:
+    """Anchors ``[frame, anchor, 4]`` and objects ``[frame, object, 4]`` over time."""
+
+    anchor: np.ndarray
+    anchor_ok: np.ndarray
+    other: np.ndarray
+    other_ok: np.ndarray
+    diagonal: float
+    fps: float
+    _padded: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def num_frames(self) -> int:
+        return self.anchor.shape[0]
+
+    def padded(self, pad: int) -> tuple[np.ndarray, np.ndarray]:
+        """Anchor and object boxes as ``[(frame + pad) * slot, 4]`` rows, NaN where
+        absent, with ``pad`` NaN frames before and after: a window's frames are
+        then plain offsets into one array (computed once per pad)."""
+        if pad not in self._padded:
+            def flat(boxes, ok):
+                F, S = ok.shape
+                out = np.full((F + 2 * pad, S, 4), np.nan)
+                out[pad:pad + F] = np.where(ok[:, :, None], boxes, np.nan)
+                return out.reshape(-1, 4)
+            self._padded[pad] = (flat(self.anchor, self.anchor_ok), flat(self.other, self.other_ok))
+        return self._padded[pad]
+
+
+@dataclass(frozen=True, eq=False)
+class Cells:
+    """The (frame, anchor, object) cells a cue is measured at, as index arrays.
+
+    Cues are measured only where they can matter (candidates the earlier
+    cues still admit, and the links reported), not on the whole
+    ``[frame, anchor, object]`` tensor: windowed cues stay cheap on long clips.
+    """
+
+    pairs: Pairs
+    f: np.ndarray
+    a: np.ndarray
+    t: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.f)
+
+    def subset(self, keep: np.ndarray) -> "Cells":
+        return Cells(self.pairs, self.f[keep], self.a[keep], self.t[keep])
+
+    def at(self, k: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Anchor boxes, object boxes ``[N, 4]`` at frame f + k, and whether both are there."""
+        p = self.pairs
+        F, A, T = p.num_frames, p.anchor.shape[1], p.other.shape[1]
+        g = self.f + k
+        inside = (g >= 0) & (g < F)
+        g = np.minimum(np.maximum(g, 0), max(F - 1, 0))
+        ia, it = g * A + self.a, g * T + self.t  # flat indices: one gather per array
+        ok = inside & p.anchor_ok.reshape(-1).take(ia) & p.other_ok.reshape(-1).take(it)
+        return p.anchor.reshape(-1, 4).take(ia, axis=0), p.other.reshape(-1, 4).take(it, axis=0), ok
+
+
+@dataclass(frozen=True)
+class Cue:
+    name: str
+    round: int
+    summary: str
+    measure: Callable[[Cells, Any], np.ndarray]
+    measure_at: Callable[[Track, Track, int, Any, float, float], float]
+    admits: Callable[[Any, Any], Any]
+    active: Callable[[Any], bool] = lambda params: True
+    params: dict[str, Knob] = field(default_factory=dict)
+
+
+# ---- helpers shared by cues (vectorised and literal versions side by side) ----
+
+def centres(boxes: np.ndarray) -> np.ndarray:
+    return (boxes[..., :2] + boxes[..., 2:]) / 2
+
+
+def centre_at(box: Box) -> tuple[float, float]:
+    return (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+
+
+def size(boxes: np.ndarray) -> np.ndarray:
+    """Side of the square of the box's area: a scale for motions."""
+    return np.sqrt((boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1]))
+
+
+def size_at(box: Box) -> float:
+    return float(np.sqrt((box[2] - box[0]) * (box[3] - box[1])))
+
+
+def window_frames(seconds: float, fps: float) -> int:
+    """A time window in frames (at least 1 unless ``seconds`` is 0)."""
+    return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
+
+
+def window_extent(cells: "Cells", window: int, coords) -> np.ndarray:
+    """How far ``coords(anchor_boxes, object_boxes)`` ``[N, D]`` ranges over
+    frames f - window .. f + window where both boxes are present: the length
+    of the vector of per-coordinate ranges (max - min). 0 with one frame; NaN
+    where the cell's own frame lacks a box."""
+    p = cells.pairs
+    A, T = p.anchor.shape[1], p.other.shape[1]
+    anchors, others = p.padded(window)
+    ia, it = (cells.f + window) * A + cells.a, (cells.f + window) * T + cells.t
+
+    def values(k):
+        a, b = anchors.take(ia + k * A, axis=0), others.take(it + k * T, axis=0)
+        v = coords(a, b)
+        return np.where((np.isnan(a[:, :1]) | np.isnan(b[:, :1])), np.nan, v)  # both must be there
+    here = values(0)
+    low, high = here.copy(), here.copy()
+    for k in range(-window, window + 1):
+        if k:
+            v = values(k)
+            np.fmin(low, v, out=low)   # fmin/fmax skip NaN: absent frames do not count
+            np.fmax(high, v, out=high)
+    r = high - low
+    total = r[:, 0] * r[:, 0]
+    for d in range(1, r.shape[1]):
+        total = total + r[:, d] * r[:, d]
+    return np.where(np.isnan(here[:, 0]), np.nan, np.sqrt(total))
+
+
+def window_extent_at(a: Track, b: Track, f: int, window: int, coords) -> float:
+    """``window_extent`` for one cell, as a literal loop."""
+    if a[f] is None or b[f] is None:
+        return float("nan")
+    here = coords(a[f], b[f])
+    low, high = list(here), list(here)
+    for g in range(f - window, f + window + 1):
+        if 0 <= g < len(a) and a[g] is not None and b[g] is not None:
+            for d, v in enumerate(coords(a[g], b[g])):
+                low[d] = min(low[d], v)
+                high[d] = max(high[d], v)
+    r = [h - lo for h, lo in zip(high, low)]
+    total = r[0] * r[0]
+    for d in range(1, len(r)):
+        total = total + r[d] * r[d]
+    return float(np.sqrt(total))
