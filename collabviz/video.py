@@ -13,7 +13,7 @@ anything else is re-encoded once per file version (Constrained Baseline
 H.264, no B-frames, a keyframe every second so a seek decodes at most one
 second) into ``.collabviz-cache/`` beside it, or the user's cache directory
 when that is not writable. The user's file is never touched. Without PyAV (the
-``video`` extra) such a video goes out as JPEG frames instead.
+``scenes`` or ``test`` extra) such a video goes out as JPEG frames instead.
 """
 
 from __future__ import annotations
