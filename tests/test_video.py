@@ -102,6 +102,10 @@ def scene_pixels(png: bytes) -> tuple[float, float]:
 
 
 def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
+    """End to end: detect, run --rrd, the viewer serving that file, a screenshot.
+    It lands on the last frame, where the viewer flushes its decoder, so the
+    original B-frame file shows there too given time (measured: 68-131 s on a
+    loaded machine); the decoder test below is the one that tells them apart."""
     street = shared("videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
     if not Path(CHROMIUM).exists():
@@ -129,3 +133,62 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     (ARTIFACTS / "street-video.png").write_bytes(png)
     spread, white = shown[-1]
     assert spread > 25 and white < 0.3, f"no video pixels in the scene view: {shown}"
+
+
+# What the viewer meets in the browser: its decoder is configured as Rerun 0.41's
+# web player does (avcC description, optimizeForLatency) and flushed only at the
+# end of a video, so a frame must come out for every sample fed.
+DECODE = """async ([codec, desc, w, h, chunks]) => {
+  const b64 = s => Uint8Array.from(atob(s), c => c.charCodeAt(0));
+  const out = []; let err = null;
+  const dec = new VideoDecoder({output: f => { out.push(f.timestamp); f.close(); }, error: e => { err = String(e); }});
+  dec.configure({codec, description: b64(desc), codedWidth: w, codedHeight: h, optimizeForLatency: true});
+  const held = [];
+  for (const c of chunks) {
+    dec.decode(new EncodedVideoChunk({type: c.key ? "key" : "delta", timestamp: c.ts, data: b64(c.data)}));
+    const fed = held.length + 1, t0 = performance.now();
+    while (out.length < fed && performance.now() - t0 < 3000) await new Promise(r => setTimeout(r, 20));
+    held.push(fed - out.length);
+  }
+  await dec.flush();
+  return {held, total: out.length, err};
+}"""
+
+
+def _chunks(path: Path, n: int):
+    import base64
+    av = pytest.importorskip("av")
+    with av.open(str(path)) as c:
+        s = c.streams.video[0]
+        extradata = bytes(s.codec_context.extradata)
+        chunks = [{"key": bool(p.is_keyframe), "ts": int(p.pts * s.time_base * 1_000_000),
+                   "data": base64.b64encode(bytes(p)).decode()} for p in c.demux(s) if p.size][:n]
+        return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks]
+
+
+def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path):
+    import http.server
+    import threading
+    street = shared("videos", "street-people.mp4")
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    playwright = pytest.importorskip("playwright.sync_api")
+    stat = street.stat()
+    prepared = video_payload(str(street), stat.st_mtime_ns, stat.st_size, 40).source
+    (tmp_path / "index.html").write_text("<html></html>")  # WebCodecs needs a secure context: loopback http
+    handler = lambda *a: http.server.SimpleHTTPRequestHandler(*a, directory=str(tmp_path))  # noqa: E731
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
+            original = page.evaluate(DECODE, _chunks(street, 12))
+            ready = page.evaluate(DECODE, _chunks(prepared, 12))
+            browser.close()
+    finally:
+        server.shutdown()
+    assert original["err"] is None and ready["err"] is None
+    assert max(original["held"]) == 2      # B-frames: the last two samples' frames wait for a flush
+    assert ready["held"] == [0] * 12       # the prepared copy: every sample's frame comes out
