@@ -480,7 +480,8 @@ def blueprint(result: Result, truth: Verdict | None = None, roots: Roots | None 
     if previous is not None:
         before, before_roots = previous
         layout = rrb.Tabs(layout, _compact_layout(before, before_roots), active_tab=0)
-    return rrb.Blueprint(layout, rrb.TimePanel(state="expanded"), collapse_panels=False)
+    return rrb.Blueprint(layout, rrb.TimePanel(state="expanded", timeline=TIMELINE,  # plays at the clip's rate
+                                               fps=result.detections.clip.fps), collapse_panels=False)
 
 
 def _scene_view(roots: Roots) -> rrb.Spatial2DView:
