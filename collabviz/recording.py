@@ -582,7 +582,9 @@ def rrd_bytes(result: Result, video: Path | None = None, truth: Verdict | None =
     stalls for seconds, where a Python write is an OSError naming the file."""
     rec = new_recording(result.detections.clip.name)
     stream = rec.binary_stream()
-    rec.send_blueprint(blueprint(result, truth), make_active=False, make_default=True)
+    # active as well as default: in the stream the recording comes first, and a viewer that
+    # has already laid it out by its own heuristics does not switch to a later default
+    rec.send_blueprint(blueprint(result, truth), make_active=True, make_default=True)
     log_result(rec, result, video, truth)
     data = stream.read(flush=True)
     rec.disconnect()
