@@ -75,7 +75,7 @@ def video_payload(path: str, mtime_ns: int, size: int, num_frames: int) -> Video
     if playable is None:
         try:
             playable = transcoded(Path(path), num_frames)
-        except ImportError:
+        except (ImportError, ValueError):  # no PyAV, or a file it cannot read (InvalidDataError)
             return VideoPayload(jpegs=_jpeg_frames(path, num_frames))
     asset = rr.AssetVideo(contents=playable.read_bytes(), media_type="video/mp4")
     return VideoPayload(asset=asset, stamps=asset.read_frame_timestamps_nanos()[:num_frames], source=playable)
