@@ -37,3 +37,11 @@ def shared(*parts: str) -> Path:
     if not path.exists():
         pytest.skip(f"{path} is absent (../shared holds the real test data; CI always has it)")
     return path
+
+
+def shared_copy(dest: Path, *parts: str) -> Path:
+    """A copy of a ``../shared`` file in ``dest``: whatever a run writes beside its
+    input (detection caches, the video's web copy) stays out of ``../shared``."""
+    import shutil
+    dest.mkdir(parents=True, exist_ok=True)
+    return Path(shutil.copy(shared(*parts), dest / parts[-1]))

@@ -6,6 +6,7 @@ import json
 import os
 import re
 import signal
+import shutil
 import subprocess
 import sys
 import time
@@ -40,7 +41,7 @@ def inputs(tmp_path_factory):
     """The street video (linked: its detection cache goes beside the link), two
     sample clips, a truncated copy of a clip's video, a detections file with a bad field."""
     d = tmp_path_factory.mktemp("inputs")
-    (d / "street.mp4").symlink_to(shared("videos", "street-people.mp4"))
+    shutil.copy(shared("videos", "street-people.mp4"), d / "street.mp4")
     video = (ROOT / "sample_clips" / "b-handover-plate" / "video.mp4").read_bytes()
     (d / "truncated.mp4").write_bytes(video[: len(video) // 3])
     doc = json.loads((ROOT / "sample_clips" / "quickstart.json").read_text())
@@ -155,7 +156,7 @@ def test_ray_engine_gives_the_same_table(local_run, inputs, tmp_path):
 
 def test_sigterm_stops_the_workers_and_leaves_no_partial_file(tmp_path):
     video = tmp_path / "street.mp4"
-    video.symlink_to(shared("videos", "street-people.mp4"))   # no cache yet: it must detect
+    shutil.copy(shared("videos", "street-people.mp4"), video)   # no cache yet: it must detect
     mark = uuid.uuid4().hex
     env = {**os.environ, "COLLABVIZ_TEST_MARK": mark}
     flags = detector_flags()[:-2]                                # every frame: long enough to interrupt

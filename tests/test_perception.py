@@ -1,6 +1,7 @@
 """Real detectors on real images and video from ../shared (skipped when it is absent)."""
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -75,7 +76,7 @@ def test_street_video_tracks_people_with_stable_ids(tmp_path):
 
 def test_run_and_rrd_on_a_video_use_the_cache(tmp_path):
     video = tmp_path / "street.mp4"
-    video.symlink_to(shared("videos", "street-people.mp4"))
+    shutil.copy(shared("videos", "street-people.mp4"), video)  # --rrd writes the web copy beside it
     flags = ["--objects", str(shared("models", "yolox_nano.onnx")), "--max-frames", "30"]
     cli = [sys.executable, "-m", "collabviz", "run", str(video), "--quiet", "--rrd", str(tmp_path / "s.rrd")]
     first = subprocess.run(cli + flags, capture_output=True, text=True, cwd=ROOT)

@@ -17,7 +17,7 @@ from collabviz.recording import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
 from collabviz.viewer import RerunWebViewer
 
-from conftest import ROOT, shared
+from conftest import ROOT, shared, shared_copy
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 
@@ -44,7 +44,7 @@ def test_a_b_frame_video_is_detected_and_a_playable_one_passes(tmp_path):
 
 
 def test_the_street_video_is_prepared_once_without_b_frames(tmp_path, monkeypatch):
-    street = shared("videos", "street-people.mp4")
+    street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     before = street.stat().st_mtime_ns, street.read_bytes()[:4096]
     original = probe(street)
     assert "B" in original["types"] or "3" in original["types"]  # what the viewer could not show
@@ -106,7 +106,7 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     It lands on the last frame, where the viewer flushes its decoder, so the
     original B-frame file shows there too given time (measured: 68-131 s on a
     loaded machine); the decoder test below is the one that tells them apart."""
-    street = shared("videos", "street-people.mp4")
+    street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian chromium is not installed (.ci/run installs it)")
@@ -169,7 +169,7 @@ def _chunks(path: Path, n: int):
 def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path):
     import http.server
     import threading
-    street = shared("videos", "street-people.mp4")
+    street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     if not Path(CHROMIUM).exists():
         pytest.skip("Debian chromium is not installed (.ci/run installs it)")
     playwright = pytest.importorskip("playwright.sync_api")
