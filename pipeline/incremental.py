@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import time
 from collections import OrderedDict
 from typing import Callable, Hashable
 
@@ -42,7 +41,7 @@ from .interactions import find_interactions
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
-from .run import parse_sentence
+from .run import StageClock, parse_sentence
 from .sentences import Sentence, build_sentences
 
 #: knobs each stage does not read (everything else is part of its key)
@@ -105,14 +104,8 @@ class Incremental:
     def run(self, params: Params | None = None) -> Result:
         params = params or Params()
         det = self.detections
-        timings: dict[str, float] = {}
-        clock = time.perf_counter()
-
-        def lap(name: str) -> None:
-            nonlocal clock
-            now = time.perf_counter()
-            timings[name] = now - clock
-            clock = now
+        timings = StageClock()
+        lap = timings.lap
 
         pairing: Pairing = self.pairings.get_or_make(self.pairing_key(params), lambda: pair(det, params))
         lap("pairing")

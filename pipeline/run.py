@@ -18,6 +18,19 @@ from .result import Result
 from .sentences import Sentence, build_sentences
 
 
+class StageClock(dict):
+    """Seconds per stage, in order: ``lap(name)`` closes the stage that just ran."""
+
+    def __init__(self):
+        super().__init__()
+        self._clock = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self[name] = now - self._clock
+        self._clock = now
+
+
 def run(detections: Detections, params: Params | None = None,
         actions: ActionModel | None = None, *, find: Callable | None = None,
         pairer: Callable | None = None) -> Result:
@@ -25,14 +38,8 @@ def run(detections: Detections, params: Params | None = None,
     detection stages (``reference.py`` uses this to run the literal loops)."""
     params = params or Params()
     model = actions or ActionModel.default()
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[name] = now - clock
-        clock = now
+    timings = StageClock()
+    lap = timings.lap
 
     aligned = model.aligned(detections.labels)
     pairing = (pairer or pair)(detections, params)
