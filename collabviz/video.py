@@ -12,13 +12,15 @@ per sample. So a video the browser plays frame by frame is logged as it is;
 anything else is re-encoded once per file version (Constrained Baseline
 H.264, no B-frames, a keyframe every second so a seek decodes at most one
 second) into ``.collabviz-cache/`` beside it, or the user's cache directory
-when that is not writable. The user's file is never touched. Without PyAV (the
+when that is not writable, or into memory when neither can hold it (a full
+disk). The user's file is never touched. Without PyAV (the
 ``scenes`` or ``test`` extra) such a video goes out as JPEG frames instead.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import mmap
 import os
 import struct
@@ -77,8 +79,10 @@ def video_payload(path: str, mtime_ns: int, size: int, num_frames: int) -> Video
             playable = transcoded(Path(path), num_frames)
         except (ImportError, ValueError):  # no PyAV, or a file it cannot read (InvalidDataError)
             return VideoPayload(jpegs=_jpeg_frames(path, num_frames))
-    asset = rr.AssetVideo(contents=playable.read_bytes(), media_type="video/mp4")
-    return VideoPayload(asset=asset, stamps=asset.read_frame_timestamps_nanos()[:num_frames], source=playable)
+    in_memory = isinstance(playable, bytes)
+    asset = rr.AssetVideo(contents=playable if in_memory else playable.read_bytes(), media_type="video/mp4")
+    return VideoPayload(asset=asset, stamps=asset.read_frame_timestamps_nanos()[:num_frames],
+                        source=None if in_memory else playable)
 
 
 def web_playable(video: Path) -> Path | None:
@@ -165,9 +169,11 @@ def _track_facts(data, stbl: tuple[int, int], fragmented: bool) -> Mp4Facts:
 
 # --- the transcode, once per file version -----------------------------------
 
-def transcoded(video: Path, num_frames: int) -> Path:
+def transcoded(video: Path, num_frames: int) -> Path | bytes:
     """The cached web-playable copy of ``video``'s first ``num_frames`` frames
-    (made now if missing). Raises ImportError without PyAV."""
+    (made now if missing), or, when no cache directory can hold it (read-only,
+    full disk), the copy's bytes, made in memory: a cache only saves time.
+    Raises ImportError without PyAV."""
     import av  # noqa: F401  (fail before anything is written)
     with open(video, "rb") as fh:
         digest = hashlib.file_digest(fh, "sha1").hexdigest()[:16]
@@ -180,12 +186,11 @@ def transcoded(video: Path, num_frames: int) -> Path:
             with atomic_path(target) as tmp:
                 encode_web_h264(video, tmp, num_frames)
             return target
-        except PermissionError:
+        except OSError:  # read-only, not ours, full: the next place, then memory
             continue
-        except OSError as e:
-            if e.errno not in (30, 13):  # EROFS, EACCES: try the user's cache instead
-                raise
-    raise PermissionError(f"{video}: no writable cache directory for its web copy")
+    memory = io.BytesIO()
+    encode_web_h264(video, memory, num_frames)
+    return memory.getvalue()
 
 
 def user_cache_dir() -> Path:
@@ -193,13 +198,14 @@ def user_cache_dir() -> Path:
     return Path(base) / "collabviz"
 
 
-def encode_web_h264(src: Path, dst: Path, num_frames: int) -> None:
+def encode_web_h264(src: Path, dst: Path | io.BytesIO, num_frames: int) -> None:
     """Re-encode the first ``num_frames`` frames: Constrained Baseline H.264
     (no B-frames by definition), yuv420p, a keyframe every second, frame ``n``
     at ``n / fps``. One encoder thread, as in ``scenes/render.py``: the same
     input gives the same bytes."""
     import av
-    with av.open(str(src)) as inp, av.open(str(dst), "w", format="mp4") as out:
+    with av.open(str(src)) as inp, av.open(dst if isinstance(dst, io.BytesIO) else str(dst), "w",
+                                           format="mp4") as out:
         stream = inp.streams.video[0]
         stream.thread_type = "AUTO"
         rate = Fraction(stream.average_rate or stream.guessed_rate or 30).limit_denominator(1001)
