@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from .inputfile import InputFileError, read_json
+from . import bulk
+from .inputfile import InputFileError, decode_json, read_bytes
 from .types import ACTIONS, GRASP_TYPES, Hand, Side
 
 FORMAT = "collabviz.detections"
@@ -106,6 +107,16 @@ class Detections:
         return ~np.isnan(self.object_score)
 
     @cached_property
+    def hand_centre(self) -> np.ndarray:
+        """``[frame, hand, 2]`` box centres (computed once per clip: every link drawn starts here)."""
+        return (self.hand_box[..., :2] + self.hand_box[..., 2:]) / 2
+
+    @cached_property
+    def object_centre(self) -> np.ndarray:
+        """``[frame, track, 2]`` box centres."""
+        return (self.object_box[..., :2] + self.object_box[..., 2:]) / 2
+
+    @cached_property
     def object_probs_filled(self) -> np.ndarray:
         """``object_probs`` with absent entries as 0 (computed once per clip)."""
         return np.nan_to_num(self.object_probs, nan=0.0)
@@ -153,10 +164,25 @@ def document(clip: dict[str, Any], labels: list[str], frames: list[dict[str, Any
 
 
 def load_detections(path: str | Path) -> Detections:
-    """Read and validate a detections file; raises DetectionsError."""
+    """Read and validate a detections file; raises DetectionsError.
+
+    A well-formed file is read by Arrow's JSON reader and checked in bulk
+    (``bulk.py``: 18,000 frames in about a second, where decoding to Python
+    objects and checking value by value took five); anything unusual is
+    decoded and checked value by value, which names every problem."""
     path = Path(path)
     try:
-        doc = read_json(path)
+        data = read_bytes(path)
+        fast = bulk.read_json(data)
+        if fast is not None:
+            header, frames = fast
+            v = _Validator(str(path))
+            clip, labels = _parse_header(v, header)
+            v.raise_if_any()
+            checked = bulk.gather_arrow(frames, _limits(clip, labels))
+            if checked is not None:
+                return _placed(v, checked, clip, labels, str(path))
+        doc = decode_json(data, path)
     except InputFileError as exc:
         raise DetectionsError([str(exc)]) from None
     return parse_detections(doc, source=str(path))
@@ -168,16 +194,14 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
     if not isinstance(doc, dict):
         v.fail("top level", "expected a JSON object")
         v.raise_if_any()
-    if doc.get("format") != FORMAT:
-        v.fail("format", f"expected {FORMAT!r}, got {_show(doc.get('format'))}")
-    if doc.get("version") != VERSION:
-        v.fail("version", f"expected {VERSION}, got {_show(doc.get('version'))}")
-    clip = _parse_clip(v, doc.get("clip"))
-    labels = _parse_labels(v, doc.get("labels"))
+    clip, labels = _parse_header(v, doc)
     frames = doc.get("frames")
     if not isinstance(frames, list):
         v.fail("frames", "expected a list of frames")
     v.raise_if_any()
+    fast = bulk.gather(frames, _limits(clip, labels))
+    if fast is not None:  # a valid document, checked in bulk; else the careful path names every problem
+        return _placed(v, fast, clip, labels, source)
 
     hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None]] = []
     object_rows: list[tuple[int, int, list[float], float, list[float]]] = []
@@ -205,9 +229,34 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
         if "persons" in frame:
             _parse_persons(v, where, index, frame["persons"], person_rows)
     v.raise_if_any()
-    _check_size(v, clip, labels, hand_rows, object_rows, person_rows, seen_frames)
+    _check_size(v, clip, labels, len({r[1] for r in hand_rows}), len({r[1] for r in object_rows}),
+                len({r[1] for r in person_rows}), any(r[4] is not None for r in hand_rows),
+                max(seen_frames, default=None))
     det = _to_arrays(clip, labels, hand_rows, object_rows, sorted(seen_frames), source)
     return _with_persons(det, person_rows) if person_rows else det
+
+
+def _parse_header(v: _Validator, doc: dict) -> tuple[Clip, tuple[str, ...]]:
+    """Format, version, clip and labels (a broken clip raises at once: the rest is
+    measured against it)."""
+    if doc.get("format") != FORMAT:
+        v.fail("format", f"expected {FORMAT!r}, got {_show(doc.get('format'))}")
+    if doc.get("version") != VERSION:
+        v.fail("version", f"expected {VERSION}, got {_show(doc.get('version'))}")
+    clip = _parse_clip(v, doc.get("clip"))
+    labels = _parse_labels(v, doc.get("labels"))
+    return clip, labels
+
+
+def _limits(clip: Clip, labels: tuple[str, ...]) -> bulk.Limits:
+    return bulk.Limits(clip.num_frames, len(labels), MAX_COORDINATE, PROB_SUM_TOLERANCE)
+
+
+def _placed(v: _Validator, checked: bulk.Bulk, clip: Clip, labels: tuple[str, ...], source: str) -> Detections:
+    """Bulk-checked entries as dense arrays, once the clip's size is within the limits."""
+    _check_size(v, clip, labels, len(checked.hands), len(checked.tracks), len(checked.persons), False,
+                int(checked.listed[-1]) if len(checked.listed) else None)
+    return checked.place(Detections, clip, labels, source)
 
 
 class _Validator:
@@ -275,18 +324,14 @@ def estimated_bytes(num_frames: int, hands: int, tracks: int, labels: int, perso
     return 8 * (num_frames * per_frame + labels * labels * len(ACTIONS) * 2)
 
 
-def _check_size(v, clip, labels, hand_rows, object_rows, person_rows, seen_frames) -> None:
-    hands = len({r[1] for r in hand_rows})
-    tracks = len({r[1] for r in object_rows})
-    persons = len({r[1] for r in person_rows})
+def _check_size(v, clip, labels, hands: int, tracks: int, persons: int, grasps: bool,
+                last: int | None) -> None:
     if hands > MAX_HANDS:
         v.fail("hands", f"{hands} distinct (person, side) hands, more than the limit of {MAX_HANDS} "
                         f"({MAX_HANDS // 2} persons): every pair of persons is searched for interactions")
         v.raise_if_any()
-    need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons,
-                           any(r[4] is not None for r in hand_rows))
+    need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons, grasps)
     if need > MAX_ARRAY_BYTES:
-        last = max(seen_frames, default=None)
         listed = f"the file lists frames up to {last}" if last is not None else "the file lists no frame"
         v.fail("clip.num_frames",
                f"{clip.num_frames} frames x ({hands} hands, {tracks} object tracks, {len(labels)} labels) "

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import bulk
 from . import detections as detections_mod
 from .atomic import atomic_path
 from .detections import Clip, Detections, load_detections
@@ -43,7 +44,7 @@ def cache_dir() -> Path:
 def _loader_fingerprint() -> bytes:
     """The loader's source: a change to validation invalidates every entry."""
     digest = hashlib.sha256(f"schema {SCHEMA}".encode())
-    for module in (detections_mod, __import__("pipeline.types", fromlist=["x"])):
+    for module in (detections_mod, bulk, __import__("pipeline.types", fromlist=["x"])):
         digest.update(Path(module.__file__).read_bytes())
     return digest.digest()
 

@@ -23,12 +23,15 @@ class InputFileError(ValueError):
 
 
 def read_json(path: str | Path) -> Any:
+    return decode_json(read_bytes(path), path)
+
+
+def read_bytes(path: str | Path) -> bytes:
     path = Path(path)
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except OSError as exc:
         raise InputFileError(path, f"cannot read: {exc.strerror or exc}") from None
-    return decode_json(data, path)
 
 
 def decode_json(data: bytes, path: str | Path = "<bytes>") -> Any:
