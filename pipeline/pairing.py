@@ -1,7 +1,8 @@
 """Alg. 1 — pair hands with objects, then held tools with the objects they act on.
 
-Vectorised over frames: each round is one distance tensor ``[frame, hand,
-object]`` and one run-length filter. ``reference.py`` holds the literal
+Vectorised over frames: each round is one distance table (a row per usable
+hand, or held tool, per frame: ``candidates.py``, against every object) and
+one run-length filter. ``reference.py`` holds the literal
 per-frame loops this must agree with.
 
 Reading of the K filters (docs/pipeline.md): a pair at frame f is kept when f
@@ -22,16 +23,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import cues as cue_registry
+from .candidates import NONE, Candidates, hand_candidates, tool_candidates
 from .cues import Cells, Pairs
 from .detections import Detections
-from .geometry import box_distance, centre_distance, nearest
+from .geometry import nearest
 from .params import Params
 
-NONE = -1
+if TYPE_CHECKING:
+    from .memo import PairingMemo
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,69 +90,61 @@ def keep_runs(values: np.ndarray, min_length: int) -> np.ndarray:
     return np.where((values != NONE) & (run_lengths(values) >= min_length), values, NONE)
 
 
-def _choose(valid: np.ndarray, primary: np.ndarray, tiebreak: np.ndarray, pairs: Pairs,
-            anchor_of: np.ndarray, params: Params, round: int, threshold: float,
-            values: cue_registry.Values):
+def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params, round: int,
+            threshold: float, values: cue_registry.Values, memo: PairingMemo | None):
     """The nearest admitted object per ``[frame, hand]`` and the nearest distance
     (admitted or not); registers the cue values of the reported links (the
     chosen object, else the nearest) in ``values``.
 
     The cues run only on cells within reach of the distance threshold (a
     hair beyond it, so that the distance cue itself still decides every
-    boundary case): ``primary`` is needed for the nearest-object order anyway,
-    and far fewer cells remain for the windowed cues.
+    boundary case): the distances are needed for the nearest-object order
+    anyway, and far fewer cells remain for the windowed cues.
     """
     reach = threshold * pairs.diagonal * (1 + 1e-9) + 1e-9
-    f, h, t = np.nonzero(valid & (primary <= reach))
-    cells = Cells(pairs, f, anchor_of[f, h], t)
-    admitted = np.zeros(valid.shape, dtype=bool)
-    admitted[f, h, t] = cue_registry.admit(cells, params, round)
-    closest, distance = nearest(primary, tiebreak, np.inf)
+    r, t = np.nonzero(c.primary <= reach)  # NaN (no candidate) compares False
+    admitted = np.zeros(c.primary.shape, dtype=bool)
+    admitted[r, t] = cue_registry.admit(Cells(pairs, c.f[r], c.anchor[r], t), params, round,
+                                        memo.measure if memo else None)
     # the closest candidate when the cues admit it (the usual case), else the
     # closest admitted one: searched again only in those rows
-    first = (np.take_along_axis(admitted, np.maximum(closest, 0)[..., None], axis=-1)[..., 0]
-             if admitted.shape[-1] else np.zeros(closest.shape, dtype=bool))
-    chosen = np.where(first & (closest != NONE), closest, NONE)
-    redo = np.nonzero((chosen == NONE) & admitted.any(axis=-1))
-    if len(redo[0]):
-        chosen[redo] = nearest(np.where(admitted[redo], primary[redo], np.nan), tiebreak[redo], np.inf)[0]
-    shown = np.where(chosen != NONE, chosen, closest)
-    fh = np.nonzero(shown != NONE)
-    report = Cells(pairs, fh[0], anchor_of[fh], shown[fh])
+    first = (admitted[np.arange(len(c)), np.maximum(c.closest, 0)] if admitted.shape[-1]
+             else np.zeros(len(c), dtype=bool))
+    chosen = np.where(first & (c.closest != NONE), c.closest, NONE)
+    redo = np.flatnonzero((chosen == NONE) & admitted.any(axis=-1))
+    if len(redo):
+        chosen[redo] = nearest(np.where(admitted[redo], c.primary[redo], np.nan), c.tiebreak[redo], np.inf)[0]
+    shown = np.where(chosen != NONE, chosen, c.closest)
+    rep = np.flatnonzero(shown != NONE)
+    report = Cells(pairs, c.f[rep], c.anchor[rep], shown[rep])
     for cue in cue_registry.of_round(round):
-        values.add(cue, report, fh, params)
-    return chosen, distance
+        values.add(cue, report, (c.f[rep], c.hand[rep]), params)
+    out, distance = np.full(shape, NONE), np.full(shape, np.nan)
+    out[c.f, c.hand], distance[c.f, c.hand] = chosen, c.distance
+    return out, distance
 
 
-def pair(det: Detections, params: Params) -> Pairing:
+def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pairing:
+    """Alg. 1. ``memo`` (one per clip) remembers what thresholds and K do not
+    change, for a panel that re-runs the same clip; the result is the same."""
     hand_ok, object_ok = usable(det, params)
     diag, fps = det.clip.diagonal, det.clip.fps
     F, H, T = det.num_frames, len(det.hands), len(det.tracks)
-    hands = np.broadcast_to(np.arange(H)[None, :], (F, H))
+    values = cue_registry.Values((F, H), memo.measure if memo else None)
 
     # Round 1: nearest admitted object to each hand (Alg. 1, lines 4-9).
-    valid = hand_ok[:, :, None] & object_ok[:, None, :]
-    hb, ob = det.hand_box[:, :, None, :], det.object_box[:, None, :, :]
-    primary = np.where(valid, box_distance(hb, ob, params.distance), np.nan)
-    tiebreak = centre_distance(hb, ob)
-    round1 = Pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
-    values = cue_registry.Values((F, H))
-    raw_object, hand_distance = _choose(valid, primary, tiebreak, round1, hands, params, 1,
-                                        params.hand_object_threshold, values)
+    near = (memo.hand_candidates if memo else partial(hand_candidates, det))(params.distance, hand_ok, object_ok)
+    make_pairs = memo.pairs if memo else Pairs
+    round1 = make_pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
+    raw_object, hand_distance = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
+                                        values, memo)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
 
     # Round 2: nearest admitted other object to each held tool (lines 17-28).
-    held = kept_object != NONE
-    tool = np.maximum(kept_object, 0)
-    tool_box = (np.take_along_axis(det.object_box, tool[:, :, None], axis=1)
-                if T else np.full((F, H, 4), np.nan))
-    tb = tool_box[:, :, None, :]
-    not_tool = np.arange(T)[None, None, :] != kept_object[:, :, None]
-    valid2 = held[:, :, None] & object_ok[:, None, :] & not_tool
-    primary2 = np.where(valid2, box_distance(tb, ob, params.distance), np.nan)
-    round2 = Pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
-    raw_target, tool_distance = _choose(valid2, primary2, centre_distance(tb, ob), round2,
-                                        tool, params, 2, params.tool_object_threshold, values)
+    near = (memo.tool_candidates if memo else partial(tool_candidates, det))(params.distance, object_ok, kept_object)
+    round2 = make_pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
+    raw_target, tool_distance = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
+                                        values, memo)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
     kept_triple = keep_runs(triple, params.k2)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)

@@ -42,6 +42,13 @@ class Knobs:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
+    def key(self, ignoring: frozenset[str] = frozenset()) -> tuple:
+        """The knobs' values, in field order, less those ``ignoring`` names: what a
+        memo keys a stage on. Listing what a stage *ignores* (not what it reads)
+        means a knob added later keys every memo until someone lists it, so a
+        memo can only be too cautious, never wrong."""
+        return tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self) if f.name not in ignoring)
+
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "parameters"):
         known = {f.name: f for f in dataclasses.fields(cls)}

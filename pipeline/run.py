@@ -8,7 +8,7 @@ from typing import Callable
 
 from .actions import ActionModel
 from .detections import Detections
-from .grammar import ParseError
+from .grammar import Grammar, GrammarInput, ParseError
 from .grammar import get as get_grammar
 from .grammars import auto_order
 from .interactions import find_interactions
@@ -60,14 +60,27 @@ def parse_sentence(s: Sentence, det: Detections, pairing: Pairing, params: Param
     ``params.grammar`` names a grammar of the registry, or ``auto``: the
     first grammar (by rank) that can spell the sentence.
     """
+    return parsed(s, params, spell(s, det, pairing, params, action_names))
+
+
+def spell(s: Sentence, det: Detections, pairing: Pairing, params: Params,
+          action_names: tuple[str, ...]) -> tuple[Grammar, GrammarInput] | None:
+    """The grammar that parses ``s`` and the sentence as its terminals and
+    lexicon; None if no grammar allowed can express it."""
     candidates = auto_order() if params.grammar == "auto" else [get_grammar(params.grammar)]
     for grammar in candidates:
         spelled = grammar.sentence_input(s, det, pairing, action_names)
         if spelled is not None:
-            break
-    else:
+            return grammar, spelled
+    return None
+
+
+def parsed(s: Sentence, params: Params, spelled: tuple[Grammar, GrammarInput] | None) -> Sentence:
+    """``s`` parsed from its spelling (``spell``): what ``parse_sentence`` fills in."""
+    if spelled is None:
         return replace(s, parse_error=f"the {params.grammar} grammar cannot express a "
                                       f"{s.kind.value.replace('_', ' ')} sentence")
+    grammar, spelled = spelled
     s = replace(s, parse_tokens=spelled.tokens, grasps=spelled.grasps or {})
     try:
         return replace(s, parse=grammar.parse(spelled.tokens, spelled.lexicon))

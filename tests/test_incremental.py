@@ -41,7 +41,11 @@ changes = st.lists(st.sampled_from([f.name for f in params_mod.fields()]).flatma
 def assert_same(a: pipeline.Result, b: pipeline.Result) -> None:
     assert a.to_dict() == b.to_dict()
     for f in dataclasses.fields(a.pairing):
-        np.testing.assert_array_equal(getattr(a.pairing, f.name), getattr(b.pairing, f.name))
+        if f.name != "cues":
+            np.testing.assert_array_equal(getattr(a.pairing, f.name), getattr(b.pairing, f.name))
+    assert list(a.pairing.cues) == list(b.pairing.cues)
+    for name in a.pairing.cues:  # measured through the memo's remembered cells vs afresh
+        np.testing.assert_array_equal(a.pairing.cues[name], b.pairing.cues[name], err_msg=name)
     assert a.interactions == b.interactions
     for s, t in zip(a.sentences, b.sentences):
         assert (s.parse_tokens, s.parse_error, s.grasps.keys()) == (t.parse_tokens, t.parse_error, t.grasps.keys())

@@ -13,7 +13,7 @@ The papers' rule is the ``distance`` cues alone; the ``contact`` preset
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -41,20 +41,28 @@ def of_round(round: int) -> tuple[Cue, ...]:
     return tuple(c for c in CUES if c.round == round)
 
 
-def admit(cells: Cells, params, round: int) -> np.ndarray:
+def admit(cells: Cells, params, round: int, measure: Callable[[Cue, Cells, object], np.ndarray] | None = None
+          ) -> np.ndarray:
     """Which cells every active cue of ``round`` admits, ``[N]`` bool.
 
     Cues run in registry order, each only on the cells the earlier ones left
     (the same answer as measuring everything, at a fraction of the cost).
+    ``measure(cue, cells, params)`` measures (default ``cue.measure``; a
+    ``pipeline.memo`` remembers values across runs).
     """
+    measure = measure or _measure
     keep = np.ones(len(cells), dtype=bool)
     for cue in of_round(round):
         if not cue.active(params) or not keep.any():
             continue
         alive = np.flatnonzero(keep)
-        ok = np.asarray(cue.admits(cue.measure(cells.subset(alive), params), params), dtype=bool)
+        ok = np.asarray(cue.admits(measure(cue, cells.subset(alive), params), params), dtype=bool)
         keep[alive[~ok]] = False
     return keep
+
+
+def _measure(cue: Cue, cells: Cells, params) -> np.ndarray:
+    return cue.measure(cells, params)
 
 
 def measure(cells: Cells, params, round: int) -> dict[str, np.ndarray]:
@@ -71,8 +79,9 @@ class Values(Mapping):
     more than the pairing itself.
     """
 
-    def __init__(self, shape: tuple[int, int]):
+    def __init__(self, shape: tuple[int, int], measure: Callable[[Cue, Cells, object], np.ndarray] | None = None):
         self._shape = shape
+        self._measure = measure or _measure
         self._sources: dict[str, tuple[Cue, Cells, tuple[np.ndarray, np.ndarray], object]] = {}
         self._done: dict[str, np.ndarray] = {}
 
@@ -83,7 +92,7 @@ class Values(Mapping):
         if name not in self._done:
             cue, cells, where, params = self._sources[name]
             out = np.full(self._shape, np.nan)
-            out[where] = cue.measure(cells, params) if len(cells) else np.empty(0)
+            out[where] = self._measure(cue, cells, params) if len(cells) else np.empty(0)
             self._done[name] = out
         return self._done[name]
 

@@ -1,0 +1,170 @@
+"""What a threshold or K change leaves alone, kept across ``pair`` calls on one clip.
+
+A panel user drags a distance threshold or a K over a long clip. Every such
+change runs Alg. 1 again, but most of its work does not depend on them:
+
+* round 1's candidates (every hand's distance to every object, and the
+  nearest: ``candidates.hand_candidates``) depend only on the boxes, the
+  score filters and the distance measure;
+* a cue's value at a (frame, anchor, object) cell depends only on the boxes
+  and the cue's own knobs, and successive runs measure mostly the same cells
+  (round 1 reports the same nearest objects whatever the threshold).
+
+``PairingMemo`` keeps both; ``pair(det, params, memo)`` asks it instead of
+recomputing. The answers are the same values computed the same way, so a
+memoised run equals a fresh one bit for bit (``tests/test_incremental.py``).
+Memory is bounded: two candidate sets, and at most ``max_cells`` remembered
+cue values per cue and configuration, a few configurations at a time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+
+import numpy as np
+
+from .candidates import Candidates, hand_candidates, held_tools, tool_rows
+from .cues import Cells, Cue, Pairs
+from .detections import Detections
+
+#: knobs no cue's ``measure`` reads (thresholds and K decide admission and runs,
+#: q and the grammar come later); every other knob keys the cue values
+MEASURE_IGNORES = frozenset({"hand_object_threshold", "tool_object_threshold", "k1", "k2", "q1", "q2", "grammar"})
+
+
+def _digest(*arrays: np.ndarray) -> bytes:
+    h = hashlib.sha1(usedforsecurity=False)  # the fastest digest here (2x blake2b)
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.digest()
+
+
+class SortedStore:
+    """Arrays of rows under sorted int64 keys: lookup by ``searchsorted``, bounded size."""
+
+    def __init__(self, max_rows: int):
+        self.max_rows = max_rows
+        self.keys = np.empty(0, dtype=np.int64)
+        self.columns: tuple[np.ndarray, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def find(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Which ``keys`` are stored, and where (valid where found)."""
+        if not len(self.keys):
+            return np.zeros(len(keys), dtype=bool), np.zeros(len(keys), dtype=np.intp)
+        at = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        return self.keys[at] == keys, at
+
+    def add(self, keys: np.ndarray, *columns: np.ndarray) -> None:
+        """Store rows under new ``keys`` (unique, not yet stored)."""
+        order = np.argsort(keys, kind="stable")
+        keys, columns = keys[order], tuple(c[order] for c in columns)
+        if len(self.keys) + len(keys) > self.max_rows:  # full: start again from what is needed now
+            self.keys, self.columns = keys[-self.max_rows:], tuple(c[-self.max_rows:] for c in columns)
+            return
+        if not self.columns:
+            self.keys, self.columns = keys, columns
+            return
+        at = np.searchsorted(self.keys, keys)
+        self.keys = np.insert(self.keys, at, keys)
+        self.columns = tuple(np.insert(old, at, new, axis=0) for old, new in zip(self.columns, columns))
+
+
+class CellValues:
+    """One cue's values at the (frame, anchor, object) cells measured so far."""
+
+    def __init__(self, anchors: int, objects: int, max_cells: int):
+        self.anchors, self.objects = max(anchors, 1), max(objects, 1)
+        self.store = SortedStore(max_cells)
+
+    def get(self, cue: Cue, cells: Cells, params) -> np.ndarray:
+        keys = (cells.f.astype(np.int64) * self.anchors + cells.a) * self.objects + cells.t
+        found, at = self.store.find(keys)
+        out = np.empty(len(keys))
+        if found.any():
+            out[found] = self.store.columns[0][at[found]]
+        missing = np.flatnonzero(~found)
+        if len(missing):
+            out[missing] = np.asarray(cue.measure(cells.subset(missing), params), dtype=float)
+            new, first = np.unique(keys[missing], return_index=True)  # a tool in both hands: one cell twice
+            self.store.add(new, out[missing][first])
+        return out
+
+
+class PairingMemo:
+    def __init__(self, det: Detections, candidate_sets: int = 2, cue_configs: int = 8,
+                 max_cells: int = 2_000_000):
+        self.det = det
+        self.max_cells = max_cells
+        self._candidates: OrderedDict[tuple, Candidates] = OrderedDict()
+        self._cells: OrderedDict[tuple, CellValues] = OrderedDict()
+        self._tool_rows: OrderedDict[tuple, SortedStore] = OrderedDict()
+        self._pairs: OrderedDict[tuple, Pairs] = OrderedDict()
+        self._sizes = candidate_sets, cue_configs
+        self.hits = self.misses = 0
+
+    def hand_candidates(self, measure: str, hand_ok: np.ndarray, object_ok: np.ndarray) -> Candidates:
+        key = (measure, _digest(hand_ok, object_ok))
+        if key in self._candidates:
+            self._candidates.move_to_end(key)
+            self.hits += 1
+            return self._candidates[key]
+        self.misses += 1
+        found = self._candidates[key] = hand_candidates(self.det, measure, hand_ok, object_ok)
+        _trim(self._candidates, self._sizes[0])
+        return found
+
+    def pairs(self, anchor: np.ndarray, anchor_ok: np.ndarray, other: np.ndarray, other_ok: np.ndarray,
+              diagonal: float, fps: float) -> Pairs:
+        """The same ``Pairs`` for the same boxes and masks, so its padded copies
+        (what windowed cues index into) are built once, not once per run."""
+        key = (id(anchor), id(other), _digest(anchor_ok, other_ok))
+        if key not in self._pairs:
+            self._pairs[key] = Pairs(anchor, anchor_ok, other, other_ok, diagonal, fps)
+            _trim(self._pairs, 2 * self._sizes[0])
+        return self._pairs[key]
+
+    def tool_candidates(self, measure: str, object_ok: np.ndarray, kept_object: np.ndarray) -> Candidates:
+        """Round 2's rows: a held tool's distances at a frame are the same whichever
+        hand holds it and whatever the thresholds, so each (frame, tool) row is
+        measured once."""
+        f, h, tool = held_tools(kept_object)
+        if not len(f):
+            return tool_rows(self.det, measure, object_ok, f, h, tool)
+        key = (measure, _digest(object_ok))
+        store = self._tool_rows.get(key)
+        if store is None:
+            store = self._tool_rows[key] = SortedStore(max(self.max_cells // max(len(self.det.tracks), 1), 1))
+            _trim(self._tool_rows, self._sizes[0])
+        keys = f.astype(np.int64) * max(len(self.det.tracks), 1) + tool
+        found, at = store.find(keys)
+        if not found.all():
+            new, first = np.unique(keys[~found], return_index=True)
+            rows = np.flatnonzero(~found)[first]
+            fresh = tool_rows(self.det, measure, object_ok, f[rows], h[rows], tool[rows])
+            store.add(new, fresh.primary, fresh.tiebreak, fresh.closest, fresh.distance)
+            found, at = store.find(keys)
+            if not found.all():  # more rows than the store holds: measure this run's directly
+                return tool_rows(self.det, measure, object_ok, f, h, tool)
+        primary, tiebreak, closest, distance = (c[at] for c in store.columns)
+        return Candidates(f, tool, h, primary, tiebreak, closest, distance)
+
+    def measure(self, cue: Cue, cells: Cells, params) -> np.ndarray:
+        """``cue.measure(cells, params)``, measuring only the cells not seen before."""
+        key = (cue.name, params.key(MEASURE_IGNORES))
+        store = self._cells.get(key)
+        if store is None:
+            anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
+            store = self._cells[key] = CellValues(anchors, objects, self.max_cells)
+            _trim(self._cells, self._sizes[1])
+        else:
+            self._cells.move_to_end(key)
+        return store.get(cue, cells, params)
+
+
+def _trim(items: OrderedDict, size: int) -> None:
+    while len(items) > size:
+        items.popitem(last=False)
