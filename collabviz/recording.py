@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pyarrow as pa
@@ -179,30 +179,49 @@ def _two_point_strips(strips: np.ndarray) -> pa.Array:
 
 
 def log_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    log_hand_links(rec, result, root)
+    log_tool_links(rec, result, root)
+
+
+def _link_colours(det: Detections) -> tuple[np.ndarray, np.ndarray]:
+    """Kept links in their person's colour, dropped ones dimmed, per hand."""
+    colours = np.array([(*person_colour(h.person), 255) for h in det.hands], dtype=np.uint8)
+    return colours, np.tile(np.array(DROPPED, dtype=np.uint8), (len(det.hands), 1))
+
+
+def log_hand_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    """Round 1: hand → object, kept (K1) and dropped."""
     det, p = result.detections, result.pairing
     F, H = p.raw_object.shape
     if not H or not det.tracks:
         return
-    rows = np.arange(F)[:, None]
-    obj_centre = _centres(det.object_box)
-    hand_centre = _centres(det.hand_box)
-    colours = np.array([(*person_colour(h.person), 255) for h in det.hands], dtype=np.uint8)
-    dim = np.tile(np.array(DROPPED, dtype=np.uint8), (H, 1))
-
+    colours, dim = _link_colours(det)
     raw, kept = p.raw_object, p.kept_object
-    to_obj = obj_centre[rows, np.maximum(raw, 0)]
+    to_obj = det.object_centre[np.arange(F)[:, None], np.maximum(raw, 0)]
     for name, mask, colour in (("kept", kept != NONE, colours), ("dropped", (raw != NONE) & (kept == NONE), dim)):
         rec.send_columns(f"{root}scene/links/hand_object/{name}", indexes=frame_index(F),
-                         columns=_links_columns(hand_centre, to_obj, mask, colour))
-    tool_centre = obj_centre[rows, np.maximum(kept, 0)]
+                         columns=_links_columns(det.hand_centre, to_obj, mask, colour))
+    rec.log(f"{root}scene/links/hand_object/kept", rr.LineStrips2D.from_fields(radii=2.5), static=True)
+    rec.log(f"{root}scene/links/hand_object/dropped", rr.LineStrips2D.from_fields(radii=1.0), static=True)
+
+
+def log_tool_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    """Round 2: held tool → the object it acts on, kept (K2) and dropped."""
+    det, p = result.detections, result.pairing
+    F, H = p.raw_object.shape
+    if not H or not det.tracks:
+        return
+    colours, dim = _link_colours(det)
+    rows, obj_centre = np.arange(F)[:, None], det.object_centre
+    tool_centre = obj_centre[rows, np.maximum(p.kept_object, 0)]
     to_target = obj_centre[rows, np.maximum(p.raw_target, 0)]
     raw_t = p.raw_target != NONE
-    for name, mask, colour in (("kept", p.kept_target != NONE, colours), ("dropped", raw_t & (p.kept_target == NONE), dim)):
+    for name, mask, colour in (("kept", p.kept_target != NONE, colours),
+                               ("dropped", raw_t & (p.kept_target == NONE), dim)):
         rec.send_columns(f"{root}scene/links/tool_object/{name}", indexes=frame_index(F),
                          columns=_links_columns(tool_centre, to_target, mask, colour))
-    for path, radius in (("scene/links/hand_object/kept", 2.5), ("scene/links/tool_object/kept", 2.0),
-                         ("scene/links/hand_object/dropped", 1.0), ("scene/links/tool_object/dropped", 1.0)):
-        rec.log(root + path, rr.LineStrips2D.from_fields(radii=radius), static=True)
+    rec.log(f"{root}scene/links/tool_object/kept", rr.LineStrips2D.from_fields(radii=2.0), static=True)
+    rec.log(f"{root}scene/links/tool_object/dropped", rr.LineStrips2D.from_fields(radii=1.0), static=True)
 
 
 # --- ownership and distances ------------------------------------------------
@@ -235,43 +254,63 @@ def _rgba(rgb: Sequence[int]) -> int:
     return (r << 24) | (g << 16) | (b << 8) | 0xFF
 
 
+DISTANCE_BRANCHES = ("hand_object", "tool_object")
+
+
 def log_distances(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
-    """Each hand's (and held tool's) nearest-object distance, in frame-diagonal
+    for branch in DISTANCE_BRANCHES:
+        log_distance_branch(rec, result, branch, root)
+
+
+def branch_distances(result: Result, branch: str) -> tuple[np.ndarray, float]:
+    """``[frame, hand]`` nearest-object distances (pixels) of one round, and its threshold."""
+    p, params = result.pairing, result.params
+    if branch == "hand_object":
+        return p.hand_distance, params.hand_object_threshold
+    return p.tool_distance, params.tool_object_threshold
+
+
+def log_distance_branch(rec: rr.RecordingStream, result: Result, branch: str, root: str = "") -> None:
+    """Each hand's (round 2: held tool's) nearest-object distance, in frame-diagonal
     units like the thresholds, with the threshold drawn as a line."""
-    det, p, params = result.detections, result.pairing, result.params
+    det = result.detections
     F, diag = det.num_frames, det.clip.diagonal
-    for branch, distances, threshold in (("hand_object", p.hand_distance, params.hand_object_threshold),
-                                         ("tool_object", p.tool_distance, params.tool_object_threshold)):
-        for h, hand in enumerate(det.hands):
-            d = distances[:, h] / diag
-            frames = np.flatnonzero(np.isfinite(d))
-            if not len(frames):
-                continue
-            path = f"{root}distance/{branch}/{hand.token}"
-            rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
-            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
-                             columns=rr.Scalars.columns(scalars=d[frames]))
-        path = f"{root}distance/{branch}/threshold"
-        rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
-        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
-                         columns=rr.Scalars.columns(scalars=[threshold, threshold]))
+    distances, threshold = branch_distances(result, branch)
+    for h, hand in enumerate(det.hands):
+        d = distances[:, h] / diag
+        frames = np.flatnonzero(np.isfinite(d))
+        if not len(frames):
+            continue
+        path = f"{root}distance/{branch}/{hand.token}"
+        rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+                         columns=rr.Scalars.columns(scalars=d[frames]))
+    path = f"{root}distance/{branch}/threshold"
+    rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
+    rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
+                     columns=rr.Scalars.columns(scalars=[threshold, threshold]))
 
 
 def log_cues(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
-    """Every cue's value per hand (``Pairing.cues``), one series per cue and hand:
-    what the cues saw between each hand and the object it paired with (or its
-    nearest), whether or not the cue was switched on."""
-    det = result.detections
-    for name, values in result.pairing.cues.items():
-        for h, hand in enumerate(det.hands):
-            v = values[:, h]
-            frames = np.flatnonzero(np.isfinite(v))
-            if not len(frames):
-                continue
-            path = f"{root}cues/{name}/{hand.token}"
-            rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
-            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
-                             columns=rr.Scalars.columns(scalars=v[frames]))
+    """Every cue's value per hand (``Pairing.cues``): what the cues saw between
+    each hand and the object it paired with (or its nearest), whether or not
+    the cue was switched on."""
+    for name in result.pairing.cues:
+        log_cue(rec, result, name, root)
+
+
+def log_cue(rec: rr.RecordingStream, result: Result, name: str, root: str = "") -> None:
+    """One cue's values, one series per hand."""
+    det, values = result.detections, result.pairing.cues[name]
+    for h, hand in enumerate(det.hands):
+        v = values[:, h]
+        frames = np.flatnonzero(np.isfinite(v))
+        if not len(frames):
+            continue
+        path = f"{root}cues/{name}/{hand.token}"
+        rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
+        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+                         columns=rr.Scalars.columns(scalars=v[frames]))
 
 
 # --- sentences and trees ----------------------------------------------------
@@ -301,8 +340,10 @@ def tree_layout(tree) -> tuple[list[str], list[str], list[tuple[float, float]], 
 
 
 def log_sentences(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+    for row in lane_rows(result.sentences):
+        log_lane_row(rec, row, root)
     for n, s in enumerate(result.sentences, 1):
-        log_sentence(rec, sentence_view(n, s, result.actions.actions), root)
+        log_sentence_details(rec, sentence_view(n, s, result.actions.actions), root)
     log_sentence_events(rec, result, root)
 
 
@@ -321,10 +362,6 @@ class SentenceView:
     bracketed: str | None = None
     probs: bytes | None = None  # float32 action distribution
 
-    @property
-    def lane(self) -> LaneView:
-        return LaneView(self.n, self.text, self.start, self.end, self.person)
-
 
 def sentence_view(n: int, s, actions: Sequence[str]) -> SentenceView:
     tree = tree_layout(s.parse.tree) if s.parse is not None else None
@@ -334,33 +371,61 @@ def sentence_view(n: int, s, actions: Sequence[str]) -> SentenceView:
                         s.parse.bracketed if s.parse is not None else None, probs)
 
 
-def log_sentence(rec: rr.RecordingStream, v: SentenceView, root: str = "") -> None:
-    """Sentence ``v.n``: its lane on the timeline, tree, eq. (1) bars and summary."""
-    log_sentence_lane(rec, v.lane, root)
-    log_sentence_details(rec, v, root)
-
-
 @dataclass(frozen=True)
-class LaneView:
+class LaneSpan:
     n: int
     text: str
     start: int
     end: int
     person: int
 
+    @property
+    def label(self) -> str:
+        return f"[{self.n}] {self.text}"
 
-def lane_view(n: int, s) -> LaneView:
-    return LaneView(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person)
+
+@dataclass(frozen=True)
+class LaneRow:
+    """One row of the sentences timeline: sentences that never overlap, in order."""
+
+    row: int
+    spans: tuple[LaneSpan, ...]
 
 
-def log_sentence_lane(rec: rr.RecordingStream, v: LaneView, root: str = "") -> None:
-    """Sentence ``v.n``'s frame span on the sentences timeline."""
-    lane = f"{root}sentences/lanes/{v.n}"
-    rec.log(lane, rr.StateConfiguration(values=[v.text], labels=[f"[{v.n}] {v.text}"],
-                                        colors=np.array([_rgba(person_colour(v.person))], dtype=np.uint32)),
+def lane_rows(sentences) -> list[LaneRow]:
+    """The sentences packed into as few timeline rows as keep them apart (first
+    fit, by start): a long clip's hundreds of sentences read as a few rows, not
+    hundreds of mostly empty ones, and a run sends a few entities, not one per
+    sentence."""
+    ends: list[int] = []
+    rows: list[list[LaneSpan]] = []
+    for n, s in sorted(enumerate(sentences, 1), key=lambda ns: (ns[1].start, ns[0])):
+        row = next((r for r, end in enumerate(ends) if end < s.start), len(ends))
+        if row == len(ends):
+            ends.append(-1)
+            rows.append([])
+        ends[row] = s.end
+        rows[row].append(LaneSpan(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person))
+    return [LaneRow(r, tuple(spans)) for r, spans in enumerate(rows, 1)]
+
+
+def log_lane_row(rec: rr.RecordingStream, row: LaneRow, root: str = "") -> None:
+    """A row's sentence spans on the sentences timeline (``sentences/lanes/<row>``)."""
+    path = f"{root}sentences/lanes/{row.row}"
+    labels = list(dict.fromkeys(span.label for span in row.spans))
+    colours = {span.label: _rgba(person_colour(span.person)) for span in row.spans}
+    rec.log(path, rr.StateConfiguration(values=labels, labels=labels,
+                                        colors=np.array([colours[x] for x in labels], dtype=np.uint32)),
             static=True)
-    rec.send_columns(lane, indexes=[rr.TimeColumn(TIMELINE, sequence=[v.start, v.end + 1])],
-                     columns=rr.StateChange.columns(state=[v.text, ""]))
+    frames, states = [], []
+    for i, span in enumerate(row.spans):
+        frames.append(span.start)
+        states.append(span.label)
+        if i + 1 == len(row.spans) or row.spans[i + 1].start != span.end + 1:
+            frames.append(span.end + 1)
+            states.append("")
+    rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+                     columns=rr.StateChange.columns(state=states))
 
 
 def log_sentence_details(rec: rr.RecordingStream, v: SentenceView, root: str = "") -> None:
@@ -451,23 +516,23 @@ def log_run(rec: rr.RecordingStream, result: Result, truth: Verdict | None, root
 class Roots:
     """Where one run's layers live in a live recording that holds many runs.
 
-    ``pairing``: the root of its links, ownership and distances; ``lanes[n - 1]``
-    and ``sentences[n - 1]``: the roots of sentence n's lane and of its details
-    (tree, bars, summary); ``run``: its parameters, verdict, events and the
-    all-sentences document. A one-run recording (``write_rrd``) has every layer
-    at the top (``Roots()``)."""
+    ``layers`` maps a layer's name (``collabviz.layers``: ``links/hand_object``,
+    ``ownership``, ``lanes/2``, ``sentence/3`` …) to the root it was logged
+    under, which is an earlier run's when this run would have logged the same;
+    ``run`` is this run's own root (its parameters, verdict, events and the
+    all-sentences document). A one-run recording (``write_rrd``) has every
+    layer at the top (``Roots()``)."""
 
     label: str = ""
-    pairing: str = ""
-    lanes: tuple[str, ...] = ()
-    sentences: tuple[str, ...] = ()
     run: str = ""
+    layers: Mapping[str, str] = field(default_factory=dict)
 
-    def sentence(self, n: int) -> str:
-        return self.sentences[n - 1] if self.sentences else self.run
+    def of(self, layer: str) -> str:
+        return self.layers.get(layer, self.run)
 
-    def lane(self, n: int) -> str:
-        return self.lanes[n - 1] if self.lanes else self.run
+    @property
+    def live(self) -> bool:
+        return bool(self.layers)
 
 
 def blueprint(result: Result, truth: Verdict | None = None, roots: Roots | None = None,
@@ -485,41 +550,45 @@ def blueprint(result: Result, truth: Verdict | None = None, roots: Roots | None 
 
 
 def _scene_view(roots: Roots) -> rrb.Spatial2DView:
-    if not roots.pairing:
+    if not roots.live:
         return rrb.Spatial2DView(origin="scene", name="detections and pairs")
-    return rrb.Spatial2DView(origin="/", name="detections and pairs",
-                             contents=["+ /scene/**", f"+ /{roots.pairing}scene/**"])
+    links = [f"+ /{roots.of(f'links/{r}')}scene/links/{r}/**" for r in ("hand_object", "tool_object")]
+    return rrb.Spatial2DView(origin="/", name="detections and pairs", contents=["+ /scene/**", *links])
 
 
 def _lanes_view(result: Result, roots: Roots) -> rrb.StateTimelineView:
-    if not roots.lanes:
+    if not roots.live:
         return rrb.StateTimelineView(origin=f"{roots.run}sentences/lanes", name="sentences")
-    lanes = [f"+ /{roots.lane(n)}sentences/lanes/{n}" for n in range(1, len(result.sentences) + 1)]
+    rows = len(lane_rows(result.sentences))
+    lanes = [f"+ /{roots.of(f'lanes/{r}')}sentences/lanes/{r}" for r in range(1, rows + 1)]
     return rrb.StateTimelineView(origin="/", name="sentences", contents=lanes or ["- /**"])
 
 
 def _pairing_views(result: Result, roots: Roots) -> list:
-    return [rrb.StateTimelineView(origin=f"{roots.pairing}ownership", name="who holds what"),
-            rrb.TimeSeriesView(origin=f"{roots.pairing}distance", name="distance to nearest object (× diagonal)",
+    distance = dict(origin="distance") if not roots.live else \
+        dict(origin="/", contents=[f"+ /{roots.of(f'distance/{b}')}distance/{b}/**" for b in DISTANCE_BRANCHES])
+    return [rrb.StateTimelineView(origin=f"{roots.of('ownership')}ownership", name="who holds what"),
+            rrb.TimeSeriesView(name="distance to nearest object (× diagonal)",
                                # zoomed on the thresholds: far-away hands would flatten them
-                               axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params))))]
+                               axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params))),
+                               **distance)]
 
 
 def _layout(result: Result, truth: Verdict | None, roots: Roots, sentence_tabs: int | None):
     shown = result.sentences[:sentence_tabs] if sentence_tabs is not None else result.sentences
     trees = []
     for i, s in enumerate(shown, 1):
-        at = roots.sentence(i)
+        at = roots.of(f"sentence/{i}")
         trees.append(rrb.GraphView(origin=f"{at}sentences/{i}/tree", name=f"[{i}] tree"))
         if s.action_probs is not None:  # bars in ACTIONS order: Cut, Pour, Transfer, ...
             trees.append(rrb.BarChartView(origin=f"{at}sentences/{i}/actions", name=f"[{i}] P(action)"))
     # the explanations are in one-run recordings (write_rrd); a live run's are in the window
-    why = [] if roots.sentences else \
+    why = [] if roots.live else \
         [rrb.TextDocumentView(origin=f"sentences/{i}/explain", name=f"[{i}] why") for i in range(1, len(shown) + 1)] + \
         ([rrb.TextDocumentView(origin="run/missing", name="missing")] if truth and truth.missing else [])
     texts = ([rrb.TextDocumentView(origin=f"{roots.run}run/verdict", name="verdict")] if truth else []) + why + \
-        ([rrb.TextDocumentView(origin=f"{roots.run}sentences/all", name="all sentences")] if roots.sentences else []) + \
-        [rrb.TextDocumentView(origin=f"{roots.sentence(i)}sentences/{i}/summary", name=f"[{i}] commands")
+        ([rrb.TextDocumentView(origin=f"{roots.run}sentences/all", name="all sentences")] if roots.live else []) + \
+        [rrb.TextDocumentView(origin=f"{roots.of(f'sentence/{i}')}sentences/{i}/summary", name=f"[{i}] commands")
          for i in range(1, len(shown) + 1)] + \
         [rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters")]
     from .bands import sweep_views

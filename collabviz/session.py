@@ -10,7 +10,8 @@ What a change costs is what it changes. Runs are incremental
 the interactions, every unchanged sentence its parse). The viewer gets *one
 recording per clip* (``LiveRecording``): the video and boxes once, then each
 run's layers under ``runs/<n>/``, and only those an earlier run has not sent
-already (a q1 change sends no links; an unchanged sentence is not re-sent),
+already (``layers.py``: a q1 change sends no links, a K1 change no cue
+values of unchanged links, an unchanged row of sentences nothing),
 with a blueprint pointing at them and, one tab away, at the run before. After
 ``RUNS_PER_RECORDING`` runs the next run starts a fresh recording, so neither
 the viewer nor this process holds more than that many runs of a clip.
@@ -27,6 +28,7 @@ from typing import TYPE_CHECKING, Callable
 
 import pipeline
 from pipeline import Params
+from pipeline.grammar import preload
 from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
@@ -70,15 +72,13 @@ class LiveRecording:
     rec: rr.RecordingStream
     blueprints: BlueprintSender
     runs: int = 0
-    pairing_roots: dict[tuple, str] = field(default_factory=dict)   # pairing key → its root
-    lane_roots: dict[object, str] = field(default_factory=dict)      # LaneView → its root
-    detail_roots: dict[object, str] = field(default_factory=dict)    # SentenceView → its root
+    sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
     previous: tuple[pipeline.Result, Roots] | None = None
 
 
 class TuningSession:
     def __init__(self, clips: dict[str, Path], grpc_url: str | None = None,
-                 export_dir: Path = Path("collabviz-exports"), debounce_s: float = 0.03,
+                 export_dir: Path = Path("collabviz-exports"), debounce_s: float = 0.01,
                  on_outcome: Callable[[Outcome, Outcome | None], None] | None = None,
                  on_progress: Callable[[str], None] | None = None,
                  connect: Callable[[rr.RecordingStream], None] | None = None):
@@ -102,6 +102,8 @@ class TuningSession:
         self.runs = 0
         self._worker = threading.Thread(target=self._loop, name="collabviz-tune", daemon=True)
         self._worker.start()
+        # the parser's import overlaps the first clip's read (Arrow's JSON reader releases the GIL)
+        threading.Thread(target=preload, name="collabviz-preload", daemon=True).start()
 
     def clip(self, name: str) -> ClipInput:
         return self._open(name).input
@@ -200,34 +202,22 @@ class TuningSession:
               truth: Verdict | None) -> Roots:
         """Send what this run changed to the clip's live recording; return where its layers are."""
         from . import recording as rec_mod
+        from .layers import pairing_layers, sentence_layers
         live = self._live
         if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
             live = self._start_recording(clip_name, opened, generation)
         rec, live.runs = live.rec, live.runs + 1
         root = f"runs/{generation}/"
-        pairing_key = opened.runs.pairing_key(result.params)
-        if pairing_key not in live.pairing_roots:
-            rec_mod.log_pairing_layers(rec, result, root)
-            live.pairing_roots[pairing_key] = root
-        lane_roots = []
-        for n, s in enumerate(result.sentences, 1):  # every sentence's lane ...
-            lane = rec_mod.lane_view(n, s)
-            if lane not in live.lane_roots:
-                rec_mod.log_sentence_lane(rec, lane, root)
-                live.lane_roots[lane] = root
-            lane_roots.append(live.lane_roots[lane])
-        detail_roots = []
-        for n, s in enumerate(result.sentences[:SENTENCE_TABS], 1):  # ... the first few their tabs
-            view = rec_mod.sentence_view(n, s, result.actions.actions)
-            if view not in live.detail_roots:
-                rec_mod.log_sentence_details(rec, view, root)
-                live.detail_roots[view] = root
-            detail_roots.append(live.detail_roots[view])
+        at = {}
+        for layer in pairing_layers(result) + sentence_layers(result, SENTENCE_TABS):
+            if (layer.name, layer.key) not in live.sent:
+                layer.log(rec, root)
+                live.sent[layer.name, layer.key] = root
+            at[layer.name] = live.sent[layer.name, layer.key]
         rec_mod.log_sentences_document(rec, result, root)
         rec_mod.log_sentence_events(rec, result, root)
         rec_mod.log_run(rec, result, truth, root)
-        roots = rec_mod.Roots(f"run #{generation}", live.pairing_roots[pairing_key], tuple(lane_roots),
-                              tuple(detail_roots), root)
+        roots = rec_mod.Roots(f"run #{generation}", root, at)
         live.blueprints.send(rec_mod.blueprint(result, truth, roots, live.previous, SENTENCE_TABS))
         rec.flush(timeout_sec=10)
         live.previous = (result, roots)

@@ -274,6 +274,14 @@ def bare_hands(hand_tokens: Sequence[str], min_persons: int = 1) -> list[str]:
 
 # --- the registry ------------------------------------------------------------
 
+def preload() -> None:
+    """Import nltk's parser now (about a second, most of it nltk's own package
+    import): a caller that is about to read a large file can do this in a
+    thread while the file is read outside the GIL."""
+    import nltk.grammar  # noqa: F401
+    import nltk.parse.viterbi  # noqa: F401
+
+
 def grammars() -> dict[str, Grammar]:
     """Every registered grammar by name (``pipeline/grammars/``)."""
     from .grammars import REGISTRY

@@ -72,10 +72,12 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
     assert not [p for p in paths if p.startswith("/runs/") and "/scene/hands" in p]  # boxes: once per clip
     links = lambda o: f"/runs/{o.generation}/scene/links/hand_object/kept"  # noqa: E731
     assert links(first) in paths and links(q) not in paths and links(k) in paths
-    assert q.roots.pairing == first.roots.pairing == f"runs/{first.generation}/"
+    assert q.roots.of("links/hand_object") == first.roots.of("links/hand_object") == f"runs/{first.generation}/"
+    assert k.roots.of("distance/hand_object") == first.roots.of("distance/hand_object")  # K1 moves no distance
     assert f"/runs/{q.generation}/run/params" in paths and f"/runs/{q.generation}/sentences/all" in paths
-    assert first.result.sentences and all(f"/{r}sentences/lanes/{n}" in paths
-                                          for n, r in enumerate(q.roots.lanes, 1))
+    rows = [name for name in q.roots.layers if name.startswith("lanes/")]
+    assert first.result.sentences and rows and all(
+        f"/{q.roots.of(name)}sentences/{name}" in paths for name in rows)
 
 
 def test_old_runs_are_evicted_into_a_fresh_recording(long_clip, tmp_path, monkeypatch):
@@ -83,7 +85,8 @@ def test_old_runs_are_evicted_into_a_fresh_recording(long_clip, tmp_path, monkey
     session, files = live_session({"long": long_clip}, tmp_path)
     try:
         outcomes = [run(session, "long", Params(k1=k)) for k in range(2, 9)]
-        assert len(session._live.pairing_roots) == 1         # the panel side forgets old runs too
+        live_runs = {f"runs/{o.generation}/" for o in outcomes[-1:]}
+        assert set(session._live.sent.values()) == live_runs  # the panel side forgets old runs too
     finally:
         session.close()
     assert len(files) == 3                                   # 3 + 3 + 1 runs
