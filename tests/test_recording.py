@@ -98,3 +98,25 @@ def test_rrd_export_failure_is_one_line(tmp_path):
                         "--rrd", str(blocker / "x.rrd")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert str(blocker) in r.stderr
+
+
+def test_sentences_pack_into_as_few_timeline_rows_as_never_overlap():
+    """First fit by start is optimal for intervals: as many rows as sentences
+    overlap at the busiest frame, none overlapping within a row, each once."""
+    import random
+    from types import SimpleNamespace
+
+    from pipeline.types import Hand, Side
+
+    from collabviz.recording import lane_rows
+    rng = random.Random(3)
+    hand = Hand(0, Side.RIGHT)
+    for _ in range(50):
+        spans = [(s, s + rng.randint(0, 40)) for s in (rng.randint(0, 300) for _ in range(rng.randint(0, 30)))]
+        sentences = [SimpleNamespace(start=a, end=b, tokens=("RH_P1", "pot"), hands=(hand,)) for a, b in spans]
+        rows = lane_rows(sentences)
+        busiest = max((sum(a <= f <= b for a, b in spans) for f in range(400)), default=0)
+        assert len(rows) == busiest
+        assert sorted(span.n for row in rows for span in row.spans) == list(range(1, len(spans) + 1))
+        for row in rows:
+            assert all(x.end < y.start for x, y in zip(row.spans, row.spans[1:]))
