@@ -247,3 +247,17 @@ def test_an_address_without_a_cluster_is_one_line(tmp_path, capsys):
     assert "127.0.0.1:1" in line and "ray start --head" in line
     assert main(["batch", clip, "--out", str(tmp_path), "--address", "127.0.0.1:1"]) == 2   # local engine
     assert "--address is for --engine ray" in capsys.readouterr().err
+
+
+def test_a_changed_pipeline_redoes_finished_inputs(monkeypatch):
+    """The skip key holds the pipeline's source: results of older code are not kept."""
+    from pipeline import Params
+    from pipeline.perception.detect import DetectSettings
+
+    from collabviz.batch import work
+    worker = work.Worker(work.WorkerConfig(DetectSettings(), Params()))
+    clip = ROOT / "sample_clips" / CLIPS[0]
+    before = worker.key(clip)
+    assert worker.key(clip) == before                       # the same code: the same key
+    monkeypatch.setattr(work, "code_fingerprint", lambda: "other code")
+    assert worker.key(clip) != before

@@ -14,6 +14,7 @@ cache beside each input is written here, as ``collabviz detect`` does.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import tempfile
@@ -28,6 +29,18 @@ from pipeline.perception.detect import DetectSettings
 # bump when what a finished input holds changes: finished inputs are redone
 BATCH_VERSION = 1
 REPORT_EVERY_S = 0.25
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """The pipeline's source: a fixed bug or a changed rule redoes every finished
+    input, as a bumped ``BATCH_VERSION`` does for a changed result layout."""
+    import pipeline
+    digest = hashlib.sha1()
+    root = Path(pipeline.__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -162,8 +175,8 @@ class Worker:
             if path.is_dir():
                 files += sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
             source = "clip:" + ",".join(sha1_file(p) for p in files)
-        doc = {"batch": BATCH_VERSION, "input": source, "params": self.config.params.to_dict(),
-               "actions": self.actions_key}
+        doc = {"batch": BATCH_VERSION, "code": code_fingerprint(), "input": source,
+               "params": self.config.params.to_dict(), "actions": self.actions_key}
         return hashlib.sha1(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
     def process(self, task: Task) -> Outcome:
