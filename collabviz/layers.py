@@ -40,12 +40,23 @@ def layer(name: str, key: Hashable, log: Callable, *args) -> Layer:
 def digest(*parts) -> bytes:
     h = hashlib.sha1(usedforsecurity=False)  # the fastest digest here (2x blake2b)
     for part in parts:
-        h.update(np.ascontiguousarray(part).tobytes() if isinstance(part, np.ndarray) else repr(part).encode())
+        if isinstance(part, np.ndarray):
+            h.update(repr((part.shape, part.dtype.str)).encode())
+            h.update(np.ascontiguousarray(_narrow(part)).tobytes())
+        else:
+            h.update(repr(part).encode())
     return h.digest()
 
 
+def _narrow(a: np.ndarray) -> np.ndarray:
+    """Slot indices (-1 .. a few dozen) as int16: a quarter of the bytes to hash."""
+    if a.dtype.kind == "i" and a.itemsize > 2 and a.size and -32768 <= a.min() and a.max() <= 32767:
+        return a.astype(np.int16)
+    return a
+
+
 def pairing_layers(result: Result) -> list[Layer]:
-    """What Alg. 1 decides: links, ownership, distances, cue values."""
+    """What Alg. 1 decides and the views show: links, ownership, distances."""
     p, det = result.pairing, result.detections
     labels = p.belief.argmax(axis=1) if len(det.tracks) else np.empty(0, dtype=int)
     out = [layer("links/hand_object", digest(p.raw_object, p.kept_object), rec_mod.log_hand_links, result),
@@ -56,9 +67,13 @@ def pairing_layers(result: Result) -> list[Layer]:
         distances, threshold = rec_mod.branch_distances(result, branch)
         out.append(layer(f"distance/{branch}", digest(distances, float(threshold)),
                          rec_mod.log_distance_branch, result, branch))
-    for name in p.cues:
-        out.append(layer(f"cues/{name}", digest(p.cues[name]), rec_mod.log_cue, result, name))
     return out
+
+
+def cue_layers(result: Result) -> list[Layer]:
+    """What each contact cue saw (no view shows them; the streams panel lists them)."""
+    cues = result.pairing.cues
+    return [layer(f"cues/{name}", digest(cues[name]), rec_mod.log_cue, result, name) for name in cues]
 
 
 def sentence_layers(result: Result, sentence_tabs: int) -> list[Layer]:

@@ -51,7 +51,7 @@ class Outcome:
     params: Params
     result: pipeline.Result
     truth: Verdict | None
-    latency_s: float          # request → recording sent
+    latency_s: float          # request → this run's views sent to the viewer (flushed)
     roots: Roots | None = None  # where its layers are in the live recording
 
 
@@ -185,35 +185,28 @@ class TuningSession:
 
     def _run(self, generation: int, clip_name: str, params: Params, asked: float) -> Outcome:
         opened = self._open(clip_name)
-        first = opened.runs.pairings.misses == 0
-        if first:
+        if opened.runs.pairings.misses == 0:
             self._progress(f"opening `{clip_name}`: running the pipeline…")
         result = opened.runs.run(params)
         truth = verdict(opened.input, result)
-        with self._lock:
-            overtaken = self._pending is not None  # a newer change waits: its run will send instead
-        roots = None
+        overtaken, roots = self._overtaken(), None
         if self.connect is not None and not overtaken:
             roots = self._send(generation, clip_name, opened, result, truth)
+        shown = time.perf_counter()  # the viewer has this run's views
+        if roots is not None and not self._overtaken():  # no view shows the cue values: they follow
+            from .layers import cue_layers
+            self._send_layers(self._live, cue_layers(result), roots.run, dict(roots.layers))
         self.runs += not overtaken
-        return Outcome(generation, clip_name, params, result, truth, time.perf_counter() - asked, roots)
+        return Outcome(generation, clip_name, params, result, truth, shown - asked, roots)
 
     def _send(self, generation: int, clip_name: str, opened: OpenClip, result: pipeline.Result,
               truth: Verdict | None) -> Roots:
         """Send what this run changed to the clip's live recording; return where its layers are."""
         from . import recording as rec_mod
         from .layers import pairing_layers, sentence_layers
-        live = self._live
-        if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
-            live = self._start_recording(clip_name, opened, generation)
-        rec, live.runs = live.rec, live.runs + 1
-        root = f"runs/{generation}/"
-        at = {}
-        for layer in pairing_layers(result) + sentence_layers(result, SENTENCE_TABS):
-            if (layer.name, layer.key) not in live.sent:
-                layer.log(rec, root)
-                live.sent[layer.name, layer.key] = root
-            at[layer.name] = live.sent[layer.name, layer.key]
+        live, root, at = self._live_for(clip_name, opened, generation), f"runs/{generation}/", {}
+        self._send_layers(live, pairing_layers(result) + sentence_layers(result, SENTENCE_TABS), root, at)
+        rec = live.rec
         rec_mod.log_sentences_document(rec, result, root)
         rec_mod.log_sentence_events(rec, result, root)
         rec_mod.log_run(rec, result, truth, root)
@@ -222,6 +215,26 @@ class TuningSession:
         rec.flush(timeout_sec=10)
         live.previous = (result, roots)
         return roots
+
+    def _overtaken(self) -> bool:
+        with self._lock:
+            return self._pending is not None  # a newer change waits: its run will send instead
+
+    def _live_for(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
+        live = self._live
+        if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
+            live = self._start_recording(clip_name, opened, generation)
+        live.runs += 1
+        return live
+
+    @staticmethod
+    def _send_layers(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:
+        """Log each layer the recording lacks under ``root``; note where each one is."""
+        for layer in layers:
+            if (layer.name, layer.key) not in live.sent:
+                layer.log(live.rec, root)
+                live.sent[layer.name, layer.key] = root
+            at[layer.name] = live.sent[layer.name, layer.key]
 
     def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
         """A new recording for the clip, holding the layers no parameter changes."""

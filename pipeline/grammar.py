@@ -21,6 +21,7 @@ Holding trees of Fig. 3 read back the same plan).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING, Callable, Mapping, Sequence
@@ -137,7 +138,8 @@ class Grammar:
 
     def parse(self, tokens: Sequence[str], lexicon: Lexicon) -> Parse:
         """The Viterbi tree of ``tokens`` and the commands read back from it."""
-        from nltk.parse import ViterbiParser
+        with _IMPORTING:
+            from nltk.parse import ViterbiParser
         lexicon = {k: _restrict(v, tokens) for k, v in lexicon.items()}
         known = {tok for dist in lexicon.values() for tok in dist}
         unknown = [t for t in dict.fromkeys(tokens) if t not in known]
@@ -171,7 +173,7 @@ class Parse:
     log_prob: float  # natural log
     commands: tuple[str, ...]
 
-    @property
+    @cached_property  # a parse is shared by every run that finds it in the memo
     def bracketed(self) -> str:
         return bracket(self.tree)
 
@@ -278,8 +280,14 @@ def preload() -> None:
     """Import nltk's parser now (about a second, most of it nltk's own package
     import): a caller that is about to read a large file can do this in a
     thread while the file is read outside the GIL."""
-    import nltk.grammar  # noqa: F401
-    import nltk.parse.viterbi  # noqa: F401
+    with _IMPORTING:
+        import nltk.grammar  # noqa: F401
+        import nltk.parse.viterbi  # noqa: F401
+
+
+#: held while nltk is first imported: a second thread importing it meanwhile
+#: would be handed its half-made modules (nltk's imports are circular)
+_IMPORTING = threading.Lock()
 
 
 def grammars() -> dict[str, Grammar]:

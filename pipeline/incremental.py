@@ -8,7 +8,7 @@ at a time. Most knobs reach only part of the pipeline:
   a new pairing still re-uses what thresholds and K do not change (round 1's
   distances, the cue values already measured: ``pipeline.memo``);
 * interactions (Alg. 2) read the pairing, q1, q2 and K2; sentences are built
-  from them (cheap, rebuilt every run: ``parse_sentence`` fills them in place);
+  from them (cheap, rebuilt every run; a parse fills in a copy);
 * a parse depends only on the sentence as its grammar spells it (the
   terminals and their probabilities, and the grasps under its span:
   ``parse_key``), and most sentences survive most changes (all of them

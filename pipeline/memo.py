@@ -6,9 +6,9 @@ change runs Alg. 1 again, but most of its work does not depend on them:
 * round 1's candidates (every hand's distance to every object, and the
   nearest: ``candidates.hand_candidates``) depend only on the boxes, the
   score filters and the distance measure;
-* a cue's value at a (frame, anchor, object) cell depends only on the boxes
-  and the cue's own knobs, and successive runs measure mostly the same cells
-  (round 1 reports the same nearest objects whatever the threshold).
+* a windowed cue's value at a (frame, anchor, object) cell depends only on
+  the boxes and the cue's own knobs, and successive runs measure mostly the
+  same cells (round 1 reports the same nearest objects whatever the threshold).
 
 ``PairingMemo`` keeps both; ``pair(det, params, memo)`` asks it instead of
 recomputing. The answers are the same values computed the same way, so a
@@ -153,7 +153,10 @@ class PairingMemo:
         return Candidates(f, tool, h, primary, tiebreak, closest, distance)
 
     def measure(self, cue: Cue, cells: Cells, params) -> np.ndarray:
-        """``cue.measure(cells, params)``, measuring only the cells not seen before."""
+        """``cue.measure(cells, params)``, measuring only the cells not seen before
+        (windowed cues; the others are quicker measured again)."""
+        if not cue.windowed:
+            return cue.measure(cells, params)
         key = (cue.name, params.key(MEASURE_IGNORES))
         store = self._cells.get(key)
         if store is None:

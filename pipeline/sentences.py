@@ -19,6 +19,7 @@ Rules where the pseudocode is loose (docs/pipeline.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -67,7 +68,7 @@ class Sentence:
             return (self.partner, self.actor)
         return (self.actor,) if self.partner is None else (self.actor, self.partner)
 
-    @property
+    @cached_property  # read many times per run (keys, views, truth); the fields never change
     def tokens(self) -> tuple[str, ...]:
         """The paper's spelling of the sentence (Alg. 2 items 1–4, ``LAYOUT``)."""
         return tuple(_spell(self, part) for part in LAYOUT[self.kind])

@@ -117,6 +117,9 @@ class Cue:
     admits: Callable[[Any, Any], Any]
     active: Callable[[Any], bool] = lambda params: True
     params: dict[str, Knob] = field(default_factory=dict)
+    #: measured over a window of frames: worth remembering per cell across runs
+    #: (``pipeline.memo``); a per-frame cue is quicker measured than looked up
+    windowed: bool = False
 
 
 # ---- helpers shared by cues (vectorised and literal versions side by side) ----

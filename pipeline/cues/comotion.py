@@ -60,6 +60,7 @@ CUES = (Cue(
     "comotion", 1, "how far the object's box ranges ÷ how far the hand's does, around the frame "
     "(NaN: hand still)",
     measure, measure_at, admits, active=lambda params: params.comotion_window > 0,
+    windowed=True,
     params={
         "comotion_window": Knob(
             float, 0.0, unit="s", min=0.0, max=2.0, step=0.05,

@@ -70,6 +70,7 @@ CUES = (Cue(
     "tool_motion", 2, "how far the tool's box ranges relative to its target, × tool size "
     "(NaN: in or over it)",
     measure, measure_at, admits, active=lambda params: params.tool_min_motion > 0,
+    windowed=True,
     params={
         "tool_motion_window": Knob(
             float, 1.0, unit="s", min=0.0, max=5.0, step=0.05,
