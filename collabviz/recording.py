@@ -192,36 +192,32 @@ def _link_colours(det: Detections) -> tuple[np.ndarray, np.ndarray]:
 def log_hand_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """Round 1: hand → object, kept (K1) and dropped."""
     det, p = result.detections, result.pairing
-    F, H = p.raw_object.shape
-    if not H or not det.tracks:
-        return
-    colours, dim = _link_colours(det)
-    raw, kept = p.raw_object, p.kept_object
-    to_obj = det.object_centre[np.arange(F)[:, None], np.maximum(raw, 0)]
-    for name, mask, colour in (("kept", kept != NONE, colours), ("dropped", (raw != NONE) & (kept == NONE), dim)):
-        rec.send_columns(f"{root}scene/links/hand_object/{name}", indexes=frame_index(F),
-                         columns=_links_columns(det.hand_centre, to_obj, mask, colour))
-    rec.log(f"{root}scene/links/hand_object/kept", rr.LineStrips2D.from_fields(radii=2.5), static=True)
-    rec.log(f"{root}scene/links/hand_object/dropped", rr.LineStrips2D.from_fields(radii=1.0), static=True)
+    if det.hands and det.tracks:
+        _log_round_links(rec, det, f"{root}scene/links/hand_object", det.hand_centre,
+                         _object_at(det, p.raw_object), p.raw_object, p.kept_object, radius=2.5)
 
 
 def log_tool_links(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """Round 2: held tool → the object it acts on, kept (K2) and dropped."""
     det, p = result.detections, result.pairing
-    F, H = p.raw_object.shape
-    if not H or not det.tracks:
-        return
+    if det.hands and det.tracks:
+        _log_round_links(rec, det, f"{root}scene/links/tool_object", _object_at(det, p.kept_object),
+                         _object_at(det, p.raw_target), p.raw_target, p.kept_target, radius=2.0)
+
+
+def _object_at(det: Detections, slots: np.ndarray) -> np.ndarray:
+    """``[frame, hand, 2]`` centres of the objects in ``slots`` (any object where -1: masked later)."""
+    return det.object_centre[np.arange(det.num_frames)[:, None], np.maximum(slots, 0)]
+
+
+def _log_round_links(rec: rr.RecordingStream, det: Detections, path: str, start: np.ndarray, end: np.ndarray,
+                     raw: np.ndarray, kept: np.ndarray, radius: float) -> None:
     colours, dim = _link_colours(det)
-    rows, obj_centre = np.arange(F)[:, None], det.object_centre
-    tool_centre = obj_centre[rows, np.maximum(p.kept_object, 0)]
-    to_target = obj_centre[rows, np.maximum(p.raw_target, 0)]
-    raw_t = p.raw_target != NONE
-    for name, mask, colour in (("kept", p.kept_target != NONE, colours),
-                               ("dropped", raw_t & (p.kept_target == NONE), dim)):
-        rec.send_columns(f"{root}scene/links/tool_object/{name}", indexes=frame_index(F),
-                         columns=_links_columns(tool_centre, to_target, mask, colour))
-    rec.log(f"{root}scene/links/tool_object/kept", rr.LineStrips2D.from_fields(radii=2.0), static=True)
-    rec.log(f"{root}scene/links/tool_object/dropped", rr.LineStrips2D.from_fields(radii=1.0), static=True)
+    for name, mask, colour in (("kept", kept != NONE, colours), ("dropped", (raw != NONE) & (kept == NONE), dim)):
+        rec.send_columns(f"{path}/{name}", indexes=frame_index(det.num_frames),
+                         columns=_links_columns(start, end, mask, colour))
+    rec.log(f"{path}/kept", rr.LineStrips2D.from_fields(radii=radius), static=True)
+    rec.log(f"{path}/dropped", rr.LineStrips2D.from_fields(radii=1.0), static=True)
 
 
 # --- ownership and distances ------------------------------------------------
@@ -276,15 +272,7 @@ def log_distance_branch(rec: rr.RecordingStream, result: Result, branch: str, ro
     det = result.detections
     F, diag = det.num_frames, det.clip.diagonal
     distances, threshold = branch_distances(result, branch)
-    for h, hand in enumerate(det.hands):
-        d = distances[:, h] / diag
-        frames = np.flatnonzero(np.isfinite(d))
-        if not len(frames):
-            continue
-        path = f"{root}distance/{branch}/{hand.token}"
-        rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
-        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
-                         columns=rr.Scalars.columns(scalars=d[frames]))
+    _log_hand_series(rec, det, f"{root}distance/{branch}", distances / diag)
     path = f"{root}distance/{branch}/threshold"
     rec.log(path, rr.SeriesLines(colors=[(255, 255, 255)], names=["threshold"], widths=[1.0]), static=True)
     rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=[0, max(F - 1, 0)])],
@@ -301,15 +289,19 @@ def log_cues(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
 
 def log_cue(rec: rr.RecordingStream, result: Result, name: str, root: str = "") -> None:
     """One cue's values, one series per hand."""
-    det, values = result.detections, result.pairing.cues[name]
+    _log_hand_series(rec, result.detections, f"{root}cues/{name}", result.pairing.cues[name])
+
+
+def _log_hand_series(rec: rr.RecordingStream, det: Detections, path: str, values: np.ndarray) -> None:
+    """``values[frame, hand]`` as one line per hand (``path/<hand>``) in its person's colour, where finite."""
     for h, hand in enumerate(det.hands):
         v = values[:, h]
         frames = np.flatnonzero(np.isfinite(v))
         if not len(frames):
             continue
-        path = f"{root}cues/{name}/{hand.token}"
-        rec.log(path, rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]), static=True)
-        rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
+        rec.log(f"{path}/{hand.token}", rr.SeriesLines(colors=[person_colour(hand.person)], names=[hand.token]),
+                static=True)
+        rec.send_columns(f"{path}/{hand.token}", indexes=[rr.TimeColumn(TIMELINE, sequence=frames)],
                          columns=rr.Scalars.columns(scalars=v[frames]))
 
 
