@@ -450,11 +450,16 @@ def log_bands(rec, bands: dict[str, Band], set_bands_: dict[str, Band] | None = 
     rec.log("sweep/summary", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
 
 
+def known_bands(result) -> "Ready | None":
+    """The run's sweep, if the panel has computed its bands already."""
+    with _LOCK:
+        return _KNOWN.get(_key(result.detections.clip.name, result.params))
+
+
 def log_known_bands(rec, result) -> None:
     """For ``recording.log_result`` (``run --rrd``, the panel's export): the
     run's sweep, if the panel has computed its bands already."""
-    with _LOCK:
-        known = _KNOWN.get(_key(result.detections.clip.name, result.params))
+    known = known_bands(result)
     if known is not None:
         log_bands(rec, known.bands)
 
@@ -471,6 +476,4 @@ def _send_to_viewer(session, msg: Ready, set_msg: Ready | None = None) -> None:
         _KNOWN[_key(clip.detections.clip.name, params)] = msg
         while len(_KNOWN) > 16:
             _KNOWN.pop(next(iter(_KNOWN)))
-    live = getattr(session, "_live", None)  # TuningSession's one recording per clip (session.py)
-    if live is not None and live.clip == name:
-        log_bands(live.rec, msg.bands, set_msg.bands if set_msg is not None else None)
+    session.log_sweep(name, lambda rec: log_bands(rec, msg.bands, set_msg.bands if set_msg is not None else None))

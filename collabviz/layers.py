@@ -20,6 +20,7 @@ from typing import Callable, Hashable
 import numpy as np
 import rerun as rr
 
+from pipeline import cues as cue_registry
 from pipeline.result import Result
 
 from . import recording as rec_mod
@@ -71,9 +72,13 @@ def pairing_layers(result: Result) -> list[Layer]:
 
 
 def cue_layers(result: Result) -> list[Layer]:
-    """What each contact cue saw (no view shows them; the streams panel lists them)."""
-    cues = result.pairing.cues
-    return [layer(f"cues/{name}", digest(cues[name]), rec_mod.log_cue, result, name) for name in cues]
+    """What each contact cue that is switched on saw, but the papers' distances
+    (the distance views show those). No view shows cues (the streams panel
+    lists them) and they are a live run's bulk (~3 MB each at 18,000 frames),
+    so a live run sends only these; an export holds every cue."""
+    cues, params = result.pairing.cues, result.params
+    shown = [c.name for c in cue_registry.CUES if c.active(params) and c.name not in ("distance", "tool_distance")]
+    return [layer(f"cues/{name}", digest(cues[name]), rec_mod.log_cue, result, name) for name in shown]
 
 
 def sentence_layers(result: Result, sentence_tabs: int) -> list[Layer]:

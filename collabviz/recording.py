@@ -528,12 +528,15 @@ class Roots:
 
 
 def blueprint(result: Result, truth: Verdict | None = None, roots: Roots | None = None,
-              previous: tuple[Result, Roots] | None = None, sentence_tabs: int | None = None) -> rrb.Blueprint:
+              previous: tuple[Result, Roots] | None = None, sentence_tabs: int | None = None,
+              sweep: bool = False) -> rrb.Blueprint:
     """The default layout. With ``roots`` (a live recording), the views point at
     that run's layers, at most ``sentence_tabs`` sentences get tree/command tabs
-    (a blueprint costs ~0.5 ms per view to send), and ``previous`` — the run
-    before — gets a compact tab of its own, one click away."""
-    layout = _layout(result, truth, roots or Roots(), sentence_tabs)
+    (a blueprint costs ~0.5 ms and ~5 KB per view to send), and ``previous`` —
+    the run before — gets a compact tab of its own, one click away. ``sweep``:
+    the recording holds the panel's sweep (``bands.py``), which gets a view per
+    parameter."""
+    layout = _layout(result, truth, roots or Roots(), sentence_tabs, sweep)
     if previous is not None:
         before, before_roots = previous
         layout = rrb.Tabs(layout, _compact_layout(before, before_roots), active_tab=0)
@@ -566,7 +569,7 @@ def _pairing_views(result: Result, roots: Roots) -> list:
                                **distance)]
 
 
-def _layout(result: Result, truth: Verdict | None, roots: Roots, sentence_tabs: int | None):
+def _layout(result: Result, truth: Verdict | None, roots: Roots, sentence_tabs: int | None, sweep: bool):
     shown = result.sentences[:sentence_tabs] if sentence_tabs is not None else result.sentences
     trees = []
     for i, s in enumerate(shown, 1):
@@ -583,8 +586,9 @@ def _layout(result: Result, truth: Verdict | None, roots: Roots, sentence_tabs: 
         [rrb.TextDocumentView(origin=f"{roots.of(f'sentence/{i}')}sentences/{i}/summary", name=f"[{i}] commands")
          for i in range(1, len(shown) + 1)] + \
         [rrb.TextDocumentView(origin=f"{roots.run}run/params", name="parameters")]
-    from .bands import sweep_views
-    texts += sweep_views()
+    if sweep:
+        from .bands import sweep_views
+        texts += sweep_views()
     right = [_lanes_view(result, roots)]
     if trees:
         right.append(rrb.Tabs(*trees, name="trees"))
@@ -645,7 +649,9 @@ def rrd_bytes(result: Result, video: Path | None = None, truth: Verdict | None =
     stream = rec.binary_stream()
     # active as well as default: in the stream the recording comes first, and a viewer that
     # has already laid it out by its own heuristics does not switch to a later default
-    rec.send_blueprint(blueprint(result, truth), make_active=True, make_default=True)
+    from .bands import known_bands
+    rec.send_blueprint(blueprint(result, truth, sweep=known_bands(result) is not None),
+                       make_active=True, make_default=True)
     log_result(rec, result, video, truth)
     data = stream.read(flush=True)
     rec.disconnect()

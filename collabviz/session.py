@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # rerun loads only when a run is recorded
     from .truth import Verdict
 
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
-SENTENCE_TABS = 12        # per-sentence tree/command tabs in the live layout (the rest: streams panel)
+SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (every tree: the window)
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 
 
@@ -73,7 +73,10 @@ class LiveRecording:
     blueprints: BlueprintSender
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
-    previous: tuple[pipeline.Result, Roots] | None = None
+    previous: tuple[pipeline.Result, Roots] | None = None  # the newest run sent, and where its layers are
+    before: tuple[pipeline.Result, Roots] | None = None    # the run before it (a tab of the layout)
+    truth: Verdict | None = None                            # the newest run's verdict
+    sweep: bool = False                                     # the panel's sweep is logged in it
 
 
 class TuningSession:
@@ -94,6 +97,7 @@ class TuningSession:
         self._clips: OrderedDict[str, OpenClip] = OrderedDict()
         self._live: LiveRecording | None = None
         self._lock = threading.Condition()
+        self._layout_lock = threading.Lock()  # the worker and the sweep's thread both send layouts
         self._pending: tuple[int, str, Params, float] | None = None
         self._generation = 0
         self._busy = False
@@ -211,10 +215,31 @@ class TuningSession:
         rec_mod.log_sentence_events(rec, result, root)
         rec_mod.log_run(rec, result, truth, root)
         roots = rec_mod.Roots(f"run #{generation}", root, at)
-        live.blueprints.send(rec_mod.blueprint(result, truth, roots, live.previous, SENTENCE_TABS))
+        with self._layout_lock:
+            live.before, live.previous = live.previous, (result, roots)
+            live.truth = truth
+            self._send_layout(live)
         rec.flush(timeout_sec=10)
-        live.previous = (result, roots)
         return roots
+
+    def _send_layout(self, live: LiveRecording) -> None:
+        from . import recording as rec_mod
+        result, roots = live.previous
+        live.blueprints.send(rec_mod.blueprint(result, live.truth, roots, live.before, SENTENCE_TABS,
+                                               sweep=live.sweep))
+
+    def log_sweep(self, clip: str, log: Callable[[rr.RecordingStream], None]) -> None:
+        """Log the panel's sweep into ``clip``'s live recording (``bands.py``), and
+        the first time, send the layout again with the sweep's views in it (a
+        layout holds them only once there is a sweep to show)."""
+        with self._layout_lock:
+            live = self._live
+            if live is None or live.clip != clip:
+                return
+            log(live.rec)
+            shown, live.sweep = live.sweep, True
+            if not shown and live.previous is not None:
+                self._send_layout(live)
 
     def _overtaken(self) -> bool:
         with self._lock:

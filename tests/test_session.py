@@ -119,3 +119,22 @@ def test_switching_clips_starts_the_other_clips_recording(long_clip, tmp_path):
         session.close()
     assert len(files) == 2 and "/scene/video" in entities(files[1])
     assert outcome.truth is not None and outcome.roots.run == f"runs/{outcome.generation}/"
+
+
+def test_the_sweep_gets_its_views_when_it_first_arrives(long_clip, tmp_path):
+    """A layout holds the sweep's views (one per parameter) only once a sweep is
+    logged: the first sweep sends the layout again, later ones only their data."""
+    session, files = live_session({"long": long_clip}, tmp_path)
+    logged = []
+    try:
+        run(session, "long", Params())
+        live = session._live
+        sent = live.blueprints.sent
+        session.log_sweep("other clip", logged.append)          # not the clip on screen: nothing
+        assert not logged and live.blueprints.sent == sent and not live.sweep
+        session.log_sweep("long", logged.append)
+        assert logged == [live.rec] and live.sweep and live.blueprints.sent == sent + 1
+        session.log_sweep("long", logged.append)
+        assert len(logged) == 2 and live.blueprints.sent == sent + 1
+    finally:
+        session.close()
