@@ -193,19 +193,20 @@ class TuningSession:
             self._progress(f"opening `{clip_name}`: running the pipeline…")
         result = opened.runs.run(params)
         truth = verdict(opened.input, result)
-        overtaken, roots = self._overtaken(), None
+        overtaken, live, roots = self._overtaken(), None, None
         if self.connect is not None and not overtaken:
-            roots = self._send(generation, clip_name, opened, result, truth)
+            live, roots = self._send(generation, clip_name, opened, result, truth)
         shown = time.perf_counter()  # the viewer has this run's views
-        if roots is not None and not self._overtaken():  # no view shows the cue values: they follow
+        if live is not None and not self._overtaken():  # no view shows the cue values: they follow
             from .layers import cue_layers
-            self._send_layers(self._live, cue_layers(result), roots.run, dict(roots.layers))
+            self._send_layers(live, cue_layers(result), roots.run, dict(roots.layers))
         self.runs += not overtaken
         return Outcome(generation, clip_name, params, result, truth, shown - asked, roots)
 
     def _send(self, generation: int, clip_name: str, opened: OpenClip, result: pipeline.Result,
-              truth: Verdict | None) -> Roots:
-        """Send what this run changed to the clip's live recording; return where its layers are."""
+              truth: Verdict | None) -> tuple[LiveRecording, Roots]:
+        """Send what this run changed to the clip's live recording; return it and
+        where this run's layers are."""
         from . import recording as rec_mod
         from .layers import pairing_layers, sentence_layers
         live, root, at = self._live_for(clip_name, opened, generation), f"runs/{generation}/", {}
@@ -220,7 +221,7 @@ class TuningSession:
             live.truth = truth
             self._send_layout(live)
         rec.flush(timeout_sec=10)
-        return roots
+        return live, roots
 
     def _send_layout(self, live: LiveRecording) -> None:
         from . import recording as rec_mod

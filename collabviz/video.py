@@ -19,6 +19,7 @@ disk). The user's file is never touched. Without PyAV (the
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import mmap
@@ -186,11 +187,16 @@ def transcoded(video: Path, num_frames: int) -> Path | bytes:
             with atomic_path(target) as tmp:
                 encode_web_h264(video, tmp, num_frames)
             return target
-        except OSError:  # read-only, not ours, full: the next place, then memory
-            continue
+        except OSError as e:  # read-only, not ours, full: the next place, then memory
+            if e.errno not in _NO_ROOM:  # anything else (a video PyAV cannot read) is the caller's
+                raise
     memory = io.BytesIO()
     encode_web_h264(video, memory, num_frames)
     return memory.getvalue()
+
+
+#: why a cache directory cannot hold the web copy: read-only, not ours, full, over a size limit
+_NO_ROOM = {errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 
 def user_cache_dir() -> Path:

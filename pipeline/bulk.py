@@ -7,8 +7,8 @@ sum close to the tolerance, a field only the careful path reads (grasp
 types) — gives up and returns None, and the per-value path
 (``detections.parse_detections``) runs instead and names the file, frame and
 field of every problem. So this path accepts exactly what that path accepts,
-and its arrays are the same (``tests/test_detections.py`` checks both on
-valid and broken documents).
+and its arrays are the same (``tests/test_bulk.py`` checks both on valid
+and broken documents).
 """
 
 from __future__ import annotations
@@ -125,8 +125,20 @@ def read_json(data: bytes) -> tuple[dict, object] | None:
         return None
     if table.num_rows != 1 or table.column("frames").num_chunks != 1:
         return None
+    frames = table.column("frames").chunk(0)
+    if b'"persons"' in data and _no_persons(frames):
+        return None  # every frame's persons null: named and null, or absent? only the careful path can tell
     header = {name: table.column(name)[0].as_py() for name in table.schema.names if name != "frames"}
-    return {k: v for k, v in header.items() if v is not None}, table.column("frames").chunk(0)
+    return {k: v for k, v in header.items() if v is not None}, frames
+
+
+def _no_persons(frames) -> bool:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    if not pa.types.is_list(frames.type) or frames.null_count:
+        return False
+    persons = pc.list_flatten(frames).field("persons")
+    return persons.null_count == len(persons)
 
 
 def _schema():

@@ -14,12 +14,17 @@ change runs Alg. 1 again, but most of its work does not depend on them:
 recomputing. The answers are the same values computed the same way, so a
 memoised run equals a fresh one bit for bit (``tests/test_incremental.py``).
 Memory is bounded: two candidate sets, and at most ``max_cells`` remembered
-cue values per cue and configuration, a few configurations at a time.
+cue values per cue and configuration, a few configurations at a time. One
+lock guards it: a result's cue values are measured when first read, perhaps
+in another thread (the window's explanation, an export) while the next run
+pairs.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import threading
 from collections import OrderedDict
 
 import numpy as np
@@ -94,6 +99,14 @@ class CellValues:
         return out
 
 
+def _locked(method):
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+    return locked
+
+
 class PairingMemo:
     def __init__(self, det: Detections, candidate_sets: int = 2, cue_configs: int = 8,
                  max_cells: int = 2_000_000):
@@ -105,7 +118,9 @@ class PairingMemo:
         self._pairs: OrderedDict[tuple, Pairs] = OrderedDict()
         self._sizes = candidate_sets, cue_configs
         self.hits = self.misses = 0
+        self._lock = threading.Lock()
 
+    @_locked
     def hand_candidates(self, measure: str, hand_ok: np.ndarray, object_ok: np.ndarray) -> Candidates:
         key = (measure, _digest(hand_ok, object_ok))
         if key in self._candidates:
@@ -117,6 +132,7 @@ class PairingMemo:
         _trim(self._candidates, self._sizes[0])
         return found
 
+    @_locked
     def pairs(self, anchor: np.ndarray, anchor_ok: np.ndarray, other: np.ndarray, other_ok: np.ndarray,
               diagonal: float, fps: float) -> Pairs:
         """The same ``Pairs`` for the same boxes and masks, so its padded copies
@@ -127,6 +143,7 @@ class PairingMemo:
             _trim(self._pairs, 2 * self._sizes[0])
         return self._pairs[key]
 
+    @_locked
     def tool_candidates(self, measure: str, object_ok: np.ndarray, kept_object: np.ndarray) -> Candidates:
         """Round 2's rows: a held tool's distances at a frame are the same whichever
         hand holds it and whatever the thresholds, so each (frame, tool) row is
@@ -152,6 +169,7 @@ class PairingMemo:
         primary, tiebreak, closest, distance = (c[at] for c in store.columns)
         return Candidates(f, tool, h, primary, tiebreak, closest, distance)
 
+    @_locked
     def measure(self, cue: Cue, cells: Cells, params) -> np.ndarray:
         """``cue.measure(cells, params)``, measuring only the cells not seen before
         (windowed cues; the others are quicker measured again)."""

@@ -121,6 +121,8 @@ BROKEN = {
     "bad side": lambda d: _hand_frame(d)["hands"][0].__setitem__("side", "up"),
     "frame twice": lambda d: d["frames"][1].__setitem__("index", d["frames"][0]["index"]),
     "frame out of range": lambda d: d["frames"][-1].__setitem__("index", 10**6),
+    "persons null": lambda d: d["frames"][0].__setitem__("persons", None),
+    "persons null everywhere": lambda d: [f.__setitem__("persons", None) for f in d["frames"]],
     "person twice": lambda d: d["frames"][0].__setitem__(
         "persons", [{"id": 1, "box": [0, 0, 5, 5], "score": 1}] * 2),
 }

@@ -177,3 +177,17 @@ def test_cue_series_are_in_the_recording(tmp_path):
     summary = RrdReader(str(out)).store().summary()
     for name in ("comotion", "tool_motion", "distance"):
         assert f"/cues/{name}/LH_P1 " in summary, name
+
+
+def test_padded_boxes_are_kept_for_the_two_newest_windows_only():
+    """A memo re-uses one Pairs across every window a user tries: its padded
+    copies must not pile up (each is the clip's boxes again)."""
+    import numpy as np
+
+    from pipeline.cues import Pairs
+    boxes, ok = np.arange(40.0).reshape(5, 2, 4), np.ones((5, 2), bool)
+    pairs = Pairs(boxes, ok, boxes, ok, 100.0, 30.0)
+    for pad in (1, 2, 3, 4, 2):
+        anchor, _ = pairs.padded(pad)
+        assert np.isnan(anchor[: 2 * pad]).all() and (anchor[2 * pad: 2 * pad + 10] == boxes.reshape(-1, 4)).all()
+    assert list(pairs._padded) == [4, 2]

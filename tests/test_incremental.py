@@ -88,3 +88,45 @@ def test_caches_stay_bounded():
     for k1 in range(1, 30):
         inc.run(Params(k1=k1))
     assert len(inc.pairings) == 3 and len(inc.interactions) == 3 and len(inc.parses) <= 10
+
+
+def test_the_memo_answers_threads_reading_cue_values_while_a_run_pairs():
+    """Cue values are measured when first read, maybe in another thread (the
+    window's explanation, an export) while the next run pairs through the same
+    memo: each answer must still be the cue's own measurement."""
+    import sys
+    import threading
+    from types import SimpleNamespace
+
+    from pipeline.cues import Cells, Pairs
+    from pipeline.memo import PairingMemo
+    F, A, T = 5000, 4, 20
+    det = random_clip(20, seed=1)
+    memo = PairingMemo(det)
+    pairs = Pairs(np.zeros((F, A, 4)), np.ones((F, A), bool), np.zeros((F, T, 4)), np.ones((F, T), bool), 100.0, 30.0)
+
+    def measure(cells, params):  # a value that names its cell
+        return (cells.f * 1000 + cells.a * 100 + cells.t).astype(float)
+    cue = SimpleNamespace(name="probe", windowed=True, measure=measure)
+    wrong = []
+
+    def reader(seed):
+        rng = np.random.default_rng(seed)
+        for _ in range(150):
+            cells = Cells(pairs, rng.integers(0, F, 2000), rng.integers(0, A, 2000), rng.integers(0, T, 2000))
+            try:
+                if not np.array_equal(memo.measure(cue, cells, Params()), measure(cells, None)):
+                    wrong.append("a wrong value")
+            except IndexError as exc:
+                wrong.append(repr(exc))
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads often: a race shows at once
+    try:
+        threads = [threading.Thread(target=reader, args=(i,)) for i in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert not wrong, wrong[:3]

@@ -33,13 +33,17 @@ REPORT_EVERY_S = 0.25
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """The pipeline's source: a fixed bug or a changed rule redoes every finished
-    input, as a bumped ``BATCH_VERSION`` does for a changed result layout."""
+    """The source of the pipeline and of the tool (which writes the recordings and
+    judges the truth): a fixed bug or a changed rule redoes every finished input,
+    as a bumped ``BATCH_VERSION`` does for a changed result layout."""
+    import collabviz
     import pipeline
     digest = hashlib.sha1()
-    root = Path(pipeline.__file__).parent
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    for package in (pipeline, collabviz):
+        root = Path(package.__file__).parent
+        for path in sorted(root.rglob("*.py")):
+            digest.update(f"{package.__name__}/{path.relative_to(root).as_posix()}".encode() + b"\0"
+                          + path.read_bytes())
     return digest.hexdigest()[:16]
 
 

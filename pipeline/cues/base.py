@@ -64,14 +64,19 @@ class Pairs:
     def padded(self, pad: int) -> tuple[np.ndarray, np.ndarray]:
         """Anchor and object boxes as ``[(frame + pad) * slot, 4]`` rows, NaN where
         absent, with ``pad`` NaN frames before and after: a window's frames are
-        then plain offsets into one array (computed once per pad)."""
-        if pad not in self._padded:
+        then plain offsets into one array (computed once per pad; the two newest
+        pads are kept: a memo re-uses one ``Pairs`` across every window tried)."""
+        if pad in self._padded:
+            self._padded[pad] = self._padded.pop(pad)  # newest last
+        else:
             def flat(boxes, ok):
                 F, S = ok.shape
                 out = np.full((F + 2 * pad, S, 4), np.nan)
                 out[pad:pad + F] = np.where(ok[:, :, None], boxes, np.nan)
                 return out.reshape(-1, 4)
             self._padded[pad] = (flat(self.anchor, self.anchor_ok), flat(self.other, self.other_ok))
+            while len(self._padded) > 2:
+                self._padded.pop(next(iter(self._padded)))
         return self._padded[pad]
 
 
