@@ -210,6 +210,12 @@ class TuningSession:
         from . import recording as rec_mod
         from .layers import pairing_layers, sentence_layers
         live, root, at = self._live_for(clip_name, opened, generation), f"runs/{generation}/", {}
+        if live.runs == 1:  # a fresh recording: the sweep the panel already has goes in it too
+            from .bands import known_bands, log_bands
+            known = known_bands(result)
+            if known is not None:
+                log_bands(live.rec, known.bands)
+                live.sweep = True
         self._send_layers(live, pairing_layers(result) + sentence_layers(result, SENTENCE_TABS), root, at)
         rec = live.rec
         rec_mod.log_sentences_document(rec, result, root)

@@ -3,6 +3,7 @@ under runs/<n>/, and exports equal to a fresh run's. Real Rerun recordings,
 read back with RrdReader (the live one written to a file instead of a viewer)."""
 
 import json
+from types import SimpleNamespace
 
 import pytest
 from rerun.chunk import RrdReader
@@ -138,3 +139,20 @@ def test_the_sweep_gets_its_views_when_it_first_arrives(long_clip, tmp_path):
         assert len(logged) == 2 and live.blueprints.sent == sent + 1
     finally:
         session.close()
+
+
+def test_a_fresh_recording_gets_the_sweep_already_known(long_clip, tmp_path, monkeypatch):
+    """After the 50-run rollover (or a clip switch) the new recording is not
+    left without the sweep the panel computed for these parameters."""
+    from collabviz import bands
+    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 1)
+    logged = []
+    monkeypatch.setattr(bands, "known_bands", lambda result: SimpleNamespace(bands={"k1": "band"}))
+    monkeypatch.setattr(bands, "log_bands", lambda rec, b, *rest: logged.append(b))
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        run(session, "long", Params())
+        run(session, "long", Params(k1=4))                    # a second recording
+    finally:
+        session.close()
+    assert len(files) == 2 and logged == [{"k1": "band"}] * 2
