@@ -1,3 +1,4 @@
+import shutil
 from pathlib import Path
 
 import pytest
@@ -45,3 +46,22 @@ def shared_copy(dest: Path, *parts: str) -> Path:
     import shutil
     dest.mkdir(parents=True, exist_ok=True)
     return Path(shutil.copy(shared(*parts), dest / parts[-1]))
+
+
+#: Debian's chromium, driven by Python playwright (``.ci/run`` installs it; never ``playwright install``)
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+def playwright_or_skip():
+    """``playwright.sync_api``, or skip the test when the browser or playwright is missing."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
+    return pytest.importorskip("playwright.sync_api")
+
+
+def launch_chromium(p):
+    """A headless chromium from a ``sync_playwright()`` context."""
+    return p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+

@@ -2,20 +2,17 @@
 
 import json
 import random
-import shutil
 import time
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 import pipeline
 from pipeline import Params
 from collabviz import sweep as S
-from collabviz.bands import BandWorker, band_html, log_bands, log_known_bands
+from collabviz.bands import BandWorker, band_html, log_bands
 from collabviz.cli import main
 
-from conftest import ROOT
+from conftest import ROOT, launch_chromium, playwright_or_skip
 
 CLIPS = ROOT / "sample_clips"
 L = "l-not-touching-the-bowl"
@@ -244,15 +241,10 @@ def test_log_bands_bar_chart_x_is_the_value(tmp_path, evaluators):
     assert _tensor(chunks["/sweep/distance"], "BarChart:abscissa") == [0.0, 1.0]   # choices by index
 
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 
 
 def test_browser_shows_bands_that_change_with_the_clip():
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = playwright_or_skip()
     from collabviz.tune import serve
     from collabviz.viewer import free_port
     port = free_port()
@@ -260,7 +252,7 @@ def test_browser_shows_bands_that_change_with_the_clip():
     try:
         session.wait_idle(30)
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1300, "height": 1400})
             page.goto(f"http://127.0.0.1:{port}")
             band = page.locator('[data-band="tool_object_threshold"][data-stale="0"]')

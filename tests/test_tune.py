@@ -1,6 +1,5 @@
 """The tuning panel: a real viser server, a real Rerun web viewer, a real browser."""
 
-import shutil
 import time
 import urllib.request
 from pathlib import Path
@@ -11,7 +10,7 @@ from rerun.chunk import RrdReader
 from collabviz.tune import serve
 from collabviz.viewer import RerunWebViewer, free_port
 
-from conftest import ROOT
+from conftest import ROOT, launch_chromium, playwright_or_skip
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
@@ -120,21 +119,16 @@ def test_viewer_process_group_is_gone_after_stop():
     assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
 
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 
 
 def test_browser_moves_a_slider_and_sees_the_results_change():
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = playwright_or_skip()
     port = free_port()
     server, panel, session, _ = serve(CLIP_L, port=port, open_browser=False, with_viewer=False)
     try:
         session.wait_idle(30)
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1300, "height": 1100})
             page.goto(f"http://127.0.0.1:{port}")
             page.get_by_text("INCORRECT").wait_for(timeout=30_000)

@@ -2,7 +2,6 @@
 video, the sample clips) goes out as a cached Constrained Baseline copy with
 one frame per sample in display order; the timeline plays at the clip's fps."""
 
-import shutil
 import subprocess
 import sys
 import time
@@ -17,7 +16,7 @@ from collabviz.recording import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
 from collabviz.viewer import RerunWebViewer
 
-from conftest import ROOT, shared, shared_copy
+from conftest import ROOT, launch_chromium, playwright_or_skip, shared, shared_copy
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 
@@ -80,9 +79,6 @@ def test_timeline_plays_at_the_clips_fps():
     assert panel.timeline is not None
 
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 ARTIFACTS = ROOT / "test-artifacts"
 # The default blueprint's scene view ("detections and pairs"), as fractions of a
 # 1400×900 window: left of the left column, top of the video area.
@@ -108,9 +104,7 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     loaded machine); the decoder test below is the one that tells them apart."""
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = playwright_or_skip()
     det, rrd = tmp_path / "detections.json", tmp_path / "street.rrd"
     cli = [sys.executable, "-m", "collabviz"]
     subprocess.run(cli + ["detect", str(street), "--objects", str(objects), "--poses", str(poses),
@@ -118,7 +112,7 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     subprocess.run(cli + ["run", str(det), "--rrd", str(rrd), "--quiet"], cwd=ROOT, check=True)
     shown = []
     with RerunWebViewer(files=(rrd,)) as viewer, playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        browser = launch_chromium(p)
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.goto(viewer.web_url)
         deadline = time.monotonic() + 240  # software rendering and decoding on 2 busy cores
@@ -170,9 +164,7 @@ def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp
     import http.server
     import threading
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = playwright_or_skip()
     stat = street.stat()
     prepared = video_payload(str(street), stat.st_mtime_ns, stat.st_size, 40).source
     (tmp_path / "index.html").write_text("<html></html>")  # WebCodecs needs a secure context: loopback http
@@ -181,7 +173,7 @@ def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
         with playwright.sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            browser = launch_chromium(p)
             page = browser.new_page()
             page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
             original = page.evaluate(DECODE, _chunks(street, 12))

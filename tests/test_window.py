@@ -1,23 +1,18 @@
 """The one window in a real browser: a real Rerun web viewer, a real viser panel, Debian chromium."""
 
 import json
-import shutil
 import time
 import urllib.request
-from pathlib import Path
 
 import pytest
 
 from collabviz.viewer import free_port
 from collabviz.window import serve_window
 
-from conftest import ROOT
+from conftest import ROOT, launch_chromium, playwright_or_skip
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 
 
 @pytest.fixture(scope="module")
@@ -33,11 +28,9 @@ def running():
 
 @pytest.fixture(scope="module")
 def browser():
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian chromium is not installed (.ci/run installs it)")
-    playwright = pytest.importorskip("playwright.sync_api")
+    playwright = playwright_or_skip()
     with playwright.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        b = launch_chromium(p)
         yield b
         b.close()
 
