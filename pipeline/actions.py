@@ -8,7 +8,6 @@ which eq. (1) is one ``einsum`` over full belief vectors.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -182,19 +181,11 @@ class AlignedActions:
         return float(np.einsum("i,j,ij->", first, second, self.observed.astype(float)))
 
 
-def backoff_estimate(first: np.ndarray | None, second: np.ndarray | None,
-                     prior: np.ndarray) -> np.ndarray:
-    """An unseen pair's distribution: the mean of what each object says alone."""
-    parts = [p for p in (first, second) if p is not None]
-    if not parts:
-        return prior.copy()
-    mean = np.mean(parts, axis=0)
-    return mean / mean.sum()
-
-
 def backoff_table(num_objects: int, first: dict[int, np.ndarray], second: dict[int, np.ndarray],
                   prior: np.ndarray) -> np.ndarray:
-    """``backoff_estimate`` for every (first, second) pair at once: ``[O, O, A]``."""
+    """Every (first, second) pair's back-off distribution at once, ``[O, O, A]``:
+    an unseen pair gets the mean of what each object says alone (the prior
+    when neither says anything)."""
     O, A = num_objects, len(prior)
     f, s = np.zeros((O, A)), np.zeros((O, A))
     has_f, has_s = np.zeros(O), np.zeros(O)

@@ -28,11 +28,7 @@ _live: set[str] = set()   # temporary files being written, removed on SIGTERM an
 
 def _remove_live() -> None:
     for tmp in list(_live):
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        _live.discard(tmp)
+        _discard(tmp)
 
 
 atexit.register(_remove_live)

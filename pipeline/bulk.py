@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -52,16 +53,16 @@ class Bulk:
     person_box: np.ndarray
     person_score: np.ndarray
 
-    @property
+    @cached_property  # the size check and ``place`` both read it
     def hands(self) -> tuple[Hand, ...]:
         pairs = {(int(p), bool(r)) for p, r in zip(self.hand_person, self.hand_right)}
         return tuple(sorted((Hand(p, Side.RIGHT if r else Side.LEFT) for p, r in pairs), key=Hand.sort_key))
 
-    @property
+    @cached_property
     def tracks(self) -> tuple[int, ...]:
         return tuple(np.unique(self.object_track).tolist())
 
-    @property
+    @cached_property
     def persons(self) -> tuple[int, ...]:
         return tuple(np.unique(self.person_id).tolist())
 

@@ -11,7 +11,6 @@ so a person fixing a hand-written file sees the whole list at once.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from collections import Counter
@@ -164,7 +163,16 @@ def document(clip: dict[str, Any], labels: list[str], frames: list[dict[str, Any
 
 
 def load_detections(path: str | Path) -> Detections:
-    """Read and validate a detections file; raises DetectionsError.
+    """Read and validate a detections file; raises DetectionsError."""
+    try:
+        data = read_bytes(path)
+    except InputFileError as exc:
+        raise DetectionsError([str(exc)]) from None
+    return detections_from_bytes(data, path)
+
+
+def detections_from_bytes(data: bytes, path: str | Path) -> Detections:
+    """Validate a detections file's bytes (read once by the caller).
 
     A well-formed file is read by Arrow's JSON reader and checked in bulk
     (``bulk.py``: 18,000 frames in about a second, where decoding to Python
@@ -172,7 +180,6 @@ def load_detections(path: str | Path) -> Detections:
     decoded and checked value by value, which names every problem."""
     path = Path(path)
     try:
-        data = read_bytes(path)
         fast = bulk.read_json(data)
         if fast is not None:
             header, frames = fast

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bulk
+from . import bulk, inputfile
 from . import detections as detections_mod
 from .atomic import atomic_path
-from .detections import Clip, Detections, load_detections
+from .detections import Clip, Detections, detections_from_bytes, load_detections
 from .types import Hand, Side
 
 SCHEMA = 1
@@ -44,7 +44,7 @@ def cache_dir() -> Path:
 def _loader_fingerprint() -> bytes:
     """The loader's source: a change to validation invalidates every entry."""
     digest = hashlib.sha256(f"schema {SCHEMA}".encode())
-    for module in (detections_mod, bulk, __import__("pipeline.types", fromlist=["x"])):
+    for module in (detections_mod, bulk, inputfile, __import__("pipeline.types", fromlist=["x"])):
         digest.update(Path(module.__file__).read_bytes())
     return digest.digest()
 
@@ -69,7 +69,7 @@ def load_detections_cached(path: str | Path, directory: Path | None = None) -> D
             return det
         except (OSError, ValueError, KeyError):
             pass  # unreadable entry: validate again and rewrite it
-    det = load_detections(path)
+    det = detections_from_bytes(data, path)  # the bytes already read: a long file is read once
     try:
         write_entry(det, entry)
         _evict(directory)
@@ -93,8 +93,7 @@ def write_entry(det: Detections, entry: Path) -> None:
         elif f.name != "source":
             meta[f.name] = list(value)
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    entry.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(entry) as tmp:
+    with atomic_path(entry) as tmp:  # makes the folder too
         with open(tmp, "wb") as out:
             np.savez(out, **arrays)
 

@@ -144,7 +144,7 @@ class _Context:
         self.r = result
         self.det, self.p, self.params = result.detections, result.pairing, result.params
         self.diag = self.det.clip.diagonal
-        self.cues: dict[str, np.ndarray] = dict(getattr(self.p, "cues", None) or {})
+        self.cues = self.p.cues  # measured when a sentence's text first reads them, not all up front
         self.aligned = result.actions.aligned(self.det.labels)
         self.hand_tokens = [h.token for h in self.det.hands]
         self.hand_present, self.object_present = self.det.hand_present, self.det.object_present
