@@ -25,6 +25,7 @@ import html
 import os
 import threading
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -32,7 +33,7 @@ from typing import Any, Callable
 from pipeline import Params, ParamsError
 from pipeline import params as params_mod
 
-from .sweep import Band, Cancelled, ClipEvaluator, clip_bands, describe, intervals, set_bands
+from .sweep import Band, Cancelled, ClipEvaluator, clip_bands, describe, format_value, intervals, set_bands
 
 GREEN, RED, BLUE, GREY = "#2e7d32", "#e57373", "#1565c0", "#e3e3e3"
 
@@ -241,7 +242,7 @@ def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | No
         return f'<div data-band="{f.name}" style="font-size:11px;color:#888;margin:-6px 0 6px 0">{note}</div>'
     edges = _edges(band, f)
     rows, text, attrs = [], [], {}
-    vals = [params_mod_fmt(v) for v in band.values]
+    vals = [format_value(v) for v in band.values]
     if band.correct:
         rows.append(_strip(edges, [GREEN if c else RED for c in band.correct],
                            [f"{f.name} = {v}: {'correct' if c else 'wrong'}" for v, c in zip(vals, band.correct)], 7))
@@ -277,11 +278,7 @@ def _end(f, side: int) -> str:
     meta = f.metadata
     if meta["choices"]:
         return ""
-    return params_mod_fmt(meta["max"] if side else meta["min"])
-
-
-def params_mod_fmt(v: Any) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
+    return format_value(meta["max"] if side else meta["min"])
 
 
 def legend_markdown(sentences: list[str], ready: Ready | None, set_note: str = "") -> str:
@@ -314,13 +311,13 @@ class BandsPanel:
         self.html: dict[str, Any] = {}
         self.shown: dict[str, Band] = {}
         first = min(controls.values(), key=lambda h: h.order)
-        with _Within(_beside(gui, first)):
+        with _beside(gui, first) or nullcontext():
             self.legend = gui.add_markdown("_bands: computing…_", order=first.order - 0.6)
             self.all_clips = gui.add_checkbox(
                 "all sample clips", False, order=first.order - 0.5,
                 hint="also show, along each slider, how many of the sample clips are correct")
         for name, h in controls.items():
-            with _Within(_beside(gui, h)):
+            with _beside(gui, h) or nullcontext():
                 self.html[name] = gui.add_html(band_html(self.fields[name], None, {}, note="…"),
                                                order=h.order + 0.5)
         self.worker = BandWorker(self._ready)
@@ -384,19 +381,6 @@ class BandsPanel:
         self.worker.close()
 
 
-class _Within:
-    def __init__(self, container):
-        self.container = container
-
-    def __enter__(self):
-        if self.container is not None:
-            self.container.__enter__()
-
-    def __exit__(self, *exc):
-        if self.container is not None:
-            self.container.__exit__(*exc)
-
-
 def _has_truth(path: Path) -> bool:
     p = Path(path)
     return ((p if p.is_dir() else p.parent) / "truth.json").exists()
@@ -439,7 +423,7 @@ def log_bands(rec, bands: dict[str, Band], set_bands_: dict[str, Band] | None = 
         if band.correct:
             rec.log(f"sweep/{name}", rr.BarChart(np.asarray(band.correct, dtype=np.float32), abscissa=x,
                                                  color=(46, 125, 50)), static=True)
-            lines.append(f"- **{name}** (now {params_mod_fmt(band.current)}): correct at "
+            lines.append(f"- **{name}** (now {format_value(band.current)}): correct at "
                          f"{_range_text(band, band.correct)}")
         for n, (s, present) in enumerate(band.sentences.items(), 1):
             lines.append(f"  - [{n}] at {_range_text(band, present)}")

@@ -43,7 +43,6 @@ import rerun.blueprint as rrb
 
 from pipeline.atomic import atomic_path
 from pipeline.detections import Detections
-from pipeline.grammar import bracket
 from pipeline.pairing import NONE
 from pipeline.result import Result
 
@@ -461,7 +460,7 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
         lines.append("")
     if s.parse is not None:
         lines += [f"**tree** ({s.parse.grammar}, log p = {s.parse.log_prob:.3f})", "",
-                  f"`{bracket(s.parse.tree)}`", "", "**commands**", ""]
+                  f"`{s.parse.bracketed}`", "", "**commands**", ""]
         lines += [f"1. `{c}`" for c in s.parse.commands]
     else:
         lines.append(f"no parse: {s.parse_error}")

@@ -52,6 +52,7 @@ from pipeline.result import Result
 from pipeline.sentences import build_sentences
 
 from .evaluate import ClipScore, clip_dirs, score_clip, summarise
+from .truth import Truth
 
 MAX_GRID_POINTS = 20_000
 FORK_WORK = 100_000  # frames × points from which a sweep is split over both cores
@@ -230,11 +231,10 @@ class ClipEvaluator:
 
     def __post_init__(self):
         self._aligned = self.model.aligned(self.detections.labels)
-        self._truth = self.truth if self.truth is not None else {"clip": self.name, "expected": []}
+        self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
         self._pairings = _Memo()
         self._scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
-        self.finishes = 0    # ... and Alg. 2 with the scoring
 
     @property
     def frames(self) -> int:
@@ -250,7 +250,6 @@ class ClipEvaluator:
 
     def _finish(self, params, pairing) -> ClipScore:
         """Alg. 2 and the verdict; ``pairing`` records which of its arrays are read."""
-        self.finishes += 1
         det = self.detections
         interactions = find_interactions(det, pairing, params)
         sentences = build_sentences(det, pairing, self._aligned, interactions)
@@ -536,14 +535,13 @@ def describe(runs: list[tuple[Any, Any]], hi: Any = None, last: Any = None) -> s
     for a, b in runs:
         if hi is not None and b == last and b != hi and not isinstance(b, str):
             b = hi
-        parts.append(_fmt(a) if a == b else f"{_fmt(a)}–{_fmt(b)}")
+        parts.append(format_value(a) if a == b else f"{format_value(a)}–{format_value(b)}")
     return ", ".join(parts)
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:g}"
-    return str(v)
+def format_value(v: Any) -> str:
+    """A parameter value as people read it (``0.02``, not ``0.020000``)."""
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 # --- output -----------------------------------------------------------------
@@ -564,8 +562,8 @@ def _values_text(s: Sweep, pts: list[Point]) -> str:
     if len(s.axes) == 1:
         a = s.axes[0].name
         lo, hi = pts[0].values[a], pts[-1].values[a]
-        return _fmt(lo) if lo == hi else f"{_fmt(lo)} – {_fmt(hi)}"
-    return ", ".join(f"{k}={_fmt(v)}" for k, v in pts[0].values.items())
+        return format_value(lo) if lo == hi else f"{format_value(lo)} – {format_value(hi)}"
+    return ", ".join(f"{k}={format_value(v)}" for k, v in pts[0].values.items())
 
 
 def _pct(x: float | None) -> str:
@@ -592,7 +590,7 @@ def report_lines(s: Sweep) -> list[str]:
                      f"{_pct(p.recall):>6}  {_wrong_text(wrong, p.total)}{mark}")
     lines.append("")
     if base is not None:
-        base_text = ", ".join(f"{k} = {_fmt(v)}" for k, v in base.values.items())
+        base_text = ", ".join(f"{k} = {format_value(v)}" for k, v in base.values.items())
         lines.append(f"base ({base_text}): {base.correct}/{base.total} correct")
     best = s.best()
     if best:
@@ -629,7 +627,7 @@ def markdown(s: Sweep) -> str:
             "|" + "---|" * (len(names) + 4)]
     for p in s.points:
         wrong = ", ".join(c for c, ok in p.clips.items() if not ok) or "—"
-        rows.append("| " + " | ".join(_fmt(p.values[n]) for n in names)
+        rows.append("| " + " | ".join(format_value(p.values[n]) for n in names)
                     + f" | {p.correct}/{p.total} | {_pct(p.precision)} | {_pct(p.recall)} | {wrong} |")
     return "\n".join(rows) + "\n"
 
@@ -658,7 +656,7 @@ def plot_series(s: Sweep) -> tuple[str, list[tuple[str, list[float], list[float]
         b = s.axes[1]
         for v in b.values:
             pts = [p for p in s.points if p.values[b.name] == v]
-            series.append((f"{b.name} = {_fmt(v)}", [xpos[p.values[a.name]] for p in pts],
+            series.append((f"{b.name} = {format_value(v)}", [xpos[p.values[a.name]] for p in pts],
                            [float(p.correct) for p in pts]))
     return a.name, series, ([str(v) for v in a.values] if categorical else None)
 

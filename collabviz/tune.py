@@ -14,7 +14,6 @@ from __future__ import annotations
 import time
 import webbrowser
 from pathlib import Path
-from typing import Callable
 
 from .clip import open_clip
 
@@ -35,7 +34,7 @@ def clip_name(clip: Path) -> str:
 
 
 def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
-          with_viewer: bool = True, ready: Callable[[str], None] | None = None, detector_args=None):
+          with_viewer: bool = True, detector_args=None):
     """Start viewer, session and panel; returns (server, panel, session, viewer). Caller stops them."""
     import viser
     from .panel import Panel
@@ -62,8 +61,6 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
             viewer.stop()
         raise
     url = f"http://{host}:{server.get_port()}"
-    if ready:
-        ready(url)
     if open_browser:
         webbrowser.open(url)
     return server, panel, session, viewer

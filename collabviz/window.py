@@ -244,9 +244,8 @@ def explanation_html(expl, sentence) -> str:
         out.append(f"<div class='cause'>{html.escape(expl.cause).replace('`', '')}</div>")
     out.append("<table><tr><th>stage</th><th>frames</th><th>evidence</th></tr>" + "".join(rows) + "</table>")
     if sentence.parse is not None:
-        from pipeline.grammar import bracket
         out.append(f"<p><b>tree</b> ({html.escape(sentence.parse.grammar)}, log p = {sentence.parse.log_prob:.3f})</p>"
-                   f"<pre>{html.escape(_pretty_tree(sentence.parse.tree) or bracket(sentence.parse.tree))}</pre>")
+                   f"<pre>{html.escape(_pretty_tree(sentence.parse.tree) or sentence.parse.bracketed)}</pre>")
         out.append("<p><b>commands</b></p><pre>" + html.escape("\n".join(sentence.parse.commands)) + "</pre>")
     return "".join(out)
 
