@@ -31,14 +31,13 @@ bounded however long a session lasts.
 from __future__ import annotations
 
 import dataclasses
-from collections import OrderedDict
-from typing import Callable, Hashable
 
 import numpy as np
 
 from .actions import ActionModel
 from .detections import Detections
 from .interactions import find_interactions
+from .lru import LRU
 from .memo import PairingMemo
 from .pairing import Pairing, pair
 from .params import Params
@@ -54,29 +53,6 @@ INTERACTIONS_IGNORES = frozenset({"grammar"})
 #: the Sentence fields ``parse_sentence`` fills in (those with defaults)
 PARSED_FIELDS = tuple(f.name for f in dataclasses.fields(Sentence)
                       if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)
-
-
-class LRU:
-    """A tiny least-recently-used map; ``get_or_make`` is the only way in."""
-
-    def __init__(self, size: int):
-        self.size = size
-        self.items: OrderedDict[Hashable, object] = OrderedDict()
-        self.hits = self.misses = 0
-
-    def get_or_make(self, key: Hashable, make: Callable[[], object]):
-        if key in self.items:
-            self.items.move_to_end(key)
-            self.hits += 1
-            return self.items[key]
-        self.misses += 1
-        value = self.items[key] = make()
-        if len(self.items) > self.size:
-            self.items.popitem(last=False)
-        return value
-
-    def __len__(self) -> int:
-        return len(self.items)
 
 
 class Incremental:

@@ -25,13 +25,13 @@ from __future__ import annotations
 import functools
 import hashlib
 import threading
-from collections import OrderedDict
 
 import numpy as np
 
 from .candidates import Candidates, hand_candidates, held_tools, tool_rows
 from .cues import Cells, Cue, Pairs
 from .detections import Detections
+from .lru import LRU
 
 #: knobs no cue's ``measure`` reads (thresholds and K decide admission and runs,
 #: q and the grammar come later); every other knob keys the cue values
@@ -112,36 +112,24 @@ class PairingMemo:
                  max_cells: int = 2_000_000):
         self.det = det
         self.max_cells = max_cells
-        self._candidates: OrderedDict[tuple, Candidates] = OrderedDict()
-        self._cells: OrderedDict[tuple, CellValues] = OrderedDict()
-        self._tool_rows: OrderedDict[tuple, SortedStore] = OrderedDict()
-        self._pairs: OrderedDict[tuple, Pairs] = OrderedDict()
-        self._sizes = candidate_sets, cue_configs
-        self.hits = self.misses = 0
+        self._candidates = LRU(candidate_sets)   # round 1 per measure and masks
+        self._tool_rows = LRU(candidate_sets)    # round 2's (frame, tool) rows, per measure and mask
+        self._pairs = LRU(2 * candidate_sets)    # the Pairs (and their padded boxes) per masks
+        self._cells = LRU(cue_configs)           # windowed cue values, per cue and configuration
         self._lock = threading.Lock()
 
     @_locked
     def hand_candidates(self, measure: str, hand_ok: np.ndarray, object_ok: np.ndarray) -> Candidates:
-        key = (measure, _digest(hand_ok, object_ok))
-        if key in self._candidates:
-            self._candidates.move_to_end(key)
-            self.hits += 1
-            return self._candidates[key]
-        self.misses += 1
-        found = self._candidates[key] = hand_candidates(self.det, measure, hand_ok, object_ok)
-        _trim(self._candidates, self._sizes[0])
-        return found
+        return self._candidates.get_or_make((measure, _digest(hand_ok, object_ok)),
+                                            lambda: hand_candidates(self.det, measure, hand_ok, object_ok))
 
     @_locked
     def pairs(self, anchor: np.ndarray, anchor_ok: np.ndarray, other: np.ndarray, other_ok: np.ndarray,
               diagonal: float, fps: float) -> Pairs:
         """The same ``Pairs`` for the same boxes and masks, so its padded copies
         (what windowed cues index into) are built once, not once per run."""
-        key = (id(anchor), id(other), _digest(anchor_ok, other_ok))
-        if key not in self._pairs:
-            self._pairs[key] = Pairs(anchor, anchor_ok, other, other_ok, diagonal, fps)
-            _trim(self._pairs, 2 * self._sizes[0])
-        return self._pairs[key]
+        return self._pairs.get_or_make((id(anchor), id(other), _digest(anchor_ok, other_ok)),
+                                       lambda: Pairs(anchor, anchor_ok, other, other_ok, diagonal, fps))
 
     @_locked
     def tool_candidates(self, measure: str, object_ok: np.ndarray, kept_object: np.ndarray) -> Candidates:
@@ -151,11 +139,8 @@ class PairingMemo:
         f, h, tool = held_tools(kept_object)
         if not len(f):
             return tool_rows(self.det, measure, object_ok, f, h, tool)
-        key = (measure, _digest(object_ok))
-        store = self._tool_rows.get(key)
-        if store is None:
-            store = self._tool_rows[key] = SortedStore(max(self.max_cells // max(len(self.det.tracks), 1), 1))
-            _trim(self._tool_rows, self._sizes[0])
+        store = self._tool_rows.get_or_make(
+            (measure, _digest(object_ok)), lambda: SortedStore(max(self.max_cells // max(len(self.det.tracks), 1), 1)))
         keys = f.astype(np.int64) * max(len(self.det.tracks), 1) + tool
         found, at = store.find(keys)
         if not found.all():
@@ -175,17 +160,7 @@ class PairingMemo:
         (windowed cues; the others are quicker measured again)."""
         if not cue.windowed:
             return cue.measure(cells, params)
-        key = (cue.name, params.key(MEASURE_IGNORES))
-        store = self._cells.get(key)
-        if store is None:
-            anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
-            store = self._cells[key] = CellValues(anchors, objects, self.max_cells)
-            _trim(self._cells, self._sizes[1])
-        else:
-            self._cells.move_to_end(key)
+        anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
+        store = self._cells.get_or_make((cue.name, params.key(MEASURE_IGNORES)),
+                                        lambda: CellValues(anchors, objects, self.max_cells))
         return store.get(cue, cells, params)
-
-
-def _trim(items: OrderedDict, size: int) -> None:
-    while len(items) > size:
-        items.popitem(last=False)
