@@ -1,4 +1,5 @@
 import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -64,4 +65,26 @@ def playwright_or_skip():
 def launch_chromium(p):
     """A headless chromium from a ``sync_playwright()`` context."""
     return p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+
+
+@contextmanager
+def panel_in_browser(clip: Path, height: int):
+    """``collabviz tune``'s panel (no viewer) on a free loopback port, open in
+    headless chromium: yields (page, panel, session); stops them all after."""
+    playwright = playwright_or_skip()
+    from collabviz.tune import serve
+    from collabviz.viewer import free_port
+    port = free_port()
+    server, panel, session, _ = serve(clip, port=port, open_browser=False, with_viewer=False)
+    try:
+        session.wait_idle(30)
+        with playwright.sync_playwright() as p:
+            browser = launch_chromium(p)
+            page = browser.new_page(viewport={"width": 1300, "height": height})
+            page.goto(f"http://127.0.0.1:{port}")
+            yield page, panel, session
+            browser.close()
+    finally:
+        session.close()  # closes the bands' process too
+        server.stop()
 

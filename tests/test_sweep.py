@@ -12,7 +12,7 @@ from collabviz import sweep as S
 from collabviz.bands import BandWorker, band_html, log_bands
 from collabviz.cli import main
 
-from conftest import ROOT, launch_chromium, playwright_or_skip
+from conftest import ROOT, panel_in_browser
 
 CLIPS = ROOT / "sample_clips"
 L = "l-not-touching-the-bowl"
@@ -244,41 +244,27 @@ def test_log_bands_bar_chart_x_is_the_value(tmp_path, evaluators):
 
 
 def test_browser_shows_bands_that_change_with_the_clip():
-    playwright = playwright_or_skip()
-    from collabviz.tune import serve
-    from collabviz.viewer import free_port
-    port = free_port()
-    server, panel, session, _ = serve(CLIPS / L, port=port, open_browser=False, with_viewer=False)
-    try:
-        session.wait_idle(30)
-        with playwright.sync_playwright() as p:
-            browser = launch_chromium(p)
-            page = browser.new_page(viewport={"width": 1300, "height": 1400})
-            page.goto(f"http://127.0.0.1:{port}")
-            band = page.locator('[data-band="tool_object_threshold"][data-stale="0"]')
-            band.wait_for(timeout=90_000)
-            assert band.get_attribute("data-correct") == "0"          # (l): only at 0
-            assert band.get_attribute("data-s2") == "0.005–0.5"       # the phantom Pour, everywhere else
-            assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
-            k1 = page.locator('[data-band="k1"][data-stale="0"]')
-            k1.wait_for(timeout=90_000)
-            before = k1.get_attribute("data-correct")
-            page.get_by_role("combobox", name="clip").click()            # the clip picker, as a user would
-            page.get_by_role("option", name="c-hold-pot-for-stir").click()
-            page.wait_for_function(
-                """old => { const e = document.querySelector('[data-band="k1"][data-stale="0"]');
-                            return e && e.dataset.correct !== old && !e.dataset.s2; }""",
-                arg=before, timeout=90_000)
-            after = page.locator('[data-band="k1"]').get_attribute("data-correct")
-            assert after != before and after.startswith("1–")
-            page.wait_for_function(f"document.querySelectorAll('[data-band][data-stale=\"0\"]').length == "
-                                   f"{len(panel.controls)}", timeout=90_000)   # every slider's band, fresh
-            (ROOT / "test-artifacts").mkdir(exist_ok=True)
-            page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
-            browser.close()
-    finally:
-        session.close()                                   # closes the bands' process too
-        server.stop()
+    with panel_in_browser(CLIPS / L, height=1400) as (page, panel, session):
+        band = page.locator('[data-band="tool_object_threshold"][data-stale="0"]')
+        band.wait_for(timeout=90_000)
+        assert band.get_attribute("data-correct") == "0"          # (l): only at 0
+        assert band.get_attribute("data-s2") == "0.005–0.5"       # the phantom Pour, everywhere else
+        assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
+        k1 = page.locator('[data-band="k1"][data-stale="0"]')
+        k1.wait_for(timeout=90_000)
+        before = k1.get_attribute("data-correct")
+        page.get_by_role("combobox", name="clip").click()            # the clip picker, as a user would
+        page.get_by_role("option", name="c-hold-pot-for-stir").click()
+        page.wait_for_function(
+            """old => { const e = document.querySelector('[data-band="k1"][data-stale="0"]');
+                        return e && e.dataset.correct !== old && !e.dataset.s2; }""",
+            arg=before, timeout=90_000)
+        after = page.locator('[data-band="k1"]').get_attribute("data-correct")
+        assert after != before and after.startswith("1–")
+        page.wait_for_function(f"document.querySelectorAll('[data-band][data-stale=\"0\"]').length == "
+                               f"{len(panel.controls)}", timeout=90_000)   # every slider's band, fresh
+        (ROOT / "test-artifacts").mkdir(exist_ok=True)
+        page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
     assert panel.bands.worker._proc.poll() is not None and panel.bands.worker.errors == []
 
 

@@ -10,7 +10,7 @@ from rerun.chunk import RrdReader
 from collabviz.tune import serve
 from collabviz.viewer import RerunWebViewer, free_port
 
-from conftest import ROOT, launch_chromium, playwright_or_skip
+from conftest import ROOT, panel_in_browser
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
@@ -122,25 +122,13 @@ def test_viewer_process_group_is_gone_after_stop():
 
 
 def test_browser_moves_a_slider_and_sees_the_results_change():
-    playwright = playwright_or_skip()
-    port = free_port()
-    server, panel, session, _ = serve(CLIP_L, port=port, open_browser=False, with_viewer=False)
-    try:
-        session.wait_idle(30)
-        with playwright.sync_playwright() as p:
-            browser = launch_chromium(p)
-            page = browser.new_page(viewport={"width": 1300, "height": 1100})
-            page.goto(f"http://127.0.0.1:{port}")
-            page.get_by_text("INCORRECT").wait_for(timeout=30_000)
-            assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
-            row = page.get_by_text("tool_object_threshold", exact=True).locator("xpath=ancestor::div[3]")
-            row.get_by_role("slider").press("Home")                      # slide to 0
-            page.get_by_text("removed LH_P1 bowl Pour pot").wait_for(timeout=30_000)
-            assert page.get_by_text("INCORRECT").count() == 0
-            ARTIFACTS.mkdir(exist_ok=True)
-            page.screenshot(path=str(ARTIFACTS / "tune-panel.png"), full_page=True)
-            browser.close()
+    with panel_in_browser(CLIP_L, height=1100) as (page, panel, session):
+        page.get_by_text("INCORRECT").wait_for(timeout=30_000)
+        assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
+        row = page.get_by_text("tool_object_threshold", exact=True).locator("xpath=ancestor::div[3]")
+        row.get_by_role("slider").press("Home")                      # slide to 0
+        page.get_by_text("removed LH_P1 bowl Pour pot").wait_for(timeout=30_000)
+        assert page.get_by_text("INCORRECT").count() == 0
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "tune-panel.png"), full_page=True)
         assert session.wait_idle().params.tool_object_threshold == 0.0
-    finally:
-        session.close()
-        server.stop()

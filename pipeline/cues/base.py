@@ -127,6 +127,24 @@ class Cue:
     windowed: bool = False
 
 
+# ---- admission rules: a knob's value as the bound (floats or arrays alike) ----
+
+def at_most(knob: str):
+    """Admit values up to ``params.<knob>``."""
+    def admits(value, params):
+        return value <= getattr(params, knob)
+    return admits
+
+
+def at_least(knob: str, unknown_admits: bool = False):
+    """Admit values of at least ``params.<knob>``; with ``unknown_admits``, NaN
+    (the cue has no evidence either way) admits too."""
+    def admits(value, params):
+        ok = value >= getattr(params, knob)
+        return (np.isnan(value) | ok) if unknown_admits else ok
+    return admits
+
+
 # ---- helpers shared by cues (vectorised and literal versions side by side) ----
 
 def centres(boxes: np.ndarray) -> np.ndarray:

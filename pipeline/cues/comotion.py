@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .base import Cells, Cue, Knob, size, size_at, window_extent, window_extent_at, window_frames
+from .base import Cells, Cue, Knob, at_least, size, size_at, window_extent, window_extent_at, window_frames
 
 
 def _hand(a, b):
@@ -52,14 +52,11 @@ def measure_at(a, b, f, params, diagonal, fps):
     return follow / moved
 
 
-def admits(value, params):
-    return np.isnan(value) | (value >= params.comotion_min_follow)
-
-
 CUES = (Cue(
     "comotion", 1, "how far the object's box ranges ÷ how far the hand's does, around the frame "
     "(NaN: hand still)",
-    measure, measure_at, admits, active=lambda params: params.comotion_window > 0,
+    measure, measure_at, at_least("comotion_min_follow", unknown_admits=True),
+    active=lambda params: params.comotion_window > 0,
     windowed=True,
     params={
         "comotion_window": Knob(

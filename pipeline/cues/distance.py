@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from ..geometry import box_distance
-from .base import Cells, Cue
+from .base import Cells, Cue, at_most
 
 
 def measure(cells: Cells, params):
@@ -31,15 +31,9 @@ def measure_at(a, b, f, params, diagonal, fps):
     return math.sqrt(dx * dx + dy * dy) / diagonal
 
 
-def _within(threshold_name):
-    def admits(value, params):
-        return value <= getattr(params, threshold_name)
-    return admits
-
-
 CUES = (
     Cue("distance", 1, "hand–object box distance, × frame diagonal (the papers' cue)",
-        measure, measure_at, _within("hand_object_threshold")),
+        measure, measure_at, at_most("hand_object_threshold")),
     Cue("tool_distance", 2, "tool–object box distance, × frame diagonal (the papers' cue)",
-        measure, measure_at, _within("tool_object_threshold")),
+        measure, measure_at, at_most("tool_object_threshold")),
 )

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Cells, Cue, Knob
+from .base import Cells, Cue, Knob, at_least
 
 
 def measure(cells: Cells, params):
@@ -31,11 +31,8 @@ def measure_at(a, b, f, params, diagonal, fps):
     return ix * iy / area if area > 0 else 0.0
 
 
-def admits(value, params):
-    return value >= params.min_hand_overlap
-
-
-CUES = (Cue("overlap", 1, "fraction of the hand box covered by the object", measure, measure_at, admits,
+CUES = (Cue("overlap", 1, "fraction of the hand box covered by the object", measure, measure_at,
+            at_least("min_hand_overlap"),
             active=lambda params: params.min_hand_overlap > 0,
             params={"min_hand_overlap": Knob(
                 float, 0.0, min=0.0, max=1.0, step=0.05, unit="of the hand box",

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .base import (Cells, Cue, Knob, centre_at, centres, size, size_at, window_extent,
+from .base import (Cells, Cue, Knob, at_least, centre_at, centres, size, size_at, window_extent,
                    window_extent_at, window_frames)
 
 
@@ -62,14 +62,11 @@ def measure_at(a, b, f, params, diagonal, fps):
     return extent / s
 
 
-def admits(value, params):
-    return np.isnan(value) | (value >= params.tool_min_motion)
-
-
 CUES = (Cue(
     "tool_motion", 2, "how far the tool's box ranges relative to its target, × tool size "
     "(NaN: in or over it)",
-    measure, measure_at, admits, active=lambda params: params.tool_min_motion > 0,
+    measure, measure_at, at_least("tool_min_motion", unknown_admits=True),
+    active=lambda params: params.tool_min_motion > 0,
     windowed=True,
     params={
         "tool_motion_window": Knob(
