@@ -36,15 +36,16 @@ import numpy as np
 
 from .actions import ActionModel
 from .detections import Detections
+from .grammar import Grammar, GrammarInput
 from .interactions import find_interactions
 from .lru import LRU
 from .memo import PairingMemo
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
-from .grammar import Grammar, GrammarInput
-from .run import StageClock, parsed, spell
-from .sentences import Sentence, build_sentences
+from .run import parsed, spell
+from .run import run as pipeline_run
+from .sentences import Sentence
 
 #: knobs each stage does not read (everything else is part of its key)
 PAIRING_IGNORES = frozenset({"q1", "q2", "grammar"})
@@ -62,7 +63,6 @@ class Incremental:
                  pairings: int = 4, interactions: int = 8, parses: int = 4096):
         self.detections = detections
         self.model = actions or ActionModel.default()
-        self.aligned = self.model.aligned(detections.labels)
         self.pairings = LRU(pairings)
         self.memo = PairingMemo(detections)
         self.interactions = LRU(interactions)
@@ -76,24 +76,21 @@ class Incremental:
         return params.key(INTERACTIONS_IGNORES)
 
     def run(self, params: Params | None = None) -> Result:
-        params = params or Params()
-        det = self.detections
-        timings = StageClock()
-        lap = timings.lap
+        """``pipeline.run``, each stage looked up in its memo first."""
+        return pipeline_run(self.detections, params or Params(), self.model,
+                            pairer=self._pair, find=self._find, parse=self._parse)
 
-        pairing: Pairing = self.pairings.get_or_make(self.pairing_key(params), lambda: pair(det, params, self.memo))
-        lap("pairing")
+    def _pair(self, det: Detections, params: Params) -> Pairing:
+        return self.pairings.get_or_make(self.pairing_key(params), lambda: pair(det, params, self.memo))
+
+    def _find(self, det: Detections, pairing: Pairing, params: Params) -> list:
         found = self.interactions.get_or_make(self.interactions_key(params),
                                               lambda: find_interactions(det, pairing, params))
-        lap("interactions")
-        sentences = build_sentences(det, pairing, self.aligned, list(found))
-        lap("sentences")
-        sentences = [self._parse(s, pairing, params) for s in sentences]
-        lap("parsing")
-        return Result(params, det, pairing, list(found), sentences, self.model, timings)
+        return list(found)  # each result its own list: the memo's stays as found
 
-    def _parse(self, s: Sentence, pairing: Pairing, params: Params) -> Sentence:
-        spelled = spell(s, self.detections, pairing, params, self.aligned.actions)
+    def _parse(self, s: Sentence, det: Detections, pairing: Pairing, params: Params,
+               action_names: tuple[str, ...]) -> Sentence:
+        spelled = spell(s, det, pairing, params, action_names)
 
         def fresh() -> dict:
             done = parsed(s, params, spelled)

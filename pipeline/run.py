@@ -33,9 +33,10 @@ class StageClock(dict):
 
 def run(detections: Detections, params: Params | None = None,
         actions: ActionModel | None = None, *, find: Callable | None = None,
-        pairer: Callable | None = None) -> Result:
-    """The whole pipeline. ``pairer``/``find`` swap in other Alg. 1/Alg. 2
-    detection stages (``reference.py`` uses this to run the literal loops)."""
+        pairer: Callable | None = None, parse: Callable | None = None) -> Result:
+    """The whole pipeline. ``pairer``/``find``/``parse`` swap in other Alg. 1,
+    Alg. 2 and parse stages with the same signatures (``reference.py`` runs
+    the literal loops this way; ``incremental.py`` its memoised stages)."""
     params = params or Params()
     model = actions or ActionModel.default()
     timings = StageClock()
@@ -48,7 +49,7 @@ def run(detections: Detections, params: Params | None = None,
     lap("interactions")
     sentences = build_sentences(detections, pairing, aligned, interactions)
     lap("sentences")
-    sentences = [parse_sentence(s, detections, pairing, params, aligned.actions) for s in sentences]
+    sentences = [(parse or parse_sentence)(s, detections, pairing, params, aligned.actions) for s in sentences]
     lap("parsing")
     return Result(params, detections, pairing, interactions, sentences, model, timings)
 
