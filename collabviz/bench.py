@@ -18,6 +18,8 @@ import json
 import time
 from typing import Callable
 
+from .samples import sample_clips_dir
+
 CASES = (100, 18_000)
 TARGETS = {100: 0.020, 18_000: 1.5}
 RATIO_TARGET = 20.0
@@ -96,10 +98,11 @@ def recording_cases(quick: bool) -> list[dict]:
     from .clip import open_clip, verdict
     from .recording import write_rrd
     cases = []
-    root = Path(__file__).resolve().parent.parent / "sample_clips" / "l-not-touching-the-bowl"
+    samples = sample_clips_dir()  # the checkout's, or the wheel's
+    root = samples / "l-not-touching-the-bowl" if samples else None
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.rrd"
-        if root.exists():
+        if root is not None and root.exists():
             clip = open_clip(root)
 
             def sample():
@@ -354,8 +357,8 @@ def sweep_cases(quick: bool = False) -> list[dict]:
     from pipeline import Params
     import os
     from .sweep import ClipEvaluator, axis, clip_bands, load_clips, sweep
-    root = Path(__file__).resolve().parent.parent / "sample_clips"
-    if not root.exists():
+    root = sample_clips_dir()
+    if root is None:
         return []
     clips = load_clips(root)
 
@@ -391,9 +394,9 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
     from .batch.work import Task, WorkerConfig
     shared = Path(__file__).resolve().parent.parent.parent / "shared"
     video, models = shared / "videos" / "street-people.mp4", shared / "models"
-    warmup = Path(__file__).resolve().parent.parent / "sample_clips" / "quickstart.json"
     if not video.exists():
         return [{"name": "batch", "skipped": f"{video} is absent"}]
+    warmup = sample_clips_dir() / "quickstart.json"  # the checkout's, or the wheel's
     settings = DetectSettings(objects=str(models / "yolox_nano.onnx"), poses=str(models / "movenet-multipose.onnx"),
                               max_frames=BATCH_FRAMES)
     cases = []

@@ -65,11 +65,7 @@ def text_problem(data: bytes) -> str | None:
 
 def read_text(path: str | Path) -> str:
     """A UTF-8 text file (TOML, class names), or InputFileError naming why not."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputFileError(path, f"cannot read: {exc.strerror or exc}") from None
+    data = read_bytes(path)
     problem = text_problem(data)
     if problem is not None:
         raise InputFileError(path, problem)

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from . import cues
+from .cues.base import box_distance_at
 from .detections import Detections
 from .interactions import KIND_ORDER, Interaction, owner_change
 from .pairing import NONE, Pairing, normalise_beliefs
@@ -26,26 +27,12 @@ def _box(arr, f, i):
     return [float(v) for v in arr[f, i]]
 
 
-def _distance(a, b, measure: str) -> float:
-    if measure == "gap":
-        dx = max(0.0, max(a[0], b[0]) - min(a[2], b[2]))
-        dy = max(0.0, max(a[1], b[1]) - min(a[3], b[3]))
-        return math.sqrt(dx * dx + dy * dy)
-    return _centre(a, b)
-
-
-def _centre(a, b) -> float:
-    dx = (a[0] + a[2]) / 2 - (b[0] + b[2]) / 2
-    dy = (a[1] + a[3]) / 2 - (b[1] + b[3]) / 2
-    return math.sqrt(dx * dx + dy * dy)
-
-
 def _closest(anchor, candidates, measure: str, admitted):
     """Closest (distance, centre distance, index) candidate among those ``admitted(index)``,
     the closest of all (reported when none is admitted), and the closest distance."""
     best = best_admitted = None
     for index, box in candidates:
-        key = (_distance(anchor, box, measure), _centre(anchor, box), index)
+        key = (box_distance_at(anchor, box, measure), box_distance_at(anchor, box, "centre"), index)
         if best is None or key < best:
             best = key
         if admitted(index) and (best_admitted is None or key < best_admitted):

@@ -21,6 +21,7 @@ round 2, so windowed cues follow one physical box over time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -149,6 +150,18 @@ def at_least(knob: str, unknown_admits: bool = False):
 
 def centres(boxes: np.ndarray) -> np.ndarray:
     return (boxes[..., :2] + boxes[..., 2:]) / 2
+
+
+def box_distance_at(x: Box, y: Box, measure: str) -> float:
+    """``geometry.box_distance`` of one pair of boxes, as plain arithmetic (the
+    literal loops' version; the same operations, so the same floats)."""
+    if measure == "gap":
+        dx = max(0.0, max(x[0], y[0]) - min(x[2], y[2]))
+        dy = max(0.0, max(x[1], y[1]) - min(x[3], y[3]))
+    else:
+        dx = (x[0] + x[2]) / 2 - (y[0] + y[2]) / 2
+        dy = (x[1] + x[3]) / 2 - (y[1] + y[3]) / 2
+    return math.sqrt(dx * dx + dy * dy)
 
 
 def centre_at(box: Box) -> tuple[float, float]:

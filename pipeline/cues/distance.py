@@ -9,10 +9,8 @@ Its knobs are the papers' own and live in the core of ``Params``.
 
 from __future__ import annotations
 
-import math
-
 from ..geometry import box_distance
-from .base import Cells, Cue, at_most
+from .base import Cells, Cue, at_most, box_distance_at
 
 
 def measure(cells: Cells, params):
@@ -21,14 +19,7 @@ def measure(cells: Cells, params):
 
 
 def measure_at(a, b, f, params, diagonal, fps):
-    x, y = a[f], b[f]
-    if params.distance == "gap":
-        dx = max(0.0, max(x[0], y[0]) - min(x[2], y[2]))
-        dy = max(0.0, max(x[1], y[1]) - min(x[3], y[3]))
-    else:
-        dx = (x[0] + x[2]) / 2 - (y[0] + y[2]) / 2
-        dy = (x[1] + x[3]) / 2 - (y[1] + y[3]) / 2
-    return math.sqrt(dx * dx + dy * dy) / diagonal
+    return box_distance_at(a[f], b[f], params.distance) / diagonal
 
 
 CUES = (
