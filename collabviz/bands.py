@@ -58,6 +58,7 @@ class Ready:
     seconds: float
     error: str | None = None
     done: bool = True              # "set" bands arrive one parameter at a time
+    clip_name: str = ""            # the detections' clip name (what exports look the bands up by)
 
 
 def _evaluator(cache: dict, path: str, model) -> ClipEvaluator:
@@ -101,7 +102,8 @@ def _serve(requests, results) -> None:
             for i, name in enumerate(names):  # one slider at a time: bands appear as they are ready
                 partial.update(clip_bands(ev, params, [name], cancelled=cancelled))
                 results.send(Ready(gen, "clip", req.clip, req.params, dict(partial),
-                                   time.perf_counter() - started, done=i == len(names) - 1))
+                                   time.perf_counter() - started, done=i == len(names) - 1,
+                                   clip_name=ev.detections.clip.name))
             if req.clip_set:
                 evs = [_evaluator(cache, p, model) for p in req.clip_set]
                 evs = [ev for ev in evs if ev.truth is not None]
@@ -455,9 +457,8 @@ def _send_to_viewer(session, msg: Ready, set_msg: Ready | None = None) -> None:
     if name is None:
         return
     params = Params.from_dict(msg.params)
-    clip = session.clip(name)
-    with _LOCK:
-        _KNOWN[_key(clip.detections.clip.name, params)] = msg
+    with _LOCK:  # this runs on the bands' reader thread: it must not load clips the session holds
+        _KNOWN[_key(msg.clip_name, params)] = msg
         while len(_KNOWN) > 16:
             _KNOWN.pop(next(iter(_KNOWN)))
     session.log_sweep(name, lambda rec: log_bands(rec, msg.bands, set_msg.bands if set_msg is not None else None))

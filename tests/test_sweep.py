@@ -285,7 +285,8 @@ def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evalu
         session.request(L, params)
         outcome = session.wait_idle(60)
         ev = next(e for e in evaluators if e.name == L)
-        ready = B.Ready(3, "clip", str(CLIPS / L), params.to_dict(), S.clip_bands(ev, params, ["k2"]), 0.1)
+        ready = B.Ready(3, "clip", str(CLIPS / L), params.to_dict(), S.clip_bands(ev, params, ["k2"]), 0.1,
+                        clip_name=ev.detections.clip.name)
         B._send_to_viewer(session, ready)
         assert B._KNOWN[(outcome.result.detections.clip.name, params)] is ready
     finally:
