@@ -21,7 +21,6 @@ into the session's recording of the clip.
 from __future__ import annotations
 
 import dataclasses
-import html
 import os
 import threading
 import time
@@ -30,9 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from pipeline import Params, ParamsError
+from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
+from .compat.viser import container_of
 from .sweep import Band, Cancelled, ClipEvaluator, clip_bands, describe, format_value, intervals, set_bands
 
 GREEN, RED, BLUE, GREY = "#2e7d32", "#e57373", "#1565c0", "#e3e3e3"
@@ -215,7 +215,7 @@ def _strip(edges: list[float], colours: list[str], titles: list[str], height: in
         while j + 1 < len(colours) and colours[j + 1] == colours[i] and titles[j + 1] == titles[i]:
             j += 1
         width = edges[j + 1] - edges[i]
-        cells.append(f'<div title="{html.escape(titles[i])}" style="width:{width:.3f}%;background:{colours[i]}"></div>')
+        cells.append(f'<div title="{markup.text(titles[i])}" style="width:{width:.3f}%;background:{colours[i]}"></div>')
         i = j + 1
     return f'<div style="display:flex;height:{height}px;margin-top:1px">{"".join(cells)}</div>'
 
@@ -265,13 +265,13 @@ def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | No
         where = _range_text(set_band, [c == best for c in set_band.clips_correct])
         attrs["clips"] = f"{best}/{set_band.clips_total} at {where}"
         text.append(f"clips: best {attrs['clips']}")
-    data = " ".join(f'data-{k}="{html.escape(v)}"' for k, v in attrs.items())
+    data = " ".join(f'data-{k}="{markup.text(v)}"' for k, v in attrs.items())
     fade = "opacity:0.4;" if stale else ""
     return (f'<div data-band="{f.name}" data-stale="{int(stale)}" {data} '
             f'style="font-size:11px;line-height:1.25;margin:-6px 0 8px 0;{fade}">'
             f'<div style="position:relative">{"".join(rows)}{_marker(band, f)}</div>'
             f'<div style="display:flex;color:#555;gap:4px"><span style="color:#999">{_end(f, 0)}</span>'
-            f'<span style="flex-grow:1;text-align:center">{html.escape(" · ".join(text))}</span>'
+            f'<span style="flex-grow:1;text-align:center">{markup.text(" · ".join(text))}</span>'
             f'<span style="color:#999">{_end(f, 1)}</span></div></div>')
 
 
@@ -286,19 +286,13 @@ def _end(f, side: int) -> str:
 def legend_markdown(sentences: list[str], ready: Ready | None, set_note: str = "") -> str:
     lines = ["**bands** — along each slider, others fixed: green = this clip correct, red = wrong; "
              "blue = the sentence is generated"]
-    lines += [f"- [{n}] `{s}`" for n, s in enumerate(sentences, 1)]
+    lines += [f"- [{n}] {markup.code(s)}" for n, s in enumerate(sentences, 1)]
     if ready is not None:
         lines.append(f"\n_computed in {ready.seconds:.2f} s{set_note}_")
     return "\n".join(lines)
 
 
 # --- in the panel ------------------------------------------------------------
-
-def _beside(gui, handle):
-    """The container that holds ``handle`` (so a band can sit right under it)."""
-    parent = gui._container_handle_from_uuid.get(handle._impl.parent_container_id)  # viser 1.1
-    return parent if hasattr(parent, "__enter__") else None
-
 
 class BandsPanel:
     """The bands under each slider of a ``Panel``: requests on every change,
@@ -313,13 +307,13 @@ class BandsPanel:
         self.html: dict[str, Any] = {}
         self.shown: dict[str, Band] = {}
         first = min(controls.values(), key=lambda h: h.order)
-        with _beside(gui, first) or nullcontext():
+        with container_of(gui, first) or nullcontext():
             self.legend = gui.add_markdown("_bands: computing…_", order=first.order - 0.6)
             self.all_clips = gui.add_checkbox(
                 "all sample clips", False, order=first.order - 0.5,
                 hint="also show, along each slider, how many of the sample clips are correct")
         for name, h in controls.items():
-            with _beside(gui, h) or nullcontext():
+            with container_of(gui, h) or nullcontext():
                 self.html[name] = gui.add_html(band_html(self.fields[name], None, {}, note="…"),
                                                order=h.order + 0.5)
         self.worker = BandWorker(self._ready)
@@ -341,16 +335,16 @@ class BandsPanel:
 
     def changed(self) -> None:
         params = self.params()
-        if params is None:
-            return
         paths = self.session.clip_paths
+        if params is None or self.clip_handle.value not in paths:  # the panel says why (Panel.changed)
+            return
         clip_set = tuple(p for p in paths.values() if _has_truth(p)) if self.all_clips.value else ()
         self.latest_set = None
         self.worker.request(paths[self.clip_handle.value], params, clip_set)
 
     def _ready(self, msg: Ready) -> None:
         if msg.error:
-            self.legend.content = f"_bands failed: {msg.error}_"
+            self.legend.content = f"_bands failed: {markup.text(msg.error)}_"
             return
         left = len(self.fields) - len(msg.bands)
         if msg.kind == "clip":
@@ -418,7 +412,7 @@ def log_bands(rec, bands: dict[str, Band], set_bands_: dict[str, Band] | None = 
     import rerun as rr
     lines = ["### sweep of each parameter (others fixed)", ""]
     sentences = next((list(b.sentences) for b in bands.values()), [])
-    lines += [f"- [{n}] `{s}`" for n, s in enumerate(sentences, 1)] + [""]
+    lines += [f"- [{n}] {markup.code(s)}" for n, s in enumerate(sentences, 1)] + [""]
     for name, band in bands.items():
         x = np.arange(len(band.values), dtype=np.float64) if isinstance(band.values[0], str) \
             else np.asarray(band.values, dtype=np.float64)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable
 
-from pipeline import Params, ParamsError
+from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
 from .session import Outcome, TuningSession
@@ -25,7 +25,7 @@ LISTED = 12
 
 
 def _listed(items: list[str], prefix: str) -> list[str]:
-    lines = [f"{prefix}`{t}`" for t in items[:LISTED]]
+    lines = [f"{prefix}{markup.code(t)}" for t in items[:LISTED]]
     if len(items) > LISTED:
         lines.append(f"{prefix}… and {len(items) - LISTED} more")
     return lines
@@ -51,7 +51,7 @@ def results_markdown(outcome: Outcome, previous: Outcome | None) -> str:
         before = {" ".join(s.tokens) for s in previous.result.sentences}
         after = {" ".join(s.tokens) for s in r.sentences}
         changed = [f"{k}: {a} → {b}" for k, a, b in _param_changes(previous.params, outcome.params)]
-        lines += ["", "**since the previous run**" + (f" ({', '.join(changed)})" if changed else "")]
+        lines += ["", "**since the previous run**" + (f" ({markup.text(', '.join(changed))})" if changed else "")]
         lines += _listed(sorted(after - before), "- added ")
         lines += _listed(sorted(before - after), "- removed ")
         if before == after:
@@ -106,8 +106,8 @@ class Panel:
             handle.on_update(lambda _event: self.changed())
         from .bands import add_bands  # per-slider bands, computed in their own process
         self.bands = add_bands(gui, self.controls, self.clip, session)
-        export.on_click(lambda _e: self._report(lambda: f"exported `{session.export()}`"))
-        save.on_click(lambda _e: self._report(lambda: f"saved `{session.save_params()}`"))
+        export.on_click(lambda _e: self._report(lambda: f"exported {markup.code(session.export())}"))
+        save.on_click(lambda _e: self._report(lambda: f"saved {markup.code(session.save_params())}"))
         reset.on_click(lambda _e: self.reset())
 
     @staticmethod
@@ -125,11 +125,11 @@ class Panel:
     def changed(self) -> None:
         try:
             params = self.params()
-        except ParamsError as exc:  # refused, with the reason; the last good run stays shown
-            self.status.content = f"**refused:** {exc}"
+            self.session.request(self.clip.value, params)
+        except (ParamsError, ValueError) as exc:  # refused, with the reason; the last good run stays shown
+            self.status.content = f"**refused:** {markup.text(exc)}"
             return
         self.status.content = ""
-        self.session.request(self.clip.value, params)
 
     def reset(self) -> None:
         if self.preset.value != "paper":
@@ -147,15 +147,15 @@ class Panel:
         try:
             self.status.content = action()
         except Exception as exc:  # noqa: BLE001
-            self.status.content = f"**refused:** {exc}"
+            self.status.content = f"**refused:** {markup.text(exc)}"
 
     def progress(self, message: str) -> None:
         """The session's progress while a clip opens (a long file takes seconds)."""
-        self.results.content = f"_{message}_"
+        self.results.content = f"_{markup.text(message)}_"
 
     def show(self, outcome, previous) -> None:
         if isinstance(outcome, Exception):
-            self.status.content = f"**run failed:** {outcome}"
+            self.status.content = f"**run failed:** {markup.text(outcome)}"
             return
         self.results.content = results_markdown(outcome, previous)
         if self.window is not None:

@@ -42,6 +42,7 @@ if TYPE_CHECKING:  # rerun loads only when a run is recorded
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
 SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (every tree: the window)
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
+MAX_WRITES = 200          # exports, and parameter saves, per session (the panel's file-writing buttons)
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,7 @@ class TuningSession:
         self._closed = False
         self.latest: Outcome | None = None
         self.runs = 0
+        self.writes: dict[str, int] = {}   # files written through the panel's buttons, by button
         self._worker = threading.Thread(target=self._loop, name="collabviz-tune", daemon=True)
         self._worker.start()
         # the parser's import overlaps the first clip's read (Arrow's JSON reader releases the GIL)
@@ -116,7 +118,7 @@ class TuningSession:
         if name in self._clips:  # detections load once per clip, then every re-run is incremental
             self._clips.move_to_end(name)
             return self._clips[name]
-        self._progress(f"opening `{name}`: reading and validating its detections…")
+        self._progress(f"opening {name}: reading and validating its detections…")
         clip = open_clip(self.clip_paths[name])
         self._clips[name] = OpenClip(clip, Incremental(clip.detections, self.model))
         while len(self._clips) > OPEN_CLIPS:
@@ -128,6 +130,9 @@ class TuningSession:
             self.on_progress(message)
 
     def request(self, clip: str, params: Params) -> int:
+        """Run ``clip`` (one of ``clip_paths``: a name from the picker, never a path) with ``params``."""
+        if clip not in self.clip_paths:
+            raise ValueError(f"no clip named {clip!r} in this panel")
         with self._lock:
             self._generation += 1
             self._pending = (self._generation, clip, params, time.perf_counter())
@@ -190,7 +195,7 @@ class TuningSession:
     def _run(self, generation: int, clip_name: str, params: Params, asked: float) -> Outcome:
         opened = self._open(clip_name)
         if opened.runs.pairings.misses == 0:
-            self._progress(f"opening `{clip_name}`: running the pipeline…")
+            self._progress(f"opening {clip_name}: running the pipeline…")
         result = opened.runs.run(params)
         truth = verdict(opened.input, result)
         overtaken, live, roots = self._overtaken(), None, None
@@ -273,7 +278,7 @@ class TuningSession:
         from .recording import BlueprintSender, clip_chunks, new_recording
         if self._live is not None:
             self._live.rec.disconnect()
-        self._progress(f"opening `{clip_name}`: sending the video and boxes to the viewer…")
+        self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
             opened.layers = clip_chunks(opened.input.detections, opened.input.video)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
@@ -282,8 +287,15 @@ class TuningSession:
         self._live = LiveRecording(clip_name, rec, BlueprintSender(rec))
         return self._live
 
+    def _spend(self, what: str) -> None:
+        """Buttons that write files are bounded per session: a runaway client (or page) cannot fill the disk."""
+        self.writes[what] = self.writes.get(what, 0) + 1
+        if self.writes[what] > MAX_WRITES:
+            raise RuntimeError(f"{what}: {MAX_WRITES} already this session; restart the panel for more")
+
     def export(self) -> Path:
         from .recording import write_rrd
+        self._spend("export")
         outcome = self.latest
         if outcome is None:
             raise RuntimeError("nothing has run yet")
@@ -293,6 +305,7 @@ class TuningSession:
         return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth)
 
     def save_params(self) -> Path:
+        self._spend("save parameters")
         outcome = self.latest
         params = outcome.params if outcome else Params()
         path = self.export_dir / "params.toml"

@@ -15,6 +15,7 @@ import time
 import webbrowser
 from pathlib import Path
 
+from .access import Access, is_loopback
 from .clip import open_clip
 
 from .samples import DEMO_CLIP, bundled_clips, resolve, sample_clips_dir
@@ -33,10 +34,21 @@ def clip_name(clip: Path) -> str:
     return clip.name if clip.is_dir() else clip.stem
 
 
+def panel_gate(access: Access):
+    """viser's requests through ``access``: its page and scripts need the right Host; its
+    WebSocket (which changes parameters and writes files) the secret and the page's own origin."""
+    def gate(target: str, headers: dict[str, str], websocket: bool):
+        refusal = access.refusal(host=headers.get("host"), origin=headers.get("origin"), target=target,
+                                 needs_token=websocket, changes_state=websocket)
+        return None if refusal is None else (refusal.status, refusal.reason)
+    return gate
+
+
 def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
-          with_viewer: bool = True, detector_args=None):
-    """Start viewer, session and panel; returns (server, panel, session, viewer). Caller stops them."""
-    import viser
+          with_viewer: bool = True, detector_args=None, access: Access | None = None):
+    """Start viewer, session and panel; returns (server, panel, session, viewer). Caller stops them.
+    The panel answers only requests that carry ``access``'s secret (``access.panel_url``)."""
+    from .compat.viser import guarded_server
     from .panel import Panel
     from .session import TuningSession
     from .viewer import RerunWebViewer
@@ -51,7 +63,7 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
     viewer = RerunWebViewer(host=host).start() if with_viewer else None
     try:
         session = TuningSession(clips, viewer.grpc_url if viewer else None)
-        server = viser.ViserServer(host=host, port=port, verbose=False)
+        server = guarded_server(host, port, panel_gate(access or Access.new(host)))
         panel = Panel(server, session, start, viewer.web_url if viewer else None)
         session.on_outcome = panel.show
         session.on_progress = panel.progress
@@ -60,9 +72,8 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
         if viewer:
             viewer.stop()
         raise
-    url = f"http://{host}:{server.get_port()}"
-    if open_browser:
-        webbrowser.open(url)
+    if open_browser and access is not None:
+        webbrowser.open(access.panel_url(host, server.get_port()))
     return server, panel, session, viewer
 
 
@@ -75,8 +86,9 @@ def add_commands(sub) -> None:
         p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1; "
                        "any other needs --allow-remote)")
         p.add_argument("--allow-remote", action="store_true",
-                       help="allow a --host other than loopback: anyone who reaches it can use the panel, "
-                            "whose buttons write files, and the viewer; there is no authentication")
+                       help="allow a --host other than loopback: anyone who has the printed address (it "
+                            "carries this run's secret) can use the panel, whose buttons write files; the "
+                            "Rerun viewer's data port has no secret")
         p.add_argument("--port", default="8080", help="panel port, 1-65535 (default 8080)")
         p.add_argument("--no-browser", action="store_true", help="do not open a browser")
         if name == "tune":
@@ -93,16 +105,6 @@ def _stop_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, interrupt)
 
 
-def is_loopback(host: str) -> bool:
-    import ipaddress
-    if host.lower() in ("localhost", "localhost."):
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False  # a host name: not resolved here, so not known to be loopback
-
-
 def checked_address(host: str, port: str, allow_remote: bool) -> tuple[str, int]:
     """The address to serve on, or UserError before anything starts."""
     from .errors import UserError, warn
@@ -114,10 +116,11 @@ def checked_address(host: str, port: str, allow_remote: bool) -> tuple[str, int]
         raise UserError(f"--port {port}: expected a port number from 1 to 65535")
     if not is_loopback(host):
         if not allow_remote:
-            raise UserError(f"--host {host}: not a loopback address; the panel has no authentication and its "
-                            f"buttons write files, so serving it to other machines needs --allow-remote")
-        warn(f"SERVING ON {host} WITHOUT AUTHENTICATION: anyone who can reach this machine can change "
-             f"parameters, write export files through the panel and read the viewer's data")
+            raise UserError(f"--host {host}: not a loopback address; the panel's buttons write files, so "
+                            f"serving it to other machines needs --allow-remote")
+        warn(f"SERVING ON {host}: anyone with the printed address (it carries this run's secret) can change "
+             f"parameters and write export files through the panel; anyone who can reach this machine "
+             f"can read the Rerun viewer's data port")
     if not port_free(host, number):
         raise UserError(f"--port {number}: {host}:{number} is in use or cannot be bound; choose another port")
     return host, number
@@ -146,12 +149,10 @@ def cmd_tune(args) -> int:
     host, port = checked_address(args.host, args.port, args.allow_remote)
     from .window import serve_window
     clip = resolve(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
-    running = serve_window(clip, host=host, port=port,
+    running = serve_window(clip, host=host, port=port, access=Access.new(host, args.allow_remote),
                            detector_args=args if getattr(args, "clip", None) else None)
-    print(f"collabviz panel: {running.url}", flush=True)
-    if running.viewer is not None:
-        print(f"Rerun viewer:    {running.viewer.web_url}", flush=True)
-    print("Ctrl-C stops the panel and the viewer.", flush=True)
+    print(f"collabviz: open {running.url}", flush=True)
+    print("(the address carries this run's secret; Ctrl-C stops the panel and the viewer)", flush=True)
     if not args.no_browser:
         webbrowser.open(running.url)
     try:

@@ -21,7 +21,6 @@ the viewer agree.
 
 from __future__ import annotations
 
-import html
 import json
 import queue
 import threading
@@ -31,6 +30,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from pipeline import markup
+
+from .access import Access, token_in
 from pipeline.explain import Explanation, explain, markdown, miss_markdown
 
 if TYPE_CHECKING:
@@ -155,7 +157,7 @@ class Window:
             md, body = miss_markdown(m), miss_html(m)
         else:
             md = f"frame {frame}: a link was made or dropped (no sentence spans it)"
-            body = f"<p>{html.escape(md)}</p>"
+            body = f"<p>{markup.text(md)}</p>"
         tokens = expl.sentences[sentence - 1].tokens if sentence is not None else ()
         chosen = Focus(outcome.generation, sentence, missing, frame, body, md, tokens)
         with self._lock:
@@ -225,8 +227,8 @@ def header_html(outcome: Outcome) -> str:
     parts = []
     if truth is not None:
         mark = "<b style='color:#1e7b34'>correct</b>" if truth.correct else "<b style='color:#b3261e'>INCORRECT</b>"
-        parts.append(f"<p>{mark} against truth.json — {html.escape(truth.caption)}</p>")
-    parts.append(f"<p>{html.escape(outcome.clip)}, run #{outcome.generation}: {len(r.sentences)} sentence(s); "
+        parts.append(f"<p>{mark} against truth.json — {markup.text(truth.caption)}</p>")
+    parts.append(f"<p>{markup.text(outcome.clip)}, run #{outcome.generation}: {len(r.sentences)} sentence(s); "
                  "choose one to see its frames and evidence</p>")
     return "".join(parts)
 
@@ -236,17 +238,17 @@ def explanation_html(expl, sentence) -> str:
     for e in expl.evidence:
         cls = "pass" if e.passed else "fail"
         frames = f"{e.frames[0]}–{e.frames[1]}" if e.frames else ""
-        rows.append(f"<tr class='{cls}'><td>{'✓' if e.passed else '✗'} {html.escape(e.stage)}</td>"
-                    f"<td>{frames}</td><td>{html.escape(e.detail)}</td></tr>")
-    out = [f"<h3>[{expl.index}] <code>{html.escape(expl.text)}</code></h3>",
+        rows.append(f"<tr class='{cls}'><td>{'✓' if e.passed else '✗'} {markup.text(e.stage)}</td>"
+                    f"<td>{frames}</td><td>{markup.text(e.detail)}</td></tr>")
+    out = [f"<h3>[{expl.index}] {markup.html_code(expl.text)}</h3>",
            f"<p>frames {expl.start}–{expl.end}{' — <b>not in the truth</b>' if expl.wrong else ''}</p>"]
     if expl.cause:
-        out.append(f"<div class='cause'>{html.escape(expl.cause).replace('`', '')}</div>")
+        out.append(f"<div class='cause'>{markup.text(expl.cause)}</div>")
     out.append("<table><tr><th>stage</th><th>frames</th><th>evidence</th></tr>" + "".join(rows) + "</table>")
     if sentence.parse is not None:
-        out.append(f"<p><b>tree</b> ({html.escape(sentence.parse.grammar)}, log p = {sentence.parse.log_prob:.3f})</p>"
-                   f"<pre>{html.escape(_pretty_tree(sentence.parse.tree) or sentence.parse.bracketed)}</pre>")
-        out.append("<p><b>commands</b></p><pre>" + html.escape("\n".join(sentence.parse.commands)) + "</pre>")
+        out.append(f"<p><b>tree</b> ({markup.text(sentence.parse.grammar)}, log p = {sentence.parse.log_prob:.3f})</p>"
+                   f"<pre>{markup.text(_pretty_tree(sentence.parse.tree) or sentence.parse.bracketed, keep_lines=True)}</pre>")
+        out.append("<p><b>commands</b></p><pre>" + markup.text("\n".join(sentence.parse.commands), keep_lines=True) + "</pre>")
     return "".join(out)
 
 
@@ -259,15 +261,47 @@ def _pretty_tree(tree) -> str:
 
 def miss_html(m) -> str:
     where = f" (frames {m.frames[0]}–{m.frames[1]})" if m.frames else ""
-    return (f"<h3>missing <code>{html.escape(m.text)}</code></h3>"
-            f"<p>rejected at <b>{html.escape(m.stage)}</b>{where}:</p><div class='cause'>{html.escape(m.detail)}</div>")
+    return (f"<h3>missing {markup.html_code(m.text)}</h3>"
+            f"<p>rejected at <b>{markup.text(m.stage)}</b>{where}:</p><div class='cause'>{markup.text(m.detail)}</div>")
 
 
 # --- the HTTP server -------------------------------------------------------------
 
+#: the largest request body accepted (a focus or highlight request is ~100 bytes)
+MAX_BODY = 64 * 1024
+#: requests served at once; one over it is answered 503 and closed, so idle
+#: sockets cannot use up the process's files and lock out page and panel
+MAX_CONNECTIONS = 64
+#: of which event streams (each holds its connection for as long as the page is open)
+MAX_EVENT_STREAMS = 16
+#: seconds a connection may stay silent (a request line, headers, a body, keep-alive)
+REQUEST_TIMEOUT = 15.0
+
+
+class BadRequest(ValueError):
+    pass
+
+
+def _no_constants(name: str):
+    raise BadRequest(f"{name} is not a number JSON allows")
+
+
+def request_json(raw: bytes) -> dict[str, Any]:
+    """A request body: a JSON object, strict (no NaN/Infinity); anything else is a BadRequest."""
+    try:
+        value = json.loads(raw or b"{}", parse_constant=_no_constants)
+    except (ValueError, RecursionError) as exc:
+        raise BadRequest(f"the body is not JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise BadRequest("the body must be a JSON object")
+    return value
+
+
 class _Handler(BaseHTTPRequestHandler):
     window: Window  # set on the subclass
+    access: Access  # likewise
     protocol_version = "HTTP/1.1"
+    timeout = REQUEST_TIMEOUT
 
     def log_message(self, *_args) -> None:  # quiet
         pass
@@ -277,15 +311,35 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
         self.send_header("Cache-Control", "no-store" if ctype.startswith(("application/json", "text/html")) else "max-age=3600")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.send_header("Referrer-Policy", "no-referrer")   # the secret stays out of other sites' logs
         for k, v in (extra or {}).items():
             self.send_header(k, v)
         self.end_headers()
         self.wfile.write(body)
 
+    def _refused(self, changes_state: bool) -> bool:
+        """Answer a request ``access`` refuses (403 and the reason); True when refused."""
+        refusal = self.access.refusal(host=self.headers.get("Host"), origin=self.headers.get("Origin"),
+                                      target=self.path, cookie=self.headers.get("Cookie"),
+                                      port=self.server.server_address[1], changes_state=changes_state)
+        if refusal is None:
+            return False
+        self.close_connection = True
+        self._send(refusal.status, (refusal.reason + "\n").encode(), "text/plain; charset=utf-8",
+                   {"Connection": "close"})
+        return True
+
     def do_GET(self) -> None:  # noqa: N802
+        if self._refused(changes_state=False):
+            return
         path = self.path.split("?", 1)[0]
         w = self.window
         if path in ("/", "/index.html"):
+            if token_in(self.path) is not None:  # the printed address: keep the secret as a cookie, drop it from the bar
+                self._send(303, b"", "text/plain", {"Location": "/", "Set-Cookie": self.access.set_cookie(
+                    self.server.server_address[1])})
+                return
             self._send(200, (STATIC / "window.html").read_bytes(), "text/html; charset=utf-8")
         elif path == "/window.js":
             self._send(200, (STATIC / "window.js").read_bytes(), "text/javascript; charset=utf-8")
@@ -308,23 +362,47 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(404, b"not found", "text/plain")
 
     def do_POST(self) -> None:  # noqa: N802
-        if self.path not in ("/focus", "/highlight"):
+        if self._refused(changes_state=True):
+            return
+        path = self.path.split("?", 1)[0]
+        if path not in ("/focus", "/highlight"):
             self._send(404, b"not found", "text/plain")
             return
         try:
-            request = json.loads(self.rfile.read(int(self.headers.get("Content-Length") or 0)) or b"{}")
-            if self.path == "/highlight":
+            request = request_json(self._body())
+            if path == "/highlight":
                 answer = self.window.highlight(str(request["store_id"]), int(request["generation"]),
                                                int(request["sentence"]))
             else:
                 chosen = self.window.focus(request)
                 answer = chosen.to_dict() if chosen else None
-        except (ValueError, TypeError, KeyError) as exc:
+        except (ValueError, TypeError, KeyError, OverflowError) as exc:
             self._send(400, json.dumps({"error": str(exc)}).encode(), "application/json")
             return
         self._send(200, json.dumps(answer).encode(), "application/json")
 
+    def _body(self) -> bytes:
+        """The request's body: a JSON ``Content-Type``, a ``Content-Length`` from 0 to MAX_BODY."""
+        if self.headers.get("Content-Type", "").split(";")[0].strip().lower() != "application/json":
+            self.close_connection = True
+            raise BadRequest("expected Content-Type: application/json")
+        length = self.headers.get("Content-Length", "")
+        if not length.isdigit() or int(length) > MAX_BODY:
+            self.close_connection = True   # what follows on the connection cannot be found
+            raise BadRequest(f"expected a Content-Length from 0 to {MAX_BODY}, got {length!r}")
+        return self.rfile.read(int(length))
+
     def _events(self) -> None:
+        if not self.server.streams.acquire(blocking=False):  # type: ignore[attr-defined]
+            self.close_connection = True
+            self._send(503, b"too many open pages\n", "text/plain", {"Connection": "close"})
+            return
+        try:
+            self._stream_events()
+        finally:
+            self.server.streams.release()  # type: ignore[attr-defined]
+
+    def _stream_events(self) -> None:
         self.send_response(200)
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Cache-Control", "no-store")
@@ -342,22 +420,53 @@ class _Handler(BaseHTTPRequestHandler):
                 else:
                     self.wfile.write(f"event: {event}\ndata: {json.dumps(data)}\n\n".encode())
                 self.wfile.flush()
-        except (BrokenPipeError, ConnectionResetError):
+        except OSError:   # the page went away (broken pipe, reset, a send timed out)
             pass
         finally:
             self.window.unsubscribe(q)
             self.close_connection = True
 
 
-class WindowServer:
-    """``Window`` over HTTP on loopback, in a daemon thread."""
+class _BoundedServer(ThreadingHTTPServer):
+    """A thread per connection, at most MAX_CONNECTIONS at once: one more is told 503 and closed."""
 
-    def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0):
-        handler = type("Handler", (_Handler,), {"window": window})
+    daemon_threads = True
+
+    def __init__(self, address, handler):
+        super().__init__(address, handler)
+        self.closing = False
+        self.slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        self.streams = threading.BoundedSemaphore(MAX_EVENT_STREAMS)
+
+    def process_request(self, request, client_address):
+        if not self.slots.acquire(blocking=False):
+            try:
+                request.sendall(b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n")
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self.slots.release()
+            raise
+
+    def process_request_thread(self, request, client_address):
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.slots.release()
+
+
+class WindowServer:
+    """``Window`` over HTTP on loopback, in a daemon thread; only ``access``'s holder is answered."""
+
+    def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0, access: Access | None = None):
+        self.access = access or Access.new(host)
+        handler = type("Handler", (_Handler,), {"window": window, "access": self.access})
         self.window = window
-        self.httpd = ThreadingHTTPServer((host, port), handler)
-        self.httpd.daemon_threads = True
-        self.httpd.closing = False  # type: ignore[attr-defined]
+        self.httpd = _BoundedServer((host, port), handler)
         self.host = host
         self._thread = threading.Thread(target=self.httpd.serve_forever, name="collabviz-window", daemon=True)
 
@@ -367,14 +476,15 @@ class WindowServer:
 
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}/"
+        """The address to open: it carries the secret."""
+        return self.access.page_url(self.host, self.port)
 
     def start(self) -> "WindowServer":
         self._thread.start()
         return self
 
     def stop(self) -> None:
-        self.httpd.closing = True  # type: ignore[attr-defined]
+        self.httpd.closing = True
         self.httpd.shutdown()
         self.httpd.server_close()
         self._thread.join(timeout=5)
@@ -403,16 +513,18 @@ class Running:
 
 
 def serve_window(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, with_viewer: bool = True,
-                 detector_args=None) -> Running:
-    """Viewer, session, viser panel (on a free port) and this page (on ``port``)."""
+                 detector_args=None, access: Access | None = None) -> Running:
+    """Viewer, session, viser panel (on a free port) and this page (on ``port``), all
+    answering only ``access``'s secret (a new one when not given: ``Running.url`` has it)."""
     from .tune import serve
     from .viewer import free_port
+    access = access or Access.new(host)
     server, panel, session, viewer = serve(clip, host=host, port=free_port(host), open_browser=False,
-                                           with_viewer=with_viewer, detector_args=detector_args)
+                                           with_viewer=with_viewer, detector_args=detector_args, access=access)
     try:
-        window = Window(f"http://{host}:{server.get_port()}/", viewer.grpc_url if viewer else None,
+        window = Window(access.panel_url(host, server.get_port()), viewer.grpc_url if viewer else None,
                         f"http://{host}:{viewer.web_port}" if viewer else None)
-        page = WindowServer(window, host, port).start()
+        page = WindowServer(window, host, port, access).start()
     except BaseException:
         session.close()
         server.stop()

@@ -26,6 +26,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import markup
 from .geometry import box_distance
 from .pairing import NONE, run_lengths
 from .result import Result
@@ -388,7 +389,7 @@ class _Context:
         made = [" ".join(s.tokens) for s in self.r.sentences
                 if {h.token for h in s.hands} & set(want.hands)]
         return Miss(tokens, "sentences", "every stage passed; sentence construction reported these hands as "
-                    + ("; ".join(f"`{m}`" for m in made) if made else "nothing")
+                    + ("; ".join(f"“{m}”" for m in made) if made else "nothing")
                     + " (one sentence per interaction, most specific form)")
 
     def _candidates(self, label: str) -> list[int]:
@@ -553,7 +554,7 @@ def _cause(s, evidence: Sequence[Evidence]) -> str:
         d = f"distance ≤ {e.distance_max:.3f} (threshold {e.threshold:g})"
         parts.append(f"{e.object} ({'tool link' if e.stage == 'tool_object' else 'held by ' + e.hand}, "
                      f"frames {e.frames[0]}–{e.frames[1]}, {d})")
-    text = f"`{' '.join(s.tokens)}` is not in the truth. It rests on " + " and ".join(parts) + "."
+    text = f"“{' '.join(s.tokens)}” is not in the truth. It rests on " + " and ".join(parts) + "."
     for e in still:
         text += (f" {e.object} never moved while linked to {e.hand}: the boxes overlap in the image, "
                  "nothing shows the hand moving it.")
@@ -563,19 +564,21 @@ def _cause(s, evidence: Sequence[Evidence]) -> str:
 # --- text ---------------------------------------------------------------------
 
 def markdown(expl: SentenceExplanation) -> str:
-    """The explanation of one sentence as markdown (viewer text document, panel)."""
-    lines = [f"### [{expl.index}] `{expl.text}`", "", f"frames {expl.start}–{expl.end}", ""]
+    """The explanation of one sentence as markdown (viewer text document, panel). Labels
+    come from data files: every text goes through ``markup`` (viser renders HTML)."""
+    lines = [f"### [{expl.index}] {markup.code(expl.text)}", "", f"frames {expl.start}–{expl.end}", ""]
     if expl.cause:
-        lines += [f"**why it is wrong:** {expl.cause}", ""]
+        lines += [f"**why it is wrong:** {markup.text(expl.cause)}", ""]
     lines += ["| stage | | evidence |", "|---|---|---|"]
     for e in expl.evidence:
         mark = "✓" if e.passed else "✗"
-        lines.append(f"| {e.stage} | {mark} | {e.detail.replace('|', '/')} |")
+        lines.append(f"| {markup.text(e.stage)} | {mark} | {markup.text(e.detail)} |")
     return "\n".join(lines)
 
 
 def miss_markdown(m: Miss) -> str:
-    return f"**missing** `{m.text}` — rejected at **{m.stage}**: {m.detail}"
+    return (f"**missing** {markup.code(m.text)} — rejected at **{markup.text(m.stage)}**: "
+            f"{markup.text(m.detail)}")
 
 
 def text(expl: Explanation, only: int | None = None) -> str:
@@ -586,7 +589,7 @@ def text(expl: Explanation, only: int | None = None) -> str:
             continue
         out.append(f"[{s.index}] {s.text}   (frames {s.start}-{s.end})" + ("   NOT IN THE TRUTH" if s.wrong else ""))
         if s.cause:
-            out.append(f"    why: {s.cause.replace('`', '')}")
+            out.append(f"    why: {s.cause}")
         for e in s.evidence:
             out.append(f"    {'ok ' if e.passed else 'NO '} {e.stage:<11} {e.detail}")
         out.append("")

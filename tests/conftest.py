@@ -72,19 +72,39 @@ def panel_in_browser(clip: Path, height: int):
     """``collabviz tune``'s panel (no viewer) on a free loopback port, open in
     headless chromium: yields (page, panel, session); stops them all after."""
     playwright = playwright_or_skip()
+    from collabviz.access import Access
     from collabviz.tune import serve
     from collabviz.viewer import free_port
-    port = free_port()
-    server, panel, session, _ = serve(clip, port=port, open_browser=False, with_viewer=False)
+    port, access = free_port(), Access.new()
+    server, panel, session, _ = serve(clip, port=port, open_browser=False, with_viewer=False, access=access)
     try:
         session.wait_idle(30)
         with playwright.sync_playwright() as p:
             browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1300, "height": height})
-            page.goto(f"http://127.0.0.1:{port}")
+            page.goto(access.panel_url("127.0.0.1", port))
             yield page, panel, session
             browser.close()
     finally:
         session.close()  # closes the bands' process too
         server.stop()
 
+
+
+def page_request(running, path: str, body: dict | None = None, timeout: float = 30):
+    """``path`` of a running window (``window.Running``) as its own page asks for it: with
+    the run's secret, and for a POST the page's own Origin. Returns the response's bytes."""
+    import http.cookiejar
+    import json
+    import urllib.request
+    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(http.cookiejar.CookieJar()))
+    base = f"http://127.0.0.1:{running.page.port}"
+    sep = "&" if "?" in path else "?"
+    url = f"{base}/{path}{sep}token={running.page.access.token}"
+    if body is None:
+        req = urllib.request.Request(url)
+    else:
+        req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
+                                     headers={"Content-Type": "application/json", "Origin": base})
+    with opener.open(req, timeout=timeout) as r:
+        return r.read()

@@ -9,7 +9,7 @@ import pytest
 from collabviz.viewer import free_port
 from collabviz.window import serve_window
 
-from conftest import ROOT, launch_chromium, playwright_or_skip
+from conftest import ROOT, launch_chromium, page_request, playwright_or_skip
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
@@ -51,38 +51,33 @@ def page(running, browser):
     page.close()
 
 
-def post(url, body):
-    req = urllib.request.Request(url + "focus", data=json.dumps(body).encode(), method="POST",
-                                 headers={"Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=5) as r:
-        return json.loads(r.read())
+def post(running, body):
+    return json.loads(page_request(running, "focus", body))
 
 
 def test_page_and_viewer_files_are_served_on_loopback(running):
     assert running.url.startswith("http://127.0.0.1:")
-    with urllib.request.urlopen(running.url + "config.json", timeout=5) as r:
-        cfg = json.loads(r.read())
+    cfg = json.loads(page_request(running, "config.json"))
     assert cfg["panel_url"].startswith("http://127.0.0.1:") and cfg["grpc_url"].startswith("rerun+http://127.0.0.1:")
-    with urllib.request.urlopen(running.url + "rerun/re_viewer_bg.wasm", timeout=30) as r:
-        assert r.read(4) == b"\0asm"
-    html = urllib.request.urlopen(running.url, timeout=5).read().decode()
+    assert page_request(running, "rerun/re_viewer_bg.wasm")[:4] == b"\0asm"
+    html = page_request(running, "index.html").decode()
     assert "http" not in html.replace("http-equiv", "")  # nothing loaded from anywhere else
 
 
 def test_focus_requests_step_through_sentences_and_link_changes(running):
     w = running.page.window
-    first = post(running.url, {"sentence": 2})
+    first = post(running, {"sentence": 2})
     assert first["sentence"] == 2 and first["frame"] == 7 and "bowl_6 never moved" in first["html"]
-    assert post(running.url, {"step": "next-sentence"})["sentence"] == 1
-    assert post(running.url, {"step": "previous-sentence"})["sentence"] == 2
+    assert post(running, {"step": "next-sentence"})["sentence"] == 1
+    assert post(running, {"step": "previous-sentence"})["sentence"] == 2
     changes = w.explanation.change_frames.tolist()
-    nxt = post(running.url, {"step": "next-change", "frame": 7})
+    nxt = post(running, {"step": "next-change", "frame": 7})
     assert nxt["frame"] == min(f for f in changes if f > 7)
-    prev = post(running.url, {"step": "previous-change", "frame": 7})
+    prev = post(running, {"step": "previous-change", "frame": 7})
     assert prev["frame"] == max(f for f in changes if f < 7)
     assert "never moved" in running.panel.explanation.content or prev["sentence"] != 2  # the viser panel follows
     with pytest.raises(urllib.error.HTTPError):
-        post(running.url, {"sentence": 99})
+        post(running, {"sentence": 99})
 
 
 @pytest.mark.parametrize("size", [(1280, 800), (1920, 1080)])
@@ -164,7 +159,7 @@ def test_the_results_stay_usable_with_500_sentences():
     many = dataclasses.replace(result, sentences=result.sentences * 250)
     outcome = Outcome(1, CLIP_L.name, result.params, many, verdict(clip, result), 0.01)
     assert len(results_markdown(outcome, None).splitlines()) < 30
-    window = Window("http://127.0.0.1:9/")
+    window = Window("http://127.0.0.1:9/?websocket=ws%3A%2F%2F127.0.0.1%3A9%2F")
     window.show(outcome)
     deadline = time.monotonic() + 30
     while window.explanation is None and time.monotonic() < deadline:
