@@ -119,12 +119,13 @@ class Window:
             return None
         n_sent = len(expl.sentences)
         frame_now = request.get("frame", current.frame if current else None)
+        frame_now = None if frame_now is None else whole(frame_now, "frame")
         sentence = missing = frame = None
         step = request.get("step")
         if "sentence" in request:
-            sentence = int(request["sentence"])
+            sentence = whole(request["sentence"], "sentence")
         elif "missing" in request:
-            missing = int(request["missing"])
+            missing = whole(request["missing"], "missing")
         elif step in ("next-sentence", "previous-sentence"):
             if not n_sent:
                 return None
@@ -286,6 +287,13 @@ def _no_constants(name: str):
     raise BadRequest(f"{name} is not a number JSON allows")
 
 
+def whole(value: Any, name: str) -> int:
+    """A request's index or frame: a JSON integer (not true, 1.5 or "1")."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise BadRequest(f"{name}: expected a whole number, got {value!r}"[:200])
+    return value
+
+
 def request_json(raw: bytes) -> dict[str, Any]:
     """A request body: a JSON object, strict (no NaN/Infinity); anything else is a BadRequest."""
     try:
@@ -371,8 +379,8 @@ class _Handler(BaseHTTPRequestHandler):
         try:
             request = request_json(self._body())
             if path == "/highlight":
-                answer = self.window.highlight(str(request["store_id"]), int(request["generation"]),
-                                               int(request["sentence"]))
+                answer = self.window.highlight(str(request["store_id"]), whole(request["generation"], "generation"),
+                                               whole(request["sentence"], "sentence"))
             else:
                 chosen = self.window.focus(request)
                 answer = chosen.to_dict() if chosen else None
@@ -431,11 +439,12 @@ class _BoundedServer(ThreadingHTTPServer):
     """A thread per connection, at most MAX_CONNECTIONS at once: one more is told 503 and closed."""
 
     daemon_threads = True
+    request_queue_size = 128   # a burst is accepted (and answered 503 past the bound), not left to time out
 
-    def __init__(self, address, handler):
+    def __init__(self, address, handler, max_connections: int = MAX_CONNECTIONS):
         super().__init__(address, handler)
         self.closing = False
-        self.slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        self.slots = threading.BoundedSemaphore(max_connections)
         self.streams = threading.BoundedSemaphore(MAX_EVENT_STREAMS)
 
     def process_request(self, request, client_address):
@@ -462,11 +471,12 @@ class _BoundedServer(ThreadingHTTPServer):
 class WindowServer:
     """``Window`` over HTTP on loopback, in a daemon thread; only ``access``'s holder is answered."""
 
-    def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0, access: Access | None = None):
+    def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0, access: Access | None = None,
+                 max_connections: int = MAX_CONNECTIONS, timeout: float = REQUEST_TIMEOUT):
         self.access = access or Access.new(host)
-        handler = type("Handler", (_Handler,), {"window": window, "access": self.access})
+        handler = type("Handler", (_Handler,), {"window": window, "access": self.access, "timeout": timeout})
         self.window = window
-        self.httpd = _BoundedServer((host, port), handler)
+        self.httpd = _BoundedServer((host, port), handler, max_connections)
         self.host = host
         self._thread = threading.Thread(target=self.httpd.serve_forever, name="collabviz-window", daemon=True)
 
