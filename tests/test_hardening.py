@@ -18,7 +18,6 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from urllib.parse import unquote
 
 import pytest
 
@@ -521,7 +520,7 @@ def test_the_warning_for_a_remote_host_is_loud(capsys, monkeypatch):
     from collabviz import tune
     monkeypatch.setattr(tune, "port_free", lambda host, port: True)  # no socket is opened on 0.0.0.0
     assert tune.checked_address("0.0.0.0", "8080", allow_remote=True) == ("0.0.0.0", 8080)
-    line = one_line(capsys.readouterr().err.strip().splitlines(), "WITHOUT AUTHENTICATION", "0.0.0.0")
+    line = one_line(capsys.readouterr().err.strip().splitlines(), "SERVING ON 0.0.0.0", "secret", "viewer")
     assert line.startswith("collabviz: warning:")
 
 
@@ -555,12 +554,13 @@ def test_sigkill_of_tune_takes_the_viewer_with_it():
     try:
         deadline = time.monotonic() + 90
         line = ""
-        while not line.startswith("Rerun viewer:") and time.monotonic() < deadline:
+        while not line.startswith("collabviz: open") and time.monotonic() < deadline:
             line = p.stdout.readline()
             assert line or p.poll() is None, "tune exited early"
-        web = int(re.search(r"127\.0\.0\.1:(\d+)/\?", line).group(1))
-        grpc = int(re.search(r"127\.0\.0\.1:(\d+)/proxy", unquote(line)).group(1))
+        assert re.fullmatch(rf"collabviz: open http://127\.0\.0\.1:{port}/\?token=[\w-]{{32}}\n", line), line
         viewer = children(p.pid)
+        argv = Path(f"/proc/{viewer[0]}/cmdline").read_bytes().split(b"\0")
+        grpc, web = (int(argv[argv.index(flag) + 1]) for flag in (b"--port", b"--web-viewer-port"))
         assert viewer and all(alive(v) for v in viewer) and listening(web) and listening(grpc)
     except BaseException:
         p.kill()
@@ -572,3 +572,118 @@ def test_sigkill_of_tune_takes_the_viewer_with_it():
         time.sleep(0.1)
     assert not any(alive(v) for v in viewer), "the rerun viewer outlived collabviz tune"
     assert not listening(web) and not listening(grpc) and not listening(port)
+
+
+# --- import: everything stays in --out, whole, loadable (issue 24) ---------------------------
+
+def se_label(category, annotation, x1=10, y1=10, x2=50, y2=50):
+    return {"box2d": {"x1": x1, "y1": y1, "x2": x2, "y2": y2}, "category": category, "gt_annotation": annotation}
+
+
+def se_frames(video, n=3, **box):
+    return [{"name": f"{video}/{i:04d}.jpg", "labels": [se_label("hand", "object hand"),
+                                                         se_label("cup", "object 0", 60, 10, 90, 40)]}
+            for i in range(1, n + 1)]
+
+
+def se_inputs(tmp_path, videos: dict, phases: dict | None = None, csv_text: str | None = None):
+    annots, csv = tmp_path / "annots.json", tmp_path / "phases.csv"
+    annots.write_text(json.dumps(videos))
+    rows = [f"{v},1,{(phases or {}).get(v, '1-1,2-2,3-3')}" for v in videos]
+    csv.write_text(csv_text if csv_text is not None else "video_id,action_id,approach,action,leave\n" + "\n".join(rows) + "\n")
+    return annots, csv
+
+
+def import_se(annots, csv, out):
+    return cli("import", "something-else", annots, csv, "--out", out)
+
+
+def tree(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("video", ["../../escaped", "/tmp/collabviz-abs-escape", ".", "..", "a/b",
+                                   "x\ty", "-rf", "a" * 300, "ünïcode <b>", "CON", "~"])
+def test_an_import_never_writes_outside_out(tmp_path, video):
+    work = tmp_path / "work"
+    work.mkdir()
+    annots, csv = se_inputs(work, {video: se_frames(video)})
+    out = work / "deep" / "out"
+    r = import_se(annots, csv, out)
+    assert r.returncode == 0, r.stderr
+    outside = [p for p in tree(tmp_path) if not p.startswith("work/deep/out/") and p not in
+               ("work", "work/annots.json", "work/phases.csv", "work/deep", "work/deep/out")]
+    assert outside == [] and not Path("/tmp/collabviz-abs-escape").exists()
+    (folder,) = [p for p in out.iterdir()]
+    assert folder.parent == out and folder.name not in (".", "..") and len(folder.name) <= 96
+    det = json.loads((folder / "detections.json").read_text())
+    assert det["clip"]["name"] == video                     # the id itself is kept, in the file
+
+
+def test_ids_that_name_one_path_get_two_folders(tmp_path):
+    annots, csv = se_inputs(tmp_path, {"a": se_frames("a"), "./a": se_frames("./a")})
+    out = tmp_path / "out"
+    assert import_se(annots, csv, out).returncode == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert len(names) == 2 and "a" in names
+    assert {json.loads((out / n / "detections.json").read_text())["clip"]["name"] for n in names} == {"a", "./a"}
+
+
+def test_an_import_replaces_its_own_folder_whole_and_refuses_a_strangers(tmp_path):
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v")})
+    out = tmp_path / "out"
+    assert import_se(annots, csv, out).returncode == 0
+    (out / "v" / "truth.json").write_text("{}")          # something from before, beside the boxes
+    assert import_se(annots, csv, out).returncode == 0
+    assert sorted(p.name for p in (out / "v").iterdir()) == [".collabviz-import", "contact.json", "detections.json"]
+    (out / "w").mkdir()
+    (out / "w" / "mine.txt").write_text("a user's file")
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v"), "w": se_frames("w")})
+    before = snapshot(out / "v" / "detections.json")
+    r = import_se(annots, csv, out)
+    one_line(r.stderr.splitlines(), "w/ exists and was not written by collabviz import")
+    assert r.returncode == 2 and (out / "w" / "mine.txt").read_text() == "a user's file"
+    assert snapshot(out / "v" / "detections.json") == before and leftovers(out) == []
+
+
+def test_a_huge_phase_span_costs_nothing(tmp_path):
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v")}, {"v": "-,3-999999999,-"})
+    out = tmp_path / "out"
+    r = import_se(annots, csv, out)
+    assert r.returncode == 0, r.stderr
+    assert sum(p.stat().st_size for p in out.rglob("*")) < 10_000
+    assert json.loads((out / "v" / "detections.json").read_text())["clip"]["num_frames"] == 3
+
+
+@pytest.mark.parametrize("frames, needle", [
+    ([{"name": "v/0000.jpg", "labels": []}], "frame numbers run from 1"),
+    ([{"name": "v/99999999999.jpg", "labels": []}], "frames 1 to"),
+    ([{"name": "v/0001.jpg", "labels": [se_label("cup", "object 0", 0, 0, 1e300, 5)]}], "box2d"),
+    ([{"name": "v/0001.jpg", "labels": [se_label("cup\nx", "object 0")]}], "category"),
+    ([{"name": "v/0001.jpg", "labels": [se_label("cup\x00", "object 0")]}], "category"),
+    ("not a list", "expected a list of frames"),
+])
+def test_hostile_annotations_are_one_line_and_write_nothing(tmp_path, frames, needle):
+    annots, csv = se_inputs(tmp_path, {"v": frames})
+    out = tmp_path / "out"
+    r = import_se(annots, csv, out)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "internal error" not in r.stderr
+    one_line(r.stderr.splitlines(), str(annots), needle)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("which, data, needle", [
+    ("annots", '{"v": [{"name": "v/0001.jpg", "labels": [], "x": "caf\xe9"}]}'.encode("latin-1"), "not UTF-8"),
+    ("annots", b"[" * 200_000 + b"]" * 200_000, "nested too deeply"),
+    ("annots", b"\x89PNG\r\n\x1a\n\x00\x00", "not UTF-8"),
+    ("csv", b"\x00\x01\x02video_id\x00", "CSV"),
+    ("csv", b"video_id,approach,action,leave\n\xff\xfe", "not UTF-8"),
+    ("csv", b"video_id,approach,action,leave\nv,-,1-2,-\nv,-,1-2,-\n", "listed twice"),
+], ids=["latin-1", "deep", "binary", "nul-csv", "binary-csv", "twice"])
+def test_unreadable_import_files_are_one_line(tmp_path, which, data, needle):
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v")})
+    (annots if which == "annots" else csv).write_bytes(data)
+    r = import_se(annots, csv, tmp_path / "out")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    one_line(r.stderr.splitlines(), needle)
+    assert not (tmp_path / "out").exists()

@@ -62,7 +62,7 @@ def test_a_reused_object_id_keeps_both_boxes_as_distinct_tracks(tmp_path):
     assert det.tracks == (0, 100)
     assert det.object_box[1, 0].tolist() == [100, 10, 140, 50] and det.object_box[1, 1].tolist() == [20, 60, 60, 90]
     assert det.object_box[2, 1].tolist() == [22, 60, 62, 90]
-    assert det.num_frames == 6 and not det.hand_present[3]            # frame 4 missing: a gap
+    assert det.num_frames == 5 and not det.hand_present[3]            # frame 4 missing: a gap; no frames past the last annotated
     truth = load_contact(tmp_path / "out" / "v" / "contact.json")["RH_P1"]
     assert truth.annotated == ((0, 2), (4, 4)) and [(s.start, s.end) for s in truth.contact] == [(2, 3)]
 

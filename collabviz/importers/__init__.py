@@ -24,5 +24,8 @@ def cmd_something_else(args) -> int:
         videos = import_something_else(Path(args.annots), Path(args.phases), Path(args.out))
     except ImportError_ as exc:
         raise UserError(str(exc)) from None
+    renamed = {v: p.name for v, p in videos.items() if p.name != v}
     print(f"wrote {len(videos)} clip folders (detections.json, contact.json) to {args.out}")
+    for video, name in renamed.items():
+        print(f"  video {video!r} → {name}/ (its id is not a plain folder name)")
     return 0

@@ -33,9 +33,14 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.atomic import write_text_atomic
+from pipeline.detections import MAX_SIDE, load_detections
+
+from ..contact_eval import load_contact
+from .output import write_clips
 
 FPS = 12.0
+#: the largest frame number a name may carry (the v1 loader's limits hold the rest)
+MAX_FRAME = 1_000_000
 SIDES = ("right", "left")
 #: track ids of the k-th box sharing an object id in one frame: id + k * DUPLICATE_STRIDE
 DUPLICATE_STRIDE = 100
@@ -51,16 +56,9 @@ class Phases:
     action: tuple[int, int] | None
     leave: tuple[int, int] | None
 
-    def frames(self) -> set[int]:
-        out: set[int] = set()
-        for span in (self.approach, self.action, self.leave):
-            if span:
-                out.update(range(span[0], span[1] + 1))
-        return out
-
-    @property
-    def last(self) -> int:
-        return max((s[1] for s in (self.approach, self.action, self.leave) if s), default=-1)
+    def contains(self, frame: int) -> bool:
+        """Whether ``frame`` lies in a phase (spans are never expanded: a CSV may say 3-999999999)."""
+        return any(span and span[0] <= frame <= span[1] for span in (self.approach, self.action, self.leave))
 
 
 def _span(text: str, where: str) -> tuple[int, int] | None:
@@ -73,28 +71,46 @@ def _span(text: str, where: str) -> tuple[int, int] | None:
     return int(m[1]) - 1, int(m[2]) - 1  # 0-based frame indices, inclusive
 
 
-def read_phases(path: Path) -> dict[str, Phases]:
+def _read_text(path: Path, what: str) -> str:
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise ImportError_(f"{path}: cannot read: {exc.strerror or exc}") from None
-    rows = list(csv.DictReader(text.splitlines()))
+    except UnicodeDecodeError as exc:
+        raise ImportError_(f"{path}: not UTF-8 text (byte {exc.start}): expected {what}") from None
+
+
+def read_phases(path: Path) -> dict[str, Phases]:
+    text = _read_text(path, "a CSV file")
+    try:
+        rows = list(csv.DictReader(text.splitlines()))
+    except csv.Error as exc:
+        raise ImportError_(f"{path}: not a CSV file: {exc}") from None
     need = {"video_id", "approach", "action", "leave"}
     if not rows or not need <= set(rows[0]):
         raise ImportError_(f"{path}: expected a CSV with columns {', '.join(sorted(need))}")
     out = {}
     for i, row in enumerate(rows, start=2):
         vid = (row["video_id"] or "").strip()
+        if vid in out:
+            raise ImportError_(f"{path}: line {i}: video_id: {vid!r} is listed twice")
         out[vid] = Phases(*(_span(row[k] or "", f"{path}: line {i}: {k}")
                             for k in ("approach", "action", "leave")))
     return out
 
 
 def _frame_index(name: str, where: str) -> tuple[str, int]:
-    m = re.fullmatch(r"(.+)/(\d+)\.jpg", str(name))
+    m = re.fullmatch(r"(.+)/(\d{1,9})\.jpg", str(name))
     if not m:
-        raise ImportError_(f"{where}: name: expected 'VIDEO/NNNN.jpg', got {name!r}")
+        raise ImportError_(f"{where}: name: expected 'VIDEO/NNNN.jpg' (frames 1 to {MAX_FRAME}), got {_show(name)}")
+    if not 1 <= int(m[2]) <= MAX_FRAME:
+        raise ImportError_(f"{where}: name: frame numbers run from 1 to {MAX_FRAME}, got {_show(name)}")
     return m[1], int(m[2]) - 1
+
+
+def _show(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _box(label, where: str) -> list[float]:
@@ -103,8 +119,8 @@ def _box(label, where: str) -> list[float]:
         x1, x2, y1, y2 = (float(b[k]) for k in ("x1", "x2", "y1", "y2"))
     except (KeyError, TypeError, ValueError):
         raise ImportError_(f"{where}: box2d: expected numbers x1, x2, y1, y2") from None
-    if not all(math.isfinite(v) for v in (x1, x2, y1, y2)):
-        raise ImportError_(f"{where}: box2d: not finite")
+    if not all(math.isfinite(v) and abs(v) <= MAX_SIDE for v in (x1, x2, y1, y2)):
+        raise ImportError_(f"{where}: box2d: coordinates must be finite and within ±{MAX_SIDE} px")
     return [min(x1, x2), min(y1, y2), max(x1, x2), max(y1, y2)]
 
 
@@ -129,6 +145,8 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
             box = _box(label, lwhere)
             extent = [max(extent[0], box[2]), max(extent[1], box[3])]
             category = str(label.get("category", "")).strip()
+            if not category.isprintable():
+                raise ImportError_(f"{lwhere}: category: expected a printable class name, got {_show(category)}")
             if category == "hand":
                 if len(hands) == len(SIDES):
                     raise ImportError_(f"{lwhere}: more than {len(SIDES)} hands in one frame")
@@ -145,7 +163,7 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
     last: dict[int, list[float]] = {}  # each track's latest box, to keep duplicates' identities
     for index in sorted(per_frame):
         per_frame[index]["objects"] = _tracks(per_frame[index]["objects"], last)
-    num_frames = max([phases.last + 1, *(i + 1 for i in per_frame)])
+    num_frames = max(per_frame) + 1 if per_frame else 1   # bounded by the annotations present
     out_frames = []
     for index in sorted(per_frame):
         entry = per_frame[index]
@@ -192,10 +210,10 @@ def _centre_gap(a: list[float], b: list[float]) -> float:
 def contact_truth(video: str, per_frame: dict[int, dict], phases: Phases) -> dict:
     """The action phase is contact; approach and leave are not. Only phase frames in
     which the hand was drawn are annotated (elsewhere nothing is known)."""
-    phase_frames = phases.frames()
     hands = {}
+    last = max(per_frame, default=0)
     for s, side in enumerate(SIDES):
-        seen = sorted(i for i, e in per_frame.items() if len(e["hands"]) > s and i in phase_frames)
+        seen = sorted(i for i, e in per_frame.items() if len(e["hands"]) > s and phases.contains(i))
         if not seen:
             continue
         token = f"{side[0].upper()}H_P1"
@@ -204,7 +222,7 @@ def contact_truth(video: str, per_frame: dict[int, dict], phases: Phases) -> dic
             start, end = phases.action
             inside = [i for i in seen if start <= i <= end]
             if inside:
-                contact.append({"start": start, "end": end})
+                contact.append({"start": start, "end": min(end, last)})
         hands[token] = {"annotated": to_spans(seen), "contact": contact}
     return {"format": "collabviz.contact", "version": 1, "clip": video, "hands": hands,
             "phases": {k: (None if v is None else list(v))
@@ -222,22 +240,30 @@ def to_spans(frames: list[int]) -> list[list[int]]:
     return spans
 
 
-def import_something_else(annots: Path, phases_csv: Path, out: Path) -> list[str]:
-    """Write ``out/VIDEO/{detections,contact}.json`` for every video in both files."""
+def import_something_else(annots: Path, phases_csv: Path, out: Path) -> dict[str, Path]:
+    """Write ``out/FOLDER/{detections,contact}.json`` for every video in both files (FOLDER:
+    the video id, or ``output.folder_name`` of it); returns video id → folder. All or nothing."""
     phases = read_phases(phases_csv)
+    text = _read_text(annots, "the Something-Else annotations JSON")
     try:
-        doc = json.loads(Path(annots).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ImportError_(f"{annots}: cannot read: {exc.strerror or exc}") from None
+        doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ImportError_(f"{annots}: not JSON: {exc.msg} at line {exc.lineno}") from None
+    except RecursionError:
+        raise ImportError_(f"{annots}: not JSON this importer reads: nested too deeply") from None
     if not isinstance(doc, dict):
         raise ImportError_(f"{annots}: expected an object mapping video ids to frame lists")
     videos = [v for v in doc if v in phases]
     if not videos:
         raise ImportError_(f"{annots}: no video also listed in {phases_csv}")
-    converted = {v: convert_video(v, doc[v], phases[v], str(annots)) for v in videos}  # all or nothing
-    for video, (det, contact) in converted.items():
-        write_text_atomic(out / video / "detections.json", json.dumps(det) + "\n")
-        write_text_atomic(out / video / "contact.json", json.dumps(contact, indent=1) + "\n")
-    return videos
+    clips = {}
+    for v in videos:  # all converted before anything is written
+        if not isinstance(doc[v], list):
+            raise ImportError_(f"{annots}: video {v}: expected a list of frames")
+        det, contact = convert_video(v, doc[v], phases[v], str(annots))
+        clips[v] = {"detections.json": json.dumps(det) + "\n", "contact.json": json.dumps(contact, indent=1) + "\n"}
+    return write_clips(out, clips, CHECKS, "import something-else")
+
+
+#: every file the importer writes, checked by the reader that will read it
+CHECKS = {"detections.json": load_detections, "contact.json": load_contact}
