@@ -12,6 +12,8 @@ and an error raised, never a panel without the check.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import threading
 from typing import Callable
 
@@ -52,8 +54,8 @@ def guarded_server(host: str, port: int, gate: Callable[[str, dict[str, str], bo
         installed.set()
         return original(handler, *args, process_request=checked, **kwargs)
 
-    with _starting:
-        ws_server.serve = serve
+    with _starting, contextlib.redirect_stdout(io.StringIO()):  # viser prints its own address box always:
+        ws_server.serve = serve                                  # the user opens collabviz's one address
         try:
             server = viser.ViserServer(host=host, port=port, verbose=False)
         finally:
