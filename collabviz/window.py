@@ -31,7 +31,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pipeline.explain import Explanation, explain, markdown, miss_markdown
+from pipeline.explain import Explanation, explain, link_changes, markdown, miss_markdown
 
 if TYPE_CHECKING:
     from .session import Outcome
@@ -137,13 +137,16 @@ class Window:
             if not later:
                 return current
             frame = later[0] if step == "next-change" else later[-1]
-            sentence = next((s.index for s in expl.sentences if s.start <= frame <= s.end), None)
+            # the cursor moves, the choice stays: the user chose that sentence, not this frame
+            sentence = current.sentence if current else None
+            missing = current.missing if current and sentence is None else None
         else:
             raise ValueError(f"unknown focus request {request!r}")
         if sentence is not None and not 1 <= sentence <= n_sent:
             raise ValueError(f"no sentence {sentence} (the run has {n_sent})")
         if missing is not None and not 1 <= missing <= len(expl.missing):
             raise ValueError(f"no missing sentence {missing}")
+        stepped = frame is not None   # a link-change step: the frame's changes lead the evidence
         if sentence is not None:
             s = expl.sentences[sentence - 1]
             frame = s.start if frame is None else frame
@@ -151,11 +154,14 @@ class Window:
             body = explanation_html(s, outcome.result.sentences[sentence - 1])
         elif missing is not None:
             m = expl.missing[missing - 1]
-            frame = m.frames[0] if m.frames else None
+            frame = (m.frames[0] if m.frames else None) if frame is None else frame
             md, body = miss_markdown(m), miss_html(m)
         else:
-            md = f"frame {frame}: a link was made or dropped (no sentence spans it)"
-            body = f"<p>{html.escape(md)}</p>"
+            md, body = "", ""
+        if stepped:
+            changes = link_changes(outcome.result, frame)
+            md = "\n".join([f"frame {frame}: " + "; ".join(changes), "", md]).strip()
+            body = change_html(frame, changes) + body
         tokens = expl.sentences[sentence - 1].tokens if sentence is not None else ()
         chosen = Focus(outcome.generation, sentence, missing, frame, body, md, tokens)
         with self._lock:
@@ -255,6 +261,11 @@ def _pretty_tree(tree) -> str:
         return tree.pformat(margin=60)
     except AttributeError:
         return ""
+
+
+def change_html(frame: int, changes: list[str]) -> str:
+    items = "".join(f"<li>{html.escape(c)}</li>" for c in changes)
+    return f"<div class='change'><b>frame {frame}</b>: a link was made or dropped<ul>{items}</ul></div>"
 
 
 def miss_html(m) -> str:

@@ -137,6 +137,27 @@ def link_change_frames(result: Result) -> np.ndarray:
     return np.flatnonzero(np.concatenate([first, changed]))
 
 
+def link_changes(result: Result, frame: int) -> list[str]:
+    """What changed at ``frame`` (one of ``link_change_frames``): each kept link made or
+    dropped there, as ``"LH_P1 took bowl_6"`` / ``"spoon_2 let go of pot_1"``."""
+    p, ctx = result.pairing, _Context(result)
+    out = []
+    for kept, verb_on, verb_off, first in ((p.kept_object, "took", "let go of", None),
+                                           (p.kept_target, "reached", "left", p.kept_object)):
+        for h, token in enumerate(ctx.hand_tokens):
+            now = int(kept[frame, h])
+            before = int(kept[frame - 1, h]) if frame > 0 else NONE
+            if now == before:
+                continue
+            def who(f: int) -> str:   # round 2's subject is the tool the hand held at that frame
+                return token if first is None else ctx.obj(int(first[f, h]))
+            if before != NONE:
+                out.append(f"{who(frame - 1)} {verb_off} {ctx.obj(before)}")
+            if now != NONE:
+                out.append(f"{who(frame)} {verb_on} {ctx.obj(now)}")
+    return out
+
+
 # --- the stages ----------------------------------------------------------------
 
 class _Context:
@@ -598,4 +619,4 @@ def text(expl: Explanation, only: int | None = None) -> str:
 
 
 __all__ = ["Evidence", "Explanation", "Miss", "STAGES", "SentenceExplanation", "explain",
-           "link_change_frames", "markdown", "miss_markdown", "text"]
+           "link_change_frames", "link_changes", "markdown", "miss_markdown", "text"]
