@@ -81,11 +81,11 @@ def cue_layers(result: Result) -> list[Layer]:
     return [layer(f"cues/{name}", digest(cues[name]), rec_mod.log_cue, result, name) for name in shown]
 
 
-def sentence_layers(result: Result, sentence_tabs: int) -> list[Layer]:
-    """The timeline rows of every sentence, and the first ``sentence_tabs``
-    sentences' trees, bars and summaries."""
+def sentence_layers(result: Result, sentence_tabs: int, wrong=()) -> list[Layer]:
+    """The timeline rows of every sentence (red where ``wrong``: not in the truth), and
+    the first ``sentence_tabs`` sentences' trees, bars and summaries."""
     out = [layer(f"lanes/{row.row}", row, rec_mod.log_lane_row, row)
-           for row in rec_mod.lane_rows(result.sentences)]
+           for row in rec_mod.lane_rows(result.sentences, wrong)]
     for n, s in enumerate(result.sentences[:sentence_tabs], 1):
         view = rec_mod.sentence_view(n, s, result.actions.actions)
         out.append(layer(f"sentence/{n}", view, rec_mod.log_sentence_details, view))

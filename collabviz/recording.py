@@ -50,7 +50,9 @@ from .truth import Verdict
 from .video import TIMELINE, frame_index, log_video
 
 APP_ID = "collabviz"
-PERSON_COLOURS = [(235, 87, 87), (60, 180, 90), (70, 130, 230), (240, 170, 40), (170, 90, 210), (40, 190, 200)]
+# Red means "not in the truth" everywhere (the window's list, the sentence bars): no person is red.
+PERSON_COLOURS = [(70, 130, 230), (60, 180, 90), (240, 170, 40), (170, 90, 210), (40, 190, 200), (230, 120, 180)]
+WRONG_COLOUR = (179, 38, 30)   # #b3261e, the window's red
 OBJECT_COLOUR = (250, 250, 250)
 DROPPED = (150, 150, 150, 110)
 
@@ -74,7 +76,9 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     """One complete, self-contained recording of a run."""
     log_clip(rec, result.detections, video)
     log_pairing_layers(rec, result)
-    log_sentences(rec, result)
+    log_sentences(rec, result, wrong=truth.extra if truth else ())
+    if not result.sentences:   # the sentences view shows this note instead of an empty timeline
+        log_sentences_document(rec, result)
     log_explanations(rec, result, truth)
     log_run(rec, result, truth)
     from .bands import log_known_bands  # the clip's sweep, when its bands are known
@@ -124,33 +128,154 @@ def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, c
     return cols.partition(present.sum(axis=1))
 
 
-def log_detections(rec: rr.RecordingStream, det: Detections) -> None:
-    F = det.num_frames
+@dataclass(frozen=True)
+class BoxLayer:
+    """One kind of box in the scene: ``boxes[f, slot]`` where ``present``, a short
+    name per (frame, slot) drawn beside the box and the full text for hover."""
+
+    path: str
+    boxes: np.ndarray
+    present: np.ndarray
+    short: np.ndarray      # [F, slots] object: "P1 RH", "spoon #2"
+    full: np.ndarray       # [F, slots] object: "P1 RH 0.84", "spoon 0.56 #2"
+    colours: np.ndarray    # [slots, 3] uint8
+
+
+def box_layers(det: Detections) -> list[BoxLayer]:
+    """The scene's boxes, hands first (their labels get the first places)."""
+    F, out = det.num_frames, []
     if det.hands:
         tokens = np.array([f"P{h.person + 1} {h.side.letter}H" for h in det.hands], dtype=object)
-        scores = np.char.mod("%.2f", np.nan_to_num(det.hand_score))
-        labels = (tokens[None, :] + " " + scores.astype(object))
-        colours = np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)
-        rec.send_columns("scene/hands", indexes=frame_index(F),
-                         columns=_boxes_columns(det.hand_box, det.hand_present, labels, colours))
-    if det.person_box is not None:
-        names = np.array([f"P{pid + 1}" for pid in det.person_ids], dtype=object)
-        scores = np.char.mod("%.2f", np.nan_to_num(det.person_score)).astype(object)
-        colours = np.array([person_colour(pid) for pid in det.person_ids], dtype=np.uint8)
-        rec.send_columns("scene/persons", indexes=frame_index(F),
-                         columns=_boxes_columns(det.person_box, ~np.isnan(det.person_score),
-                                                names[None, :] + " " + scores, colours))
-        rec.log("scene/persons", rr.Boxes2D.from_fields(radii=0.5, draw_order=5.0), static=True)
+        scores = np.char.mod("%.2f", np.nan_to_num(det.hand_score)).astype(object)
+        short = np.tile(tokens, (F, 1))
+        out.append(BoxLayer("scene/hands", det.hand_box, det.hand_present, short, short + " " + scores,
+                            np.array([person_colour(h.person) for h in det.hands], dtype=np.uint8)))
     if det.tracks:
         probs = det.object_probs_filled
         top = probs.argmax(axis=2)
         names = np.array(det.labels, dtype=object)[top]
-        p = np.char.mod("%.2f", np.take_along_axis(probs, top[..., None], axis=2)[..., 0])
-        track = np.array([f" #{t}" for t in det.tracks], dtype=object)
-        labels = names + " " + p.astype(object) + track[None, :]
-        colours = np.tile(np.array(OBJECT_COLOUR, dtype=np.uint8), (len(det.tracks), 1))
-        rec.send_columns("scene/objects", indexes=frame_index(F),
-                         columns=_boxes_columns(det.object_box, det.object_present, labels, colours))
+        p = np.char.mod("%.2f", np.take_along_axis(probs, top[..., None], axis=2)[..., 0]).astype(object)
+        track = np.array([f" #{t}" for t in det.tracks], dtype=object)[None, :]
+        out.append(BoxLayer("scene/objects", det.object_box, det.object_present, names + track,
+                            names + " " + p + track,
+                            np.tile(np.array(OBJECT_COLOUR, dtype=np.uint8), (len(det.tracks), 1))))
+    if det.person_box is not None:
+        names = np.array([f"P{pid + 1}" for pid in det.person_ids], dtype=object)
+        scores = np.char.mod("%.2f", np.nan_to_num(det.person_score)).astype(object)
+        short = np.tile(names, (F, 1))
+        out.append(BoxLayer("scene/persons", det.person_box, ~np.isnan(det.person_score), short,
+                            short + " " + scores,
+                            np.array([person_colour(pid) for pid in det.person_ids], dtype=np.uint8)))
+    return out
+
+
+def log_detections(rec: rr.RecordingStream, det: Detections) -> None:
+    """The boxes, their labels off (Rerun puts every label under its box's centre, where
+    a hand's and its tool's pile up); the full text stays on the box for hover and
+    selection, and ``scene/labels`` draws the short names where ``place_labels`` put them."""
+    F = det.num_frames
+    layers = box_layers(det)
+    for layer in layers:
+        rec.send_columns(layer.path, indexes=frame_index(F),
+                         columns=_boxes_columns(layer.boxes, layer.present, layer.full, layer.colours))
+        rec.log(layer.path, rr.Boxes2D.from_fields(show_labels=False), static=True)
+    if det.person_box is not None:
+        rec.log("scene/persons", rr.Boxes2D.from_fields(radii=0.5, draw_order=5.0, show_labels=False), static=True)
+    if layers:
+        log_box_labels(rec, det, layers)
+
+
+# --- box labels: placed so that none covers another ------------------------------
+
+#: How Rerun 0.41 draws a label (re_view_spatial ui.rs): a single-line galley, its top
+#: 5 px below the anchor, centred, on a background 6 px wider each side and 4 px taller.
+LABEL_CHAR_PX = 7.0      # an upper bound of the viewer's label font (12 px Inter) per character
+LABEL_LINE_PX = 16.0
+LABEL_PAD_PX = (6.0, 4.0)
+LABEL_OFFSET_PX = 5.0
+#: The scene view's size in the 1280 x 800 window (pixels): labels keep apart from this size up
+LABEL_VIEW_PX = (470.0, 264.0)
+LABEL_GAP_PX = 2.0
+
+
+def label_scale(width: float, height: float) -> float:
+    """Screen pixels per video pixel in the smallest scene view the layout is made for."""
+    return min(LABEL_VIEW_PX[0] / width, LABEL_VIEW_PX[1] / height)
+
+
+def label_rects(anchors: np.ndarray, chars: np.ndarray, scale: float) -> np.ndarray:
+    """``[..., 4]`` (x0, y0, x1, y1) in video pixels of labels of ``chars`` characters
+    anchored at ``anchors`` ``[..., 2]``, as the viewer draws them at ``scale``."""
+    half = (chars * LABEL_CHAR_PX / 2 + LABEL_PAD_PX[0]) / scale
+    top = (LABEL_OFFSET_PX - LABEL_PAD_PX[1]) / scale
+    bottom = (LABEL_OFFSET_PX + LABEL_LINE_PX + LABEL_PAD_PX[1]) / scale
+    x, y = anchors[..., 0], anchors[..., 1]
+    return np.stack([x - half, y + top, x + half, y + bottom], axis=-1)
+
+
+def _overlaps(a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
+    return ((a[..., 0] < b[..., 2] + gap) & (b[..., 0] < a[..., 2] + gap)
+            & (a[..., 1] < b[..., 3] + gap) & (b[..., 1] < a[..., 3] + gap))
+
+
+def place_labels(boxes: np.ndarray, present: np.ndarray, chars: np.ndarray, width: float, height: float,
+                 scale: float) -> np.ndarray:
+    """``[F, n, 2]`` label anchors for ``n`` boxes ``[F, n, 4]`` (NaN where absent): each
+    label, in order, takes the first place that keeps it clear of the labels placed before
+    it in its frame and inside the picture: under its box, above it, inside its top, beside
+    it, then further down or up a line at a time. All frames at once (numpy), a label at a time."""
+    F, n = present.shape
+    anchors = np.full((F, n, 2), np.nan)
+    placed = np.full((F, n, 4), np.nan)
+    line = (LABEL_OFFSET_PX + LABEL_LINE_PX + LABEL_PAD_PX[1] + LABEL_GAP_PX) / scale
+    gap = LABEL_GAP_PX / scale
+    for i in range(n):
+        b = boxes[:, i]
+        cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2 - line / 2
+        half = (chars[:, i] * LABEL_CHAR_PX / 2 + LABEL_PAD_PX[0] + LABEL_GAP_PX) / scale
+        below, above = b[:, 3], b[:, 1] - line
+        places = [(cx, below), (cx, above), (cx, b[:, 1]), (b[:, 2] + half, cy), (b[:, 0] - half, cy)]
+        places += [(cx, y) for k in range(1, 8) for y in (below + k * line, above - k * line)]
+        chosen = np.full(F, np.nan)
+        for x, y in places:
+            rect = label_rects(np.stack([x, y], axis=1), chars[:, i], scale)
+            inside = (rect[:, 1] >= 0) & (rect[:, 3] <= height)
+            # stay in the picture sideways by sliding, not by skipping the place
+            shift = np.clip(-rect[:, 0], 0, None) - np.clip(rect[:, 2] - width, 0, None)
+            rect = rect + np.stack([shift, np.zeros(F), shift, np.zeros(F)], axis=1)
+            free = inside & ~_overlaps(rect[:, None], placed[:, :i], gap).any(axis=1)
+            take = free & np.isnan(chosen) & present[:, i]
+            chosen = np.where(take, y, chosen)
+            anchors[take, i] = np.stack([x + shift, y], axis=1)[take]
+            placed[take, i] = rect[take]
+        crowded = present[:, i] & np.isnan(chosen)     # no free place: under its box, as Rerun would
+        anchors[crowded, i] = np.stack([cx, below], axis=1)[crowded]
+        placed[crowded, i] = label_rects(anchors[crowded, i], chars[crowded, i], scale)
+    return anchors
+
+
+def box_label_texts(layers: Sequence[BoxLayer]) -> tuple[np.ndarray, np.ndarray]:
+    """``[F, n]`` label texts of every box layer side by side, and their first lines'
+    lengths (the viewer shows the first line, with "…" when there are more)."""
+    texts = np.concatenate([layer.short + "\n" + layer.full for layer in layers], axis=1)
+    chars = np.concatenate([np.vectorize(len, otypes=[float])(layer.short) + 1 for layer in layers], axis=1)
+    return texts, chars
+
+
+def log_box_labels(rec: rr.RecordingStream, det: Detections, layers: Sequence[BoxLayer]) -> None:
+    """``scene/labels``: each box's short name at its placed anchor (an invisible point);
+    the hover shows the full text (its second line)."""
+    boxes = np.concatenate([layer.boxes for layer in layers], axis=1)
+    present = np.concatenate([layer.present for layer in layers], axis=1)
+    colours = np.concatenate([layer.colours for layer in layers], axis=0)
+    texts, chars = box_label_texts(layers)
+    w, h = det.clip.width, det.clip.height
+    anchors = place_labels(np.where(present[..., None], boxes, np.nan), present, chars, w, h, label_scale(w, h))
+    f_idx, s_idx = np.nonzero(present)
+    cols = rr.Points2D.columns(positions=anchors[f_idx, s_idx],
+                               labels=pa.array(texts[f_idx, s_idx], type=pa.string()), colors=colours[s_idx])
+    rec.send_columns("scene/labels", indexes=frame_index(det.num_frames), columns=cols.partition(present.sum(axis=1)))
+    rec.log("scene/labels", rr.Points2D.from_fields(radii=0.0, show_labels=True, draw_order=40.0), static=True)
 
 
 def _centres(boxes: np.ndarray) -> np.ndarray:
@@ -330,8 +455,8 @@ def tree_layout(tree) -> tuple[list[str], list[str], list[tuple[float, float]], 
     return ids, labels, positions, edges
 
 
-def log_sentences(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
-    for row in lane_rows(result.sentences):
+def log_sentences(rec: rr.RecordingStream, result: Result, root: str = "", wrong=()) -> None:
+    for row in lane_rows(result.sentences, wrong):
         log_lane_row(rec, row, root)
     for n, s in enumerate(result.sentences, 1):
         log_sentence_details(rec, sentence_view(n, s, result.actions.actions), root)
@@ -369,10 +494,16 @@ class LaneSpan:
     start: int
     end: int
     person: int
+    wrong: bool = False    # not in the truth
 
     @property
     def label(self) -> str:
         return f"[{self.n}] {self.text}"
+
+    @property
+    def colour(self) -> tuple[int, int, int]:
+        """The window's language: red when the truth does not expect it, else its person's."""
+        return WRONG_COLOUR if self.wrong else person_colour(self.person)
 
 
 @dataclass(frozen=True)
@@ -383,11 +514,12 @@ class LaneRow:
     spans: tuple[LaneSpan, ...]
 
 
-def lane_rows(sentences) -> list[LaneRow]:
+def lane_rows(sentences, wrong=()) -> list[LaneRow]:
     """The sentences packed into as few timeline rows as keep them apart (first
     fit, by start): a long clip's hundreds of sentences read as a few rows, not
     hundreds of mostly empty ones, and a run sends a few entities, not one per
-    sentence."""
+    sentence. ``wrong``: token lists the truth does not expect (``Verdict.extra``)."""
+    wrong = {tuple(t) for t in wrong}
     ends: list[int] = []
     rows: list[list[LaneSpan]] = []
     for n, s in sorted(enumerate(sentences, 1), key=lambda ns: (ns[1].start, ns[0])):
@@ -396,7 +528,8 @@ def lane_rows(sentences) -> list[LaneRow]:
             ends.append(-1)
             rows.append([])
         ends[row] = s.end
-        rows[row].append(LaneSpan(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person))
+        rows[row].append(LaneSpan(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person,
+                                  tuple(s.tokens) in wrong))
     return [LaneRow(r, tuple(spans)) for r, spans in enumerate(rows, 1)]
 
 
@@ -404,7 +537,7 @@ def log_lane_row(rec: rr.RecordingStream, row: LaneRow, root: str = "") -> None:
     """A row's sentence spans on the sentences timeline (``sentences/lanes/<row>``)."""
     path = f"{root}sentences/lanes/{row.row}"
     labels = list(dict.fromkeys(span.label for span in row.spans))
-    colours = {span.label: _rgba(person_colour(span.person)) for span in row.spans}
+    colours = {span.label: _rgba(span.colour) for span in row.spans}
     rec.log(path, rr.StateConfiguration(values=labels, labels=labels,
                                         colors=np.array([colours[x] for x in labels], dtype=np.uint32)),
             static=True)
@@ -432,12 +565,15 @@ def log_sentence_details(rec: rr.RecordingStream, v: SentenceView, root: str = "
             static=True)
 
 
+NO_SENTENCES = "no sentences in this run"
+
+
 def log_sentences_document(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
     """Every sentence's summary in one scrollable document (the live layout gives
     only the first few sentences tabs of their own)."""
     actions = result.actions.actions
     parts = [sentence_markdown(n, s, actions) for n, s in enumerate(result.sentences, 1)]
-    rec.log(f"{root}sentences/all", rr.TextDocument("\n\n---\n\n".join(parts) or "no sentences",
+    rec.log(f"{root}sentences/all", rr.TextDocument("\n\n---\n\n".join(parts) or NO_SENTENCES,
                                                     media_type="text/markdown"), static=True)
 
 
@@ -552,10 +688,14 @@ def _scene_view(roots: Roots) -> rrb.Spatial2DView:
 
 def _lanes_view(result: Result, roots: Roots) -> rrb.StateTimelineView:
     if not roots.live:
+        if not result.sentences:
+            return rrb.TextDocumentView(origin=f"{roots.run}sentences/all", name="sentences")
         return rrb.StateTimelineView(origin=f"{roots.run}sentences/lanes", name="sentences")
     rows = len(lane_rows(result.sentences))
+    if not rows:   # Rerun's empty timeline says "No state data. Drag a state entity…"
+        return rrb.TextDocumentView(origin=f"{roots.run}sentences/all", name="sentences")
     lanes = [f"+ /{roots.of(f'lanes/{r}')}sentences/lanes/{r}" for r in range(1, rows + 1)]
-    return rrb.StateTimelineView(origin="/", name="sentences", contents=lanes or ["- /**"])
+    return rrb.StateTimelineView(origin="/", name="sentences", contents=lanes)
 
 
 def _pairing_views(result: Result, roots: Roots) -> list:
@@ -565,6 +705,8 @@ def _pairing_views(result: Result, roots: Roots) -> list:
             rrb.TimeSeriesView(name="distance to nearest object (× diagonal)",
                                # zoomed on the thresholds: far-away hands would flatten them
                                axis_y=rrb.ScalarAxis(range=(0.0, _distance_axis_top(result.params))),
+                               # a legend of 4-8 lines covers a third of a short plot; hover names each line
+                               plot_legend=rrb.PlotLegend(visible=False),
                                **distance)]
 
 
@@ -690,4 +832,5 @@ def log_focus(rec: rr.RecordingStream, result: Result, n: int) -> None:
     labels = np.tile(np.array(names, dtype=object), (F, 1))
     colours = np.tile(np.array(FOCUS_COLOUR, dtype=np.uint8), (len(names), 1))
     rec.send_columns("scene/focus", indexes=frame_index(F), columns=_boxes_columns(boxes, present, labels, colours))
-    rec.log("scene/focus", rr.Boxes2D.from_fields(radii=3.0, draw_order=30.0), static=True)
+    # outlined only: its labels (for hover) would sit on the placed ones
+    rec.log("scene/focus", rr.Boxes2D.from_fields(radii=3.0, draw_order=30.0, show_labels=False), static=True)

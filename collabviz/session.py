@@ -216,7 +216,7 @@ class TuningSession:
             if known is not None:
                 log_bands(live.rec, known.bands)
                 live.sweep = True
-        self._send_layers(live, pairing_layers(result) + sentence_layers(result, SENTENCE_TABS), root, at)
+        self._send_layers(live, pairing_layers(result) + sentence_layers(result, SENTENCE_TABS, truth.extra if truth else ()), root, at)
         rec = live.rec
         rec_mod.log_sentences_document(rec, result, root)
         rec_mod.log_sentence_events(rec, result, root)
