@@ -61,6 +61,12 @@ def person_colour(person: int) -> tuple[int, int, int]:
     return PERSON_COLOURS[person % len(PERSON_COLOURS)]
 
 
+def sentence_colour(person: int, wrong: bool) -> tuple[int, int, int]:
+    """A sentence's colour, in the viewer's bars and the window's list alike: red when
+    the truth does not expect it, else its (first) hand's person's."""
+    return WRONG_COLOUR if wrong else person_colour(person)
+
+
 def new_recording(name: str) -> rr.RecordingStream:
     """A fresh recording per run: Rerun's Clear is not retroactive, so a re-run
     with new parameters must not share a recording with the old one."""
@@ -502,8 +508,7 @@ class LaneSpan:
 
     @property
     def colour(self) -> tuple[int, int, int]:
-        """The window's language: red when the truth does not expect it, else its person's."""
-        return WRONG_COLOUR if self.wrong else person_colour(self.person)
+        return sentence_colour(self.person, self.wrong)
 
 
 @dataclass(frozen=True)

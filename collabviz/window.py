@@ -98,10 +98,13 @@ class Window:
         if outcome is None or expl is None:
             return {"generation": 0, "header_html": "<p>running…</p>", "sentences": [], "missing": [],
                     "focus": None}
+        from .recording import sentence_colour
+        people = [s.hands[0].person for s in outcome.result.sentences]
         return {
             "generation": outcome.generation,
             "header_html": header_html(outcome),
-            "sentences": [{"index": s.index, "text": s.text, "start": s.start, "end": s.end, "wrong": s.wrong}
+            "sentences": [{"index": s.index, "text": s.text, "start": s.start, "end": s.end, "wrong": s.wrong,
+                           "colour": "#%02x%02x%02x" % sentence_colour(people[s.index - 1], s.wrong)}
                           for s in expl.sentences],
             "missing": [{"index": i, "text": m.text, "stage": m.stage} for i, m in enumerate(expl.missing, 1)],
             "focus": current.to_dict() if current else None,

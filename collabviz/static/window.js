@@ -57,6 +57,63 @@ function readViewerTime(handle) {
   return { store_id: active || null, timeline: null, time: null };
 }
 
+// GetStateResponse.views = 5: ViewerView{view_id = 1, class = 2, name = 3}.
+function readViews(handle) {
+  return (pb.decode(handle.viewer_state())[5] ?? []).map((v) => {
+    const d = pb.decode(v);
+    return { id: pb.text(d[1]?.[0]), cls: pb.text(d[2]?.[0]), name: pb.text(d[3]?.[0]) };
+  });
+}
+
+// get_blueprint = 12 (empty: what is on screen) -> GetBlueprintResponse{json = 2, store_id = 3};
+// set_blueprint = 14: SetBlueprintRequest{json = 2, recording = 3 (RecordingBlueprintTarget{store_id = 1}),
+// mode = 5 (PARTIAL = 2: only the fields given change)}.
+async function readBlueprint(handle) {
+  const r = pb.decode(pb.decode(await handle.viewer_control(new Uint8Array(pb.bytes(12, []))))[12][0]);
+  return { json: JSON.parse(pb.text(r[2]?.[0]) || "{}"), store_id: pb.text(r[3]?.[0]) };
+}
+
+async function writeBlueprint(handle, store_id, json) {
+  const req = [...pb.str(2, JSON.stringify(json)), ...pb.bytes(3, pb.str(1, store_id)), ...pb.int(5, 2)];
+  await handle.viewer_control(new Uint8Array(pb.bytes(14, req)));
+}
+
+// The tab container on screen that holds view `id`: walked from the viewport's root, so the
+// entities an earlier layout left behind in the blueprint store do not count.
+function tabsHolding(bp, id) {
+  const slash = (p) => (p.startsWith("/") ? p : "/" + p);
+  const root = bp["/viewport"]?.ViewportBlueprint?.root_container;
+  const todo = root ? ["/container/" + root] : [];
+  while (todo.length) {
+    const path = todo.pop(), c = bp[path]?.ContainerBlueprint;
+    if (!c) continue;
+    const contents = (c.contents ?? []).map(slash);
+    if (c.container_kind === "Tabs" && contents.includes("/view/" + id)) return path;
+    todo.push(...contents.filter((x) => x.startsWith("/container/")));
+  }
+  return null;
+}
+
+// save_screenshot = 5: SaveScreenshotRequest{view_id = 1, max_size = 3} -> SaveScreenshotResponse{png = 1}.
+// A picture is "video" when most of it is not one colour: boxes on a blank frame, or the grey of a
+// frame still decoding, are.
+async function viewShowsPicture(handle, viewId) {
+  const r = pb.decode(await handle.viewer_control(new Uint8Array(pb.bytes(5, [...pb.str(1, viewId), ...pb.int(3, 96)]))));
+  const png = pb.decode(r[5][0])[1]?.[0];
+  if (!png) return false;
+  const bitmap = await createImageBitmap(new Blob([png], { type: "image/png" }));
+  const canvas = new OffscreenCanvas(bitmap.width, bitmap.height);
+  const ctx = canvas.getContext("2d");
+  ctx.drawImage(bitmap, 0, 0);
+  const px = ctx.getImageData(0, 0, bitmap.width, bitmap.height).data;
+  const counts = new Map();
+  for (let i = 0; i < px.length; i += 4) {
+    const key = (px[i] >> 4) << 8 | (px[i + 1] >> 4) << 4 | (px[i + 2] >> 4);
+    counts.set(key, (counts.get(key) ?? 0) + 1);
+  }
+  return Math.max(...counts.values()) < 0.6 * (px.length / 4);
+}
+
 // --- the viewer ---
 const cv = { handle: null, ready: false, error: null, log: [] };
 window.collabviz = cv;
@@ -88,6 +145,7 @@ async function startViewer(cfg) {
     for (const panel of ["blueprint", "selection"]) handle.override_panel_state(panel, "collapsed");
     pane.querySelector(".note").remove();
     cv.handle = handle; cv.ready = true;
+    cv.watchVideo();
   } catch (err) {
     cv.error = String(err);
     pane.querySelector(".note").textContent = "the Rerun viewer did not start: " + err;
@@ -95,6 +153,53 @@ async function startViewer(cfg) {
 }
 
 cv.viewerTime = () => (cv.handle ? readViewerTime(cv.handle) : null);
+cv.views = () => (cv.handle ? readViews(cv.handle) : []);
+
+// Bring sentence n's tree tab to the front (a partial blueprint write of that Tabs container's
+// active_tab). A layout still arriving may not have the tab yet: try again for a few seconds.
+cv.showSentence = async (n) => {
+  if (!cv.handle) return false;
+  for (let attempt = 0; attempt < 30; attempt++) {
+    try {
+      const view = cv.views().find((v) => v.name === `[${n}] tree`);
+      if (view) {
+        const bp = await readBlueprint(cv.handle);
+        const tabs = tabsHolding(bp.json, view.id);
+        if (tabs) {
+          await writeBlueprint(cv.handle, bp.store_id, { [tabs]: { ContainerBlueprint: { active_tab: "/view/" + view.id } } });
+          cv.shownSentence = n;
+          return true;
+        }
+      }
+    } catch (err) {
+      cv.log.push(String(err && err.message || err));
+    }
+    await new Promise((ok) => setTimeout(ok, 200));
+  }
+  cv.shownSentence = null;   // no tab of its own (only the first few sentences have one)
+  return false;
+};
+
+// "loading video…" over the viewer until its scene view shows a picture (a slow machine takes
+// tens of seconds to decode the first frames, and again after a seek), at most `budget` seconds.
+let videoWatch = 0;
+cv.watchVideo = async (budget = 120) => {
+  const note = document.getElementById("video-note");
+  const mine = ++videoWatch;
+  note.hidden = false;
+  cv.videoShown = false;
+  const until = performance.now() + budget * 1000;
+  while (mine === videoWatch && performance.now() < until) {
+    try {
+      const scene = cv.views().find((v) => v.cls === "2D");
+      if (scene && await viewShowsPicture(cv.handle, scene.id)) { cv.videoShown = true; break; }
+    } catch (err) {
+      cv.log.push(String(err && err.message || err));
+    }
+    await new Promise((ok) => setTimeout(ok, 1000));
+  }
+  if (mine === videoWatch) note.hidden = true;
+};
 
 cv.seek = async (frame) => {
   if (!cv.handle) return false;
@@ -132,6 +237,7 @@ function renderResults() {
   list.replaceChildren(...state.sentences.map((s) => el("li", {},
     el("button", { class: "sentence" + (s.wrong ? " wrong" : ""), "data-index": String(s.index),
                    title: `frames ${s.start}–${s.end}`, onclick: () => post({ sentence: s.index }) },
+       el("span", { class: "swatch", style: `background:${s.colour}`, title: s.wrong ? "not in the truth" : "its person's colour" }),
        el("span", { class: "n" }, `[${s.index}]`), " ", s.text,
        el("span", { class: "span" }, ` ${s.start}–${s.end}`)))));
   for (const m of state.missing) {
@@ -170,6 +276,8 @@ async function onFocus(focus) {
   if (focus.frame !== null && focus.frame !== undefined) {
     const ok = await cv.seek(focus.frame);
     document.getElementById("frame").textContent = ok ? `frame ${focus.frame}` : `frame ${focus.frame} (viewer not moved)`;
+    if (ok) cv.watchVideo(30);   // a seek can show grey until the frames around it decode
+    if (focus.sentence !== null && cv.shownSentence !== focus.sentence) await cv.showSentence(focus.sentence);
     const seen = ok ? cv.viewerTime() : null;
     if (seen && seen.store_id && focus.sentence !== null) {   // outline its hands and objects in that recording
       const body = { store_id: seen.store_id, generation: focus.generation, sentence: focus.sentence };
@@ -218,11 +326,14 @@ async function main() {
   divider("split-y", "y", document.getElementById("results"), 0.15, 0.85);
   for (const b of document.querySelectorAll("[data-step]")) b.addEventListener("click", () => post({ step: b.dataset.step }));
   const events = new EventSource("events");
-  events.addEventListener("results", () => refresh());
+  events.addEventListener("results", () => { cv.shownSentence = null; refresh(); });   // a new layout
   events.addEventListener("focus", (ev) => onFocus(JSON.parse(ev.data)));
   await refresh();
   await startViewer(cfg);
-  // the first screen shows the clip, not the empty frame after its end that "follow" lands on
-  if (cv.handle && !(state && state.focus)) await cv.seek(0);
+  // the first screen shows the clip (a reload: the chosen sentence), not the empty frame after
+  // its end that "follow" lands on, playing
+  if (cv.handle) {
+    if (state && state.focus) await onFocus(state.focus); else await cv.seek(0);
+  }
 }
 main();
