@@ -120,3 +120,80 @@ def test_sentences_pack_into_as_few_timeline_rows_as_never_overlap():
         assert sorted(span.n for row in rows for span in row.spans) == list(range(1, len(spans) + 1))
         for row in rows:
             assert all(x.end < y.start for x, y in zip(row.spans, row.spans[1:]))
+
+
+# --- box labels: none covers another -------------------------------------------
+
+#: Rerun 0.41's 2D label geometry (re_view_spatial ui.rs), written out here on its own so the
+#: check does not lean on the code it checks: a box's label hangs under the box's centre, a
+#: point's under the point; the text's top 5 px below; a 6 x 4 px background around it.
+#: 7 px a character bounds the viewer's label font; 0.73 is the scene view's scale in the
+#: 1280 x 800 window (640 px of video in ~470 px, measured on a screenshot).
+CHAR_PX, LINE_PX, PAD, OFFSET, SCALE_1280 = 7.0, 16.0, (6.0, 4.0), 5.0, 470 / 640
+
+
+def drawn_labels(rrd_path, frame: int) -> list[tuple[str, float, float]]:
+    """(first line of text, anchor x, anchor y) of every label the 2D scene draws at ``frame``."""
+    from rerun.chunk import RrdReader
+    chunks = RrdReader(str(rrd_path)).store().stream().to_chunks()
+    hidden = set()
+    for c in chunks:
+        cols = c.to_record_batch().to_pydict() if c.is_static else {}
+        for name, values in cols.items():
+            if name.endswith(":show_labels") and values and values[0] in ([False], False):
+                hidden.add(str(c.entity_path))
+    out = []
+    for c in chunks:
+        path = str(c.entity_path)
+        if c.is_static or not path.startswith("/scene/") or path in hidden:
+            continue
+        rows = c.to_record_batch().to_pydict()
+        labels = next((v for k, v in rows.items() if k.endswith(":labels")), None)
+        if labels is None:
+            continue
+        for i, f in enumerate(rows["frame"]):
+            if f != frame or not labels[i]:
+                continue
+            if "Boxes2D:centers" in rows:   # anchored at the box's bottom centre
+                anchors = [(cx, cy + hy) for (cx, cy), (_, hy) in zip(rows["Boxes2D:centers"][i],
+                                                                      rows["Boxes2D:half_sizes"][i])]
+            else:
+                anchors = [tuple(p) for p in rows["Points2D:positions"][i]]
+            out += [(text.split("\n")[0] + ("…" if "\n" in text else ""), x, y)
+                    for text, (x, y) in zip(labels[i], anchors)]
+    return out
+
+
+def test_no_two_box_labels_overlap_in_the_first_frame(tmp_path):
+    import pipeline
+    from collabviz.clip import open_clip, verdict
+    from collabviz.recording import write_rrd
+    clip = open_clip(ROOT / "sample_clips" / "l-not-touching-the-bowl")
+    result = pipeline.run(clip.detections)
+    path = write_rrd(result, tmp_path / "l.rrd", None, verdict(clip, result))
+    labels = drawn_labels(path, 0)
+    assert len(labels) >= 7, labels            # every hand and object is named
+
+    def rect(text, x, y):
+        half = (len(text) * CHAR_PX / 2 + PAD[0]) / SCALE_1280
+        return (x - half, y + (OFFSET - PAD[1]) / SCALE_1280, x + half, y + (OFFSET + LINE_PX + PAD[1]) / SCALE_1280)
+    rects = [(text, rect(text, x, y)) for text, x, y in labels]
+    for i, (a, ra) in enumerate(rects):
+        for b, rb in rects[i + 1:]:
+            apart = ra[2] <= rb[0] or rb[2] <= ra[0] or ra[3] <= rb[1] or rb[3] <= ra[1]
+            assert apart, f"the labels {a!r} and {b!r} overlap at frame 0: {ra} {rb}"
+    h = clip.detections.clip.height
+    assert all(0 <= r[1] and r[3] <= h for _, r in rects)   # inside the picture
+
+
+def test_sentence_bars_are_red_when_not_in_the_truth_and_no_person_is_red():
+    from collabviz.recording import PERSON_COLOURS, WRONG_COLOUR, lane_rows
+    import pipeline
+    from collabviz.clip import open_clip, verdict
+    clip = open_clip(ROOT / "sample_clips" / "l-not-touching-the-bowl")
+    result = pipeline.run(clip.detections)
+    truth = verdict(clip, result)
+    spans = {s.text: s for row in lane_rows(result.sentences, truth.extra) for s in row.spans}
+    assert spans["LH_P1 bowl Pour pot"].colour == WRONG_COLOUR
+    assert spans["RH_P1 spoon Stir pot"].colour == PERSON_COLOURS[0] != WRONG_COLOUR
+    assert all(not (r > 180 and g < 110 and b < 110) for r, g, b in PERSON_COLOURS)   # none reads as red
