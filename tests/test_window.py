@@ -173,3 +173,59 @@ def test_the_results_stay_usable_with_500_sentences():
     assert [s["index"] for s in state["sentences"]] == list(range(1, 501))
     assert window.focus({"sentence": 500}).frame == many.sentences[-1].start
     assert window.focus({"step": "next-sentence"}).sentence == 1
+
+
+TREE_TAB = """async () => {   // the name of the tab in front in the viewer's trees (read back from its blueprint)
+    const cv = window.collabviz, views = cv.views(), bp = await readBlueprint(cv.handle);
+    const one = views.find((v) => v.name === '[1] tree');
+    const tabs = one && tabsHolding(bp.json, one.id);
+    const active = tabs && bp.json[tabs].ContainerBlueprint.active_tab;
+    const shown = active && views.find((v) => '/view/' + v.id === active);
+    return shown ? shown.name : null;
+}"""
+
+
+def test_clip_l_at_1280x800_follows_the_chosen_sentence_and_says_when_video_loads(running, browser):
+    """A fresh load: the first screenshot shows video pixels or the 'loading video' note; choosing
+    sentence 2 brings its tree to the front and link-change steps keep it chosen; a reload
+    starts on the chosen sentence's frame, paused."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.set_default_timeout(120_000)
+    try:
+        page.goto(running.url)
+        page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
+                               timeout=180_000)
+        page.screenshot(path=str(ARTIFACTS / "window-l-first.png"))
+        note_visible = page.locator("#video-note").is_visible()
+        assert note_visible or page.evaluate("window.collabviz.videoShown === true")
+        page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
+        wait_for_frame(page, 7)
+        page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
+        assert page.evaluate(TREE_TAB) == "[2] tree"
+        page.screenshot(path=str(ARTIFACTS / "window-l-sentence-2.png"))
+        changes = running.page.window.explanation.change_frames.tolist()
+        frame = 7
+        for _ in range(2):
+            page.get_by_role("button", name="link change ▶").click()
+            frame = min(f for f in changes if f > frame)
+            wait_for_frame(page, frame)
+            page.wait_for_function(f"document.getElementById('frame').textContent.startsWith('frame {frame}')")
+            assert page.locator("button.sentence.chosen").inner_text().startswith("[2]")
+            assert running.page.window.current.sentence == 2
+            assert f"frame {frame}" in page.locator("#explain .change").inner_text()
+            assert page.evaluate(TREE_TAB) == "[2] tree"
+        page.screenshot(path=str(ARTIFACTS / "window-l-link-change.png"))
+        page.reload()
+        page.wait_for_function("window.collabviz && window.collabviz.ready", timeout=180_000)
+        seen = wait_for_frame(page, frame, timeout=60)
+        page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
+        assert page.evaluate(TREE_TAB) == "[2] tree"
+        state = page.evaluate("pb.decode(window.collabviz.handle.viewer_state())[3].map((r) => String(pb.decode(r)[5]?.[0]))")
+        assert seen and "2" not in state   # PLAY_STATE_PLAYING = 2: paused, not playing on
+        # the video arrives: the note goes away and the scene shows pictures (software rendering: slow)
+        page.wait_for_function("window.collabviz.videoShown === true", timeout=150_000)
+        assert not page.locator("#video-note").is_visible()
+        page.screenshot(path=str(ARTIFACTS / "window-l-video.png"))
+    finally:
+        page.close()
