@@ -24,6 +24,14 @@ STEPS = {"◀ sentence": "previous-sentence", "sentence ▶": "next-sentence",
 LISTED = 12
 
 
+#: viser's own notifications are about its 3D canvas, which the window crops away (the panel
+#: draws none): its "software WebGL rendering" toast never closes by itself and covered the
+#: panel's title and first controls. Hidden by our own fixed CSS, through viser's markdown
+#: (it renders HTML); nothing from a data file goes in here. The panel's own messages are
+#: its status line, not notifications.
+HIDE_VISER_NOTICES = "<style>.mantine-Notifications-root{display:none!important}</style>"
+
+
 def _listed(items: list[str], prefix: str) -> list[str]:
     lines = [f"{prefix}{markup.code(t)}" for t in items[:LISTED]]
     if len(items) > LISTED:
@@ -77,6 +85,7 @@ class Panel:
         # which the window's iframe crops (static/window.html, #panel-box).
         gui.main_panel.dock_right()
         gui.main_panel.set_width(8000)
+        gui.add_markdown(HIDE_VISER_NOTICES)
         gui.add_markdown("## collabviz — tune the pipeline\nEvery change re-runs from cached detections "
                          "and sends a new recording to the Rerun viewer.")
         self.clip = gui.add_dropdown("clip", sorted(session.clip_paths), initial_value=clip)

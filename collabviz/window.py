@@ -31,9 +31,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pipeline import markup
+from pipeline.explain import Explanation, explain, link_changes, markdown, miss_markdown
 
 from .access import Access, token_in
-from pipeline.explain import Explanation, explain, markdown, miss_markdown
 
 if TYPE_CHECKING:
     from .session import Outcome
@@ -100,10 +100,13 @@ class Window:
         if outcome is None or expl is None:
             return {"generation": 0, "header_html": "<p>running…</p>", "sentences": [], "missing": [],
                     "focus": None}
+        from .recording import sentence_colour
+        people = [s.hands[0].person for s in outcome.result.sentences]
         return {
             "generation": outcome.generation,
             "header_html": header_html(outcome),
-            "sentences": [{"index": s.index, "text": s.text, "start": s.start, "end": s.end, "wrong": s.wrong}
+            "sentences": [{"index": s.index, "text": s.text, "start": s.start, "end": s.end, "wrong": s.wrong,
+                           "colour": "#%02x%02x%02x" % sentence_colour(people[s.index - 1], s.wrong)}
                           for s in expl.sentences],
             "missing": [{"index": i, "text": m.text, "stage": m.stage} for i, m in enumerate(expl.missing, 1)],
             "focus": current.to_dict() if current else None,
@@ -140,13 +143,16 @@ class Window:
             if not later:
                 return current
             frame = later[0] if step == "next-change" else later[-1]
-            sentence = next((s.index for s in expl.sentences if s.start <= frame <= s.end), None)
+            # the cursor moves, the choice stays: the user chose that sentence, not this frame
+            sentence = current.sentence if current else None
+            missing = current.missing if current and sentence is None else None
         else:
             raise ValueError(f"unknown focus request {request!r}")
         if sentence is not None and not 1 <= sentence <= n_sent:
             raise ValueError(f"no sentence {sentence} (the run has {n_sent})")
         if missing is not None and not 1 <= missing <= len(expl.missing):
             raise ValueError(f"no missing sentence {missing}")
+        stepped = frame is not None   # a link-change step: the frame's changes lead the evidence
         if sentence is not None:
             s = expl.sentences[sentence - 1]
             frame = s.start if frame is None else frame
@@ -154,11 +160,14 @@ class Window:
             body = explanation_html(s, outcome.result.sentences[sentence - 1])
         elif missing is not None:
             m = expl.missing[missing - 1]
-            frame = m.frames[0] if m.frames else None
+            frame = (m.frames[0] if m.frames else None) if frame is None else frame
             md, body = miss_markdown(m), miss_html(m)
         else:
-            md = f"frame {frame}: a link was made or dropped (no sentence spans it)"
-            body = f"<p>{markup.text(md)}</p>"
+            md, body = "", ""
+        if stepped:
+            changes = link_changes(outcome.result, frame)
+            md = "\n".join([f"frame {frame}: " + markup.text("; ".join(changes)), "", md]).strip()
+            body = change_html(frame, changes) + body
         tokens = expl.sentences[sentence - 1].tokens if sentence is not None else ()
         chosen = Focus(outcome.generation, sentence, missing, frame, body, md, tokens)
         with self._lock:
@@ -258,6 +267,11 @@ def _pretty_tree(tree) -> str:
         return tree.pformat(margin=60)
     except AttributeError:
         return ""
+
+
+def change_html(frame: int, changes: list[str]) -> str:
+    items = "".join(f"<li>{markup.text(c)}</li>" for c in changes)
+    return f"<div class='change'><b>frame {frame}</b>: a link was made or dropped<ul>{items}</ul></div>"
 
 
 def miss_html(m) -> str:
