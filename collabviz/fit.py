@@ -102,12 +102,14 @@ class Clip:
     contact: Any = None      # contact_eval's per-hand annotations, for the contact objective
 
 
-def load_clips(root: Path) -> list[Clip]:
+def load_clips(roots: Path | Sequence[Path]) -> list[Clip]:
+    """Every clip folder in ``roots`` (clip folders, or folders of them), in a fixed order."""
     from . import contact_eval
     from .evaluate import clip_dirs
     from .truth import FILENAME, load_truth
+    roots = [Path(roots)] if isinstance(roots, (str, Path)) else [Path(r) for r in roots]
     out = []
-    for d in clip_dirs(Path(root)):
+    for d in sorted({d for r in roots for d in clip_dirs(r)}):
         truth = load_truth(d / FILENAME) if (d / FILENAME).exists() else None
         contact = contact_eval.load_contact(d / contact_eval.FILE) if (d / contact_eval.FILE).exists() else None
         out.append(Clip(d.name, str(d), pipeline.load_detections(d / "detections.json"), truth, contact))
@@ -175,11 +177,11 @@ _CLIPS: list[Clip] = []
 _MODEL = None
 
 
-def _init_worker(root: str) -> None:
+def _init_worker(roots: list[str]) -> None:
     global _CLIPS, _MODEL
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the driver handles Ctrl-C and stops the pool
-    _CLIPS, _MODEL = load_clips(Path(root)), pipeline.ActionModel.default()
+    _CLIPS, _MODEL = load_clips(roots), pipeline.ActionModel.default()
 
 
 def _evaluate(values: dict[str, Any], start: dict[str, Any], indices: Sequence[int]) -> list[dict]:
@@ -190,11 +192,11 @@ def _evaluate(values: dict[str, Any], start: dict[str, Any], indices: Sequence[i
 class LocalPool:
     """Worker processes on this machine (spawned: no thread of the driver is forked)."""
 
-    def __init__(self, root: Path, workers: int):
+    def __init__(self, roots: list[str], workers: int):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
         self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=_init_worker, initargs=(str(root),))
+                                        initializer=_init_worker, initargs=(roots,))
 
     def map(self, jobs: list[tuple[dict, dict, list[int]]]) -> list[list[dict]]:
         return list(self.pool.map(_evaluate, *zip(*jobs)))
@@ -206,8 +208,8 @@ class LocalPool:
 class InProcess:
     """One worker: this process (no start-up cost; what ``--workers 1`` means)."""
 
-    def __init__(self, root: Path):
-        _init_worker_here(root)
+    def __init__(self, roots: list[str]):
+        _init_worker_here(roots)
 
     def map(self, jobs):
         return [_evaluate(*job) for job in jobs]
@@ -216,15 +218,15 @@ class InProcess:
         pass
 
 
-def _init_worker_here(root: Path) -> None:
+def _init_worker_here(roots: list[str]) -> None:
     global _CLIPS, _MODEL
-    _CLIPS, _MODEL = load_clips(root), pipeline.ActionModel.default()
+    _CLIPS, _MODEL = load_clips(roots), pipeline.ActionModel.default()
 
 
 class RayPool:
     """Ray actors, each with the clips loaded (a local Ray instance, or ``--address``)."""
 
-    def __init__(self, root: Path, workers: int, address: str | None):
+    def __init__(self, roots: list[str], workers: int, address: str | None):
         try:
             import ray
         except ImportError:
@@ -234,7 +236,7 @@ class RayPool:
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
                      **({} if address else {"num_cpus": workers}))
         actor = ray.remote(num_cpus=1)(_RayWorker)
-        self.actors = [actor.remote(str(root)) for _ in range(workers)]
+        self.actors = [actor.remote(roots) for _ in range(workers)]
 
     def map(self, jobs):
         refs = [self.actors[i % len(self.actors)].evaluate.remote(*job) for i, job in enumerate(jobs)]
@@ -246,17 +248,17 @@ class RayPool:
 
 
 class _RayWorker:
-    def __init__(self, root: str):
-        _init_worker_here(Path(root))
+    def __init__(self, roots: list[str]):
+        _init_worker_here(roots)
 
     def evaluate(self, values, start, indices):
         return _evaluate(values, start, indices)
 
 
-def make_pool(root: Path, engine: str, workers: int, address: str | None = None):
+def make_pool(roots: list[str], engine: str, workers: int, address: str | None = None):
     if engine == "ray":
-        return RayPool(root, workers, address)
-    return InProcess(root) if workers == 1 else LocalPool(root, workers)
+        return RayPool(roots, workers, address)
+    return InProcess(roots) if workers == 1 else LocalPool(roots, workers)
 
 
 # --- one search -----------------------------------------------------------------------------------
@@ -323,7 +325,7 @@ def folds_of(clips: list[int], k: int, seed: int) -> list[list[int]]:
     return [sorted(order[i::k]) for i in range(k)]
 
 
-def fit(root: Path, objective: str, out: Path, *, names: Sequence[str] = (), preset: str = "paper",
+def fit(roots: Path | Sequence[Path], objective: str, out: Path, *, names: Sequence[str] = (), preset: str = "paper",
         base: Params | None = None, trials: int = 200, folds: int = 5, seed: int = 0,
         min_recall: float | None = None, engine: str = "local", workers: int = 1,
         address: str | None = None, progress: Callable[[str], None] | None = None) -> dict:
@@ -333,18 +335,19 @@ def fit(root: Path, objective: str, out: Path, *, names: Sequence[str] = (), pre
     progress = progress or _stderr_progress()
     knobs = space(names)
     start = base or params_mod.preset(preset)
-    clips = load_clips(root)
+    roots = [str(roots)] if isinstance(roots, (str, Path)) else [str(r) for r in roots]
+    clips = load_clips(roots)
     chosen = clips_for(objective, clips)
     need = "truth.json" if objective == "sentences" else "contact.json"
     if not chosen:
-        raise UserError(f"{root}: no clip folder with a {need}: nothing to fit the {objective} objective to")
+        raise UserError(f"{' '.join(roots)}: no clip folder with a {need}: nothing to fit the {objective} objective to")
     if folds < 2 or folds > len(chosen):
         raise UserError(f"--folds {folds}: expected 2 to {len(chosen)} (the clips with a {need})")
     names_of = [clips[i].name for i in chosen]
     report: dict[str, Any] = {"objective": objective, "min_recall": min_recall, "preset": preset, "seed": seed,
                               "trials_per_search": trials, "searched": [f.name for f in knobs],
                               "clips": names_of, "status": "running"}
-    pool = make_pool(Path(root), engine, workers, address)
+    pool = make_pool(roots, engine, workers, address)
     try:
         final = search(pool, objective, knobs, start, chosen, trials, seed, min_recall, "all clips", progress)
         if final.best is None:

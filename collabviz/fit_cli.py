@@ -11,7 +11,8 @@ from .errors import UserError
 
 def add_commands(sub) -> None:
     p = sub.add_parser("fit", help="fit the parameters to labelled clips, with a cross-validated estimate")
-    p.add_argument("target", metavar="DIR", help="a folder of clip folders (truth.json and/or contact.json)")
+    p.add_argument("targets", metavar="DIR", nargs="+",
+                   help="clip folders, or folders of them (with truth.json and/or contact.json)")
     p.add_argument("--objective", choices=("sentences", "contact"), default="sentences",
                    help="clips whose sentences match truth.json, or the balanced accuracy of hand-frame "
                         "contact against contact.json (default sentences)")
@@ -37,9 +38,10 @@ def cmd_fit(args) -> int:
 
     from .fit import fit
     from .samples import resolve
-    target = resolve(args.target)
-    if not Path(target).is_dir():
-        raise UserError(f"{args.target}: not a folder of clip folders")
+    targets = [resolve(t) for t in args.targets]
+    for given, target in zip(args.targets, targets):
+        if not Path(target).is_dir():
+            raise UserError(f"{given}: not a clip folder or a folder of them")
     if args.trials < 1:
         raise UserError(f"--trials {args.trials}: expected at least 1")
     if not 1 <= args.workers <= max(os.cpu_count() or 1, 1) * 4:
@@ -56,7 +58,7 @@ def cmd_fit(args) -> int:
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: not a folder")
     try:
-        report = fit(Path(target), args.objective, out, names=args.names, preset=args.preset, base=base,
+        report = fit([Path(t) for t in targets], args.objective, out, names=args.names, preset=args.preset, base=base,
                      trials=args.trials, folds=args.folds, seed=args.seed, min_recall=args.min_recall,
                      engine=args.engine, workers=args.workers, address=args.address)
     except KeyboardInterrupt:

@@ -7,11 +7,13 @@ lives in ``TuningSession``.
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Callable
 
 from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
+from .panel_fit import FitRunner
 from .session import Outcome, TuningSession
 
 
@@ -90,9 +92,10 @@ class Panel:
                          "and sends a new recording to the Rerun viewer.")
         self.clip = gui.add_dropdown("clip", sorted(session.clip_paths), initial_value=clip)
         self.controls: dict[str, object] = {}
-        self.preset = gui.add_dropdown("preset", list(params_mod.PRESETS), initial_value="paper",
+        self.presets = {name: params_mod.preset(name) for name in params_mod.PRESETS}  # and the fits, once made
+        self.preset = gui.add_dropdown("preset", list(self.presets), initial_value="paper",
                                        hint="a named rule set; sets every parameter below (docs/pipeline.md)")
-        self.preset.on_update(lambda _event: self.apply(params_mod.preset(self.preset.value)))
+        self.preset.on_update(lambda _event: self.apply(self.presets[self.preset.value]))
         with gui.add_folder("parameters"):
             for f in params_mod.fields():
                 self.controls[f.name] = self._control(gui, f)
@@ -100,6 +103,9 @@ class Panel:
             export = gui.add_button("export .rrd", icon="download")
             save = gui.add_button("save parameters (TOML)", icon="device-floppy")
             reset = gui.add_button("reset to defaults", icon="restore")
+            fit = gui.add_button("fit to the clips with truth", icon="wand",
+                                 hint="collabviz fit on the picker's clips that have a truth.json (a minute "
+                                      "or two); the result becomes a new preset")
         self.status = gui.add_markdown("")
         with gui.add_folder("results"):
             self.results = gui.add_markdown("_running…_")
@@ -118,6 +124,8 @@ class Panel:
         export.on_click(lambda _e: self._report(lambda: f"exported {markup.code(session.export())}"))
         save.on_click(lambda _e: self._report(lambda: f"saved {markup.code(session.save_params())}"))
         reset.on_click(lambda _e: self.reset())
+        self.fitter = FitRunner(self._fit_progress, self._fitted, self._fit_failed)
+        fit.on_click(lambda _e: self._report(self.fit))
 
     @staticmethod
     def _control(gui, f: dataclasses.Field):
@@ -157,6 +165,30 @@ class Panel:
             self.status.content = action()
         except Exception as exc:  # noqa: BLE001
             self.status.content = f"**refused:** {markup.text(exc)}"
+
+    # --- the fit button: collabviz fit in a child process (panel_fit.py) ---------------------
+    def fit(self) -> str:
+        clips = [p for p in self.session.clip_paths.values() if p.is_dir() and (p / "truth.json").is_file()]
+        self.session.spend("fit")
+        out = self.session.export_dir / f"fit-{time.strftime('%Y%m%d-%H%M%S')}"
+        self.fitter.start(clips, out)
+        return f"fitting to {len(clips)} clips with truth…"
+
+    def _fit_progress(self, line: str) -> None:
+        self.status.content = f"fit: {markup.text(line)}"
+
+    def _fitted(self, fitted) -> None:
+        name = f"fit #{sum(n.startswith('fit #') for n in self.presets) + 1}"
+        self.presets[name] = fitted.params
+        self.preset.options = list(self.presets)
+        self.status.content = (f"**{name}** added to the presets: {markup.text(fitted.summary)} "
+                               f"({markup.code(fitted.folder)})")
+
+    def _fit_failed(self, line: str) -> None:
+        self.status.content = f"**fit failed:** {markup.text(line)}"
+
+    def close(self) -> None:
+        self.fitter.stop()
 
     def progress(self, message: str) -> None:
         """The session's progress while a clip opens (a long file takes seconds)."""

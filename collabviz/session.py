@@ -287,7 +287,7 @@ class TuningSession:
         self._live = LiveRecording(clip_name, rec, BlueprintSender(rec))
         return self._live
 
-    def _spend(self, what: str) -> None:
+    def spend(self, what: str) -> None:
         """Buttons that write files are bounded per session: a runaway client (or page) cannot fill the disk."""
         self.writes[what] = self.writes.get(what, 0) + 1
         if self.writes[what] > MAX_WRITES:
@@ -295,7 +295,7 @@ class TuningSession:
 
     def export(self) -> Path:
         from .recording import write_rrd
-        self._spend("export")
+        self.spend("export")
         outcome = self.latest
         if outcome is None:
             raise RuntimeError("nothing has run yet")
@@ -305,7 +305,7 @@ class TuningSession:
         return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth)
 
     def save_params(self) -> Path:
-        self._spend("save parameters")
+        self.spend("save parameters")
         outcome = self.latest
         params = outcome.params if outcome else Params()
         path = self.export_dir / "params.toml"

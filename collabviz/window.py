@@ -529,6 +529,7 @@ class Running:
         return self.page.url
 
     def close(self) -> None:
+        self.panel.close()
         self.session.close()
         self.page.stop()
         self.server.stop()

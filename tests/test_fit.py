@@ -131,7 +131,7 @@ def test_bad_requests_are_one_line(tmp_path):
                          ((SAMPLES, "--param", "k9"), "--param k9"),
                          ((SAMPLES, "--objective", "contact"), "contact.json"),
                          ((SAMPLES, "--min-recall", "0.8"), "--min-recall goes with"),
-                         ((tmp_path / "nope",), "not a folder")):
+                         ((tmp_path / "nope",), "not a clip folder")):
         r = cli(*args, "--out", tmp_path / "o")
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr

@@ -132,3 +132,26 @@ def test_browser_moves_a_slider_and_sees_the_results_change():
         ARTIFACTS.mkdir(exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / "tune-panel.png"), full_page=True)
         assert session.wait_idle().params.tool_object_threshold == 0.0
+
+
+def test_the_fit_button_adds_the_fitted_settings_as_a_preset(live):
+    pytest.importorskip("optuna")
+    from pipeline import Params
+    panel, session, _, _ = live
+    panel.fitter.trials, panel.fitter.folds = 4, 2
+    panel._report(panel.fit)
+    assert "fitting to 12 clips" in panel.status.content
+    panel._report(panel.fit)                                             # one at a time
+    assert "already running" in panel.status.content
+    deadline = time.monotonic() + 240
+    while "added to the presets" not in panel.status.content and time.monotonic() < deadline:
+        assert "fit failed" not in panel.status.content, panel.status.content
+        time.sleep(0.5)
+    assert "**fit #1** added to the presets" in panel.status.content and "held out" in panel.status.content
+    assert panel.preset.options[-1] == "fit #1"
+    fitted = panel.presets["fit #1"]
+    panel.preset.value = "fit #1"                                          # fires on_update, as the GUI would
+    assert session.wait_idle().params == fitted
+    assert (session.export_dir.glob("fit-*/params.toml"))
+    panel.preset.value = "paper"
+    assert session.wait_idle().params == Params()
