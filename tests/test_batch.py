@@ -261,3 +261,70 @@ def test_a_changed_pipeline_redoes_finished_inputs(monkeypatch):
     assert worker.key(clip) == before                       # the same code: the same key
     monkeypatch.setattr(work, "code_fingerprint", lambda: "other code")
     assert worker.key(clip) != before
+
+
+# --- issue 24: a batch survives its workers, and its workers do not survive it -----------
+
+def _pool_workers(parent: int) -> list[int]:
+    """The pool worker processes of the batch process ``parent`` (not its resource tracker)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == parent and b"spawn_main" in (stat.parent / "cmdline").read_bytes():
+                found.append(int(stat.parent.name))
+        except (OSError, ValueError, IndexError):
+            pass
+    return found
+
+
+def _wait_for(condition, what, seconds=60):
+    deadline = time.monotonic() + seconds
+    while True:
+        value = condition()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"gave up waiting for {what}"
+        time.sleep(0.05)
+
+
+def test_a_killed_worker_costs_only_its_input(tmp_path):
+    """SIGKILL the worker holding the first input, then its replacement: that input is
+    failed, naming the signal; the input never started runs in a third worker."""
+    out = tmp_path / "out"
+    clips = [ROOT / "sample_clips" / c for c in CLIPS]
+    proc = subprocess.Popen([sys.executable, "-m", "collabviz", "batch", *map(str, clips), "--out", str(out),
+                             "--workers", "1", "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        killed = set()
+        for _ in range(2):   # the first try and the one retry
+            (pid,) = _wait_for(lambda: [p for p in _pool_workers(proc.pid) if p not in killed], "a worker")
+            os.kill(pid, signal.SIGKILL)
+            killed.add(pid)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, err
+    (failure,) = json.loads((out / "failures.json").read_text())["failures"]
+    assert failure["name"] == CLIPS[0] and "killed by SIGKILL" in failure["error"] and "2 times" in failure["error"]
+    status = {i["name"]: i["status"] for i in json.loads((out / "summary.json").read_text())["inputs"]}
+    assert status == {CLIPS[0]: "failed", CLIPS[1]: "ok"}
+    assert (out / CLIPS[1] / "result.json").is_file()
+
+
+def test_the_workers_die_with_the_driver(tmp_path):
+    """SIGKILL of the driver (no handler runs) takes its pool workers and the
+    resource tracker with it."""
+    mark = uuid.uuid4().hex
+    clips = [ROOT / "sample_clips" / c for c in CLIPS]
+    proc = subprocess.Popen([sys.executable, "-m", "collabviz", "batch", *map(str, clips), "--out",
+                             str(tmp_path / "out"), "--workers", "2", "--quiet"], cwd=ROOT,
+                            env={**os.environ, "COLLABVIZ_TEST_MARK": mark},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(lambda: len(_pool_workers(proc.pid)) == 2, "two workers")
+    finally:
+        proc.kill()
+        proc.wait()
+    _wait_for(lambda: _processes_marked(mark) == [], "the workers to exit", seconds=15)

@@ -8,6 +8,8 @@ engine ran them does not change any output.
 Stopping (Ctrl-C, SIGTERM): ``close(interrupted=True)`` asks the running
 inputs to stop (pool workers get SIGTERM, Ray tasks are cancelled), which
 unwinds their atomic writes (temporary files removed), then ends the workers.
+A worker that dies on its own (OOM, a native crash, SIGKILL) costs only the
+input it held: that input is tried once more in a fresh worker, then failed.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Protocol
 
-from .work import Outcome, Task, Worker, WorkerConfig
+from .work import Outcome, Task, Worker, WorkerConfig, one_line
 
 POLL_S = 0.2
 STOP_GRACE_S = 5.0
@@ -49,10 +51,10 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
-# --- local: a process pool -------------------------------------------------------------
+# --- local: a pool of spawned processes ------------------------------------------------
 
-_worker: Worker | None = None
 _busy = False
+RETRIES = 1  # a dead worker's input is tried once more in a fresh worker, then failed
 
 
 class _Stop(BaseException):
@@ -65,77 +67,159 @@ def _on_sigterm(signum, frame):
     os._exit(128 + signum)
 
 
-def _init_pool_worker(config: WorkerConfig, frames) -> None:
-    global _worker
+def die_with_parent(parent: int) -> None:
+    """Have the kernel send this process SIGTERM when the driver dies, however it
+    dies (SIGKILL included): Linux's ``PR_SET_PDEATHSIG``. Elsewhere the task pipe's
+    end of file stops an idle worker (a busy one finishes its input first)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent:  # it died before the line above took effect
+        os._exit(128 + signal.SIGTERM)
+
+
+def _pool_main(config: WorkerConfig, conn, parent: int) -> None:
+    """A pool worker: models loaded once, then one task at a time from ``conn``
+    (``None`` or end of file: stop), each answered with ("done", Outcome);
+    ("frames", index, done) while detecting."""
+    global _busy
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group; the driver decides
     signal.signal(signal.SIGTERM, _on_sigterm)
-    _worker = Worker(config, report=lambda index, done: frames.put((index, done)))
-
-
-def _process_in_pool(task: Task) -> Outcome:
-    global _busy
-    _busy = True
     try:
-        return _worker.process(task)
-    except _Stop:
-        os._exit(128 + signal.SIGTERM)
-    finally:
-        _busy = False
+        worker = Worker(config, report=lambda index, done: conn.send(("frames", index, done)))
+    except Exception as exc:  # noqa: BLE001 - reported to the driver, which stops the batch
+        conn.send(("broken", f"a batch worker could not start: {one_line(exc, 'batch')}"))
+        return
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        _busy = True
+        try:
+            outcome = worker.process(task)
+        except _Stop:
+            os._exit(128 + signal.SIGTERM)
+        finally:
+            _busy = False
+        conn.send(("done", outcome))
+
+
+def how_it_died(exitcode: int | None) -> str:
+    """A dead worker's end in words: the signal (SIGKILL: likely the kernel's OOM killer)."""
+    if exitcode is None or exitcode >= 0:
+        return f"exit status {exitcode}"
+    try:
+        name = signal.Signals(-exitcode).name
+    except ValueError:
+        name = f"signal {-exitcode}"
+    return f"killed by {name}" + (" (out of memory?)" if -exitcode == signal.SIGKILL else "")
+
+
+class _Slot:
+    """The driver's handle on one pool worker and the task it is running."""
+
+    def __init__(self, ctx, config: WorkerConfig):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_pool_main, args=(config, child, os.getpid()), daemon=True,
+                                   name="collabviz-batch-worker")
+        self.process.start()
+        child.close()  # only the worker holds its end: its death is an end of file here
+        self.task: Task | None = None
+
+    def stop(self, wait: float) -> None:
+        try:
+            self.conn.send(None)
+        except OSError:
+            pass
+        self.process.join(wait)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
 
 
 class LocalEngine:
-    """``concurrent.futures.ProcessPoolExecutor``, one worker per core by default.
-    Workers are *spawned*: forking a process whose onnxruntime/OpenCV thread
-    pools already run is not safe."""
+    """A pool of spawned worker processes, one per core by default. Spawned, not
+    forked: forking a process whose onnxruntime/OpenCV thread pools already run is
+    not safe. The driver hands each worker one task at a time, so it always knows
+    which input a worker that died (OOM, a native crash, SIGKILL) was running:
+    only that input is retried in a fresh worker, then failed."""
 
     name = "local"
 
     def __init__(self, config: WorkerConfig, workers: int):
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-        self.workers = workers
-        ctx = multiprocessing.get_context("spawn")
-        self.frames = ctx.Queue()
-        self.pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_pool_worker,
-                                        initargs=(config, self.frames))
+        self.workers, self.config = workers, config
+        self.ctx = multiprocessing.get_context("spawn")
+        self.slots = [_Slot(self.ctx, config) for _ in range(workers)]
 
     def run(self, tasks: list[Task]) -> Iterator[Outcome | Frames]:
-        from concurrent.futures import FIRST_COMPLETED, wait
-        from concurrent.futures.process import BrokenProcessPool
-        pending = {self.pool.submit(_process_in_pool, t): t for t in tasks}
-        while pending:
-            done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
-            yield from self._drain_frames()
-            for future in done:
-                task = pending.pop(future)
-                try:
-                    yield future.result()
-                except BrokenProcessPool as exc:
-                    yield Outcome(task.index, "failed",
-                                  error=f"{task.input}: the worker process died ({exc or 'killed'})")
+        from collections import deque
+        from multiprocessing.connection import wait
+        queue, deaths = deque(tasks), {t.index: 0 for t in tasks}
+        while queue or any(s.task for s in self.slots):
+            for slot in self.slots:
+                if slot.task is None and queue:
+                    slot.task = queue.popleft()
+                    try:
+                        slot.conn.send(slot.task)
+                    except OSError:  # it died idle: a fresh one takes the task
+                        task = slot.task
+                        self._replace(slot)
+                        slot.task = task
+                        slot.conn.send(task)
+            busy = [s for s in self.slots if s.task is not None]
+            ready = set(wait([s.conn for s in busy] + [s.process.sentinel for s in busy], timeout=POLL_S))
+            for slot in busy:
+                if slot.conn not in ready and slot.process.sentinel not in ready:
+                    continue
+                message = self._receive(slot)
+                if message is None:  # the worker died: its input only
+                    task, slot.task = slot.task, None
+                    deaths[task.index] += 1
+                    how = how_it_died(slot.process.exitcode)
+                    self._replace(slot)
+                    if deaths[task.index] <= RETRIES:
+                        queue.appendleft(task)
+                    else:
+                        yield Outcome(task.index, "failed", error=f"{task.input}: the worker process died "
+                                      f"on this input {deaths[task.index]} times ({how}); it was not finished")
+                elif message[0] == "frames":
+                    yield Frames(message[1], message[2])
+                elif message[0] == "done":
+                    slot.task = None
+                    yield message[1]
+                else:
+                    raise RuntimeError(message[1])
 
-    def _drain_frames(self) -> Iterator[Frames]:
-        import queue
-        while True:
-            try:
-                index, done = self.frames.get_nowait()
-            except queue.Empty:
-                return
-            yield Frames(index, done)
+    def _receive(self, slot: _Slot):
+        """The worker's next message, or None when it has died (its sentinel fired, or
+        its end of the pipe closed, and nothing it sent is left to read)."""
+        try:
+            if slot.conn.poll():
+                return slot.conn.recv()
+        except (EOFError, OSError):
+            pass
+        slot.process.join()
+        return None
+
+    def _replace(self, slot: _Slot) -> None:
+        slot.conn.close()
+        fresh = _Slot(self.ctx, self.config)
+        slot.conn, slot.process, slot.task = fresh.conn, fresh.process, None
 
     def close(self, interrupted: bool = False) -> None:
-        if interrupted:
-            # ProcessPoolExecutor has no public way to stop running work (3.14 adds one)
-            processes = list(getattr(self.pool, "_processes", {}).values())
-            for p in processes:
-                if p.is_alive():
-                    p.terminate()
-            for p in processes:
-                p.join(STOP_GRACE_S)
-                if p.is_alive():
-                    p.kill()
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        self.frames.close()
+        if interrupted:  # SIGTERM unwinds a busy worker's atomic writes
+            for slot in self.slots:
+                if slot.process.is_alive():
+                    slot.process.terminate()
+        for slot in self.slots:
+            slot.stop(STOP_GRACE_S)
 
 
 # --- Ray: actors holding their models ------------------------------------------------------
