@@ -154,7 +154,12 @@ def test_ray_engine_gives_the_same_table(local_run, inputs, tmp_path):
     assert summary["run"]["engine"] == "ray" and summary["run"]["workers"] == 2
 
 
-def test_sigterm_stops_the_workers_and_leaves_no_partial_file(tmp_path):
+@pytest.mark.parametrize("engine", ["local", "ray"])
+def test_sigterm_stops_the_workers_and_leaves_no_partial_file(tmp_path, engine):
+    """Both engines: the same line and status 130 (ray.init installs a SIGTERM
+    handler of its own, a C++ stack dump and exit 1)."""
+    if engine == "ray":
+        pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'collabviz[ray]' (CI installs it)")
     video = tmp_path / "street.mp4"
     shutil.copy(shared("videos", "street-people.mp4"), video)   # no cache yet: it must detect
     mark = uuid.uuid4().hex
@@ -162,14 +167,17 @@ def test_sigterm_stops_the_workers_and_leaves_no_partial_file(tmp_path):
     flags = detector_flags()[:-2]                                # every frame: long enough to interrupt
     err = open(tmp_path / "stderr", "w+")
     proc = subprocess.Popen([sys.executable, "-m", "collabviz", "batch", str(video), "--out", str(tmp_path / "out"),
-                             *map(str, flags)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=err)
+                             "--engine", engine, *map(str, flags)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=err)
     deadline = time.monotonic() + 120
     while not re.search(r"· [1-9][0-9]*/205 frames", (tmp_path / "stderr").read_text()):  # detecting
         assert time.monotonic() < deadline and proc.poll() is None, (tmp_path / "stderr").read_text()
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(60) == 130
-    assert "interrupted" in (tmp_path / "stderr").read_text()
+    assert proc.wait(60) == 130, (tmp_path / "stderr").read_text()
+    lines = (tmp_path / "stderr").read_text().splitlines()
+    assert lines[-1].startswith("collabviz: batch interrupted: 0 of 1 inputs finished"), lines
+    assert not [line for line in lines if "Traceback" in line or "***" in line]   # no stack dump
     assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
     assert not (tmp_path / "out" / "sentences.parquet").exists()
     assert not list(tmp_path.glob(".collabviz-cache/*.json"))  # detection did not finish: no cache entry
@@ -328,3 +336,13 @@ def test_the_workers_die_with_the_driver(tmp_path):
         proc.kill()
         proc.wait()
     _wait_for(lambda: _processes_marked(mark) == [], "the workers to exit", seconds=15)
+
+
+def test_workers_and_threads_are_capped_at_the_cores(tmp_path, capsys):
+    from collabviz.batch.engines import cores
+    clip = str(ROOT / "sample_clips" / CLIPS[1])
+    assert main(["batch", clip, "--out", str(tmp_path), "--threads", "2000", "--workers", "64", "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"collabviz: warning: --workers 64 is more than the {cores()} cores here; using {cores()}",
+                   f"collabviz: warning: --threads 2000 is more than the {cores()} cores here; using {cores()}"]
+    assert json.loads((tmp_path / "summary.json").read_text())["run"]["threads"] == cores()

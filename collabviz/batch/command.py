@@ -11,7 +11,6 @@ import shutil
 import signal
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 from pipeline import params as params_mod
@@ -191,21 +190,42 @@ class Progress:
             print(file=self.stream)
 
 
-@contextmanager
-def interrupts_as_keyboard_interrupt():
+class Interrupts:
     """SIGTERM (and SIGINT, even if inherited as ignored) → KeyboardInterrupt in the
-    driver, so both stop the workers the same way."""
-    def stop(signum, frame):
+    driver, so both stop the workers the same way. ``arm`` again after starting Ray:
+    ``ray.init`` installs its own SIGTERM handler (a C++ stack dump and exit 1)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self.old = {s: signal.getsignal(s) for s in self.SIGNALS}
+        self.arm()
+        return self
+
+    def arm(self) -> None:
+        for s in self.SIGNALS:
+            signal.signal(s, self._stop)
+
+    @staticmethod
+    def _stop(signum, frame):
         raise KeyboardInterrupt
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self.old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
 
 # --- the command ---------------------------------------------------------------------------
+
+def at_most(flag: str, value: int | None, cores: int | None) -> int | None:
+    """``--workers``/``--threads`` beyond the cores only oversubscribe them (2000
+    inference threads stall the machine): capped, with one line saying so."""
+    if value is None or cores is None or value <= cores:
+        return value
+    from ..errors import warn
+    warn(f"{flag} {value} is more than the {cores} cores here; using {cores}")
+    return cores
+
 
 def make_engine(args, config: WorkerConfig, workers: int | None, threads: int, tasks: list[Task]):
     if args.engine == "ray":
@@ -235,12 +255,14 @@ def cmd_batch(args) -> int:
     tasks = [Task(i, item, name, previous_key(out / name, args.rrd))
              for i, (item, name) in enumerate(zip(inputs, names))]
 
+    # this machine's cores bound both, except on a Ray cluster (RayEngine checks its CPUs)
+    here = cores() if args.address is None else None
+    workers, threads = at_most("--workers", args.workers, here), at_most("--threads", args.threads, here)
     if args.engine == "ray":
-        threads = args.threads or 1
-        workers = args.workers
+        threads = threads or 1
     else:
-        workers = min(args.workers or cores(), len(tasks))
-        threads = args.threads or max(1, cores() // workers)
+        workers = min(workers or cores(), len(tasks))
+        threads = threads or max(1, cores() // workers)
     config = WorkerConfig(settings, params, args.actions_table, args.rrd, threads)
     progress = Progress(len(tasks), [frames_to_detect(Path(t.input), settings) if t.previous_key is None else 0
                                      for t in tasks], enabled=not args.quiet)
@@ -248,12 +270,13 @@ def cmd_batch(args) -> int:
     rows: list[list[dict] | None] = [None] * len(tasks)
     started = time.perf_counter()
     engine = None
-    with interrupts_as_keyboard_interrupt():
+    with Interrupts() as interrupts:
         try:
             if args.engine == "ray" and not args.quiet:
                 print(f"batch: {'joining the Ray cluster at ' + args.address if args.address else 'starting Ray'}"
                       f" ...", file=sys.stderr, flush=True)
             engine = make_engine(args, config, workers, threads, tasks)
+            interrupts.arm()
             progress.start = time.monotonic()  # the rate counts from when the workers can work
             for event in engine.run(tasks):
                 if isinstance(event, Outcome):
@@ -279,7 +302,7 @@ def cmd_batch(args) -> int:
     seconds = time.perf_counter() - started
     all_rows = [r for per_input in rows for r in (per_input or [])]
     run = {"engine": args.engine, "workers": getattr(engine, "workers", workers) if engine else workers,
-           "threads": threads, "seconds": round(seconds, 3), "params_hash": phash, "preset": preset,
+           "threads": getattr(engine, "threads", threads) if engine else threads, "seconds": round(seconds, 3), "params_hash": phash, "preset": preset,
            "params": params.to_dict()}
     if args.engine == "ray" and args.address:
         run["address"] = args.address

@@ -14,6 +14,7 @@ input it held: that input is tried once more in a fresh worker, then failed.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import sys
@@ -154,7 +155,7 @@ class LocalEngine:
 
     def __init__(self, config: WorkerConfig, workers: int):
         import multiprocessing
-        self.workers, self.config = workers, config
+        self.workers, self.config, self.threads = workers, config, config.threads
         self.ctx = multiprocessing.get_context("spawn")
         self.slots = [_Slot(self.ctx, config) for _ in range(workers)]
 
@@ -248,6 +249,10 @@ class FrameBoard:
         return out
 
 
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
 def code_root() -> str:
     """The folder this collabviz is imported from: workers of a Ray instance
     started here import the same code (a cluster's nodes have collabviz installed)."""
@@ -300,12 +305,17 @@ class RayEngine:
             ray.init(num_cpus=max(cores(), (workers or 1) * threads), **common)
         self.started = not address
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        if threads > cpus:  # an actor asking more CPUs than there are would wait for ever
+            from ..errors import warn
+            warn(f"--threads {threads} is more than the cluster's {cpus} CPUs; using {cpus}")
+            threads = cpus
+            config = dataclasses.replace(config, threads=threads)
         self.workers = min(workers or max(1, cpus // threads), most or cpus)  # no idle actors
         if self.workers * threads > cpus:
             print(f"collabviz: warning: {self.workers} workers × {threads} CPUs exceeds the cluster's "
                   f"{cpus} CPUs; some workers will wait for others", file=sys.stderr)
         self.board = ray.remote(num_cpus=0)(FrameBoard).remote()
-        self.config = config
+        self.config, self.threads = config, threads
         self._actor = ray.remote(RayWorker).options(num_cpus=threads)
         self.actors = [self._actor.remote(config, self.board) for _ in range(self.workers)]
         self.inflight: dict = {}
@@ -314,6 +324,7 @@ class RayEngine:
         ray = self.ray
         queue = list(reversed(tasks))
         idle = list(self.actors)
+        deaths = {t.index: 0 for t in tasks}
         while queue or self.inflight:
             while queue and idle:
                 actor, task = idle.pop(), queue.pop()
@@ -325,15 +336,23 @@ class RayEngine:
                 actor, task = self.inflight.pop(ref)
                 try:
                     outcome = ray.get(ref)
+                except ray.exceptions.RayActorError as exc:  # died: a new one takes its place
+                    self.actors.remove(actor)
+                    actor = self._actor.remote(self.config, self.board)
+                    self.actors.append(actor)
+                    deaths[task.index] += 1
+                    if deaths[task.index] <= RETRIES:     # as the local pool does: once more, then failed
+                        queue.append(task)
+                        outcome = None
+                    else:
+                        outcome = Outcome(task.index, "failed", error=f"{task.input}: the Ray worker died on "
+                                          f"this input {deaths[task.index]} times ({_first_line(exc)})")
                 except ray.exceptions.RayError as exc:
-                    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-                    outcome = Outcome(task.index, "failed", error=f"{task.input}: Ray worker failed: {first}")
-                    if isinstance(exc, ray.exceptions.RayActorError):  # died: a new one takes its place
-                        self.actors.remove(actor)
-                        actor = self._actor.remote(self.config, self.board)
-                        self.actors.append(actor)
+                    outcome = Outcome(task.index, "failed",
+                                      error=f"{task.input}: Ray worker failed: {_first_line(exc)}")
                 idle.append(actor)
-                yield outcome
+                if outcome is not None:
+                    yield outcome
 
     def close(self, interrupted: bool = False) -> None:
         ray = self.ray
