@@ -45,6 +45,7 @@ class InputRecord:
     detected: bool = False
     correct: bool | None = None
     seconds: float = 0.0
+    partial: dict[str, int] | None = None  # a video that ended early: {"frames": read, "listed": in its container}
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: v for k, v in self.__dict__.items() if v is not None}
@@ -159,6 +160,7 @@ def summary_doc(records: list[InputRecord], rows: list[dict[str, Any]], run: dic
     totals = {"inputs": len(records), "ok": sum(r.status == "ok" for r in records),
               "skipped": sum(r.status == "skipped" for r in records),
               "failed": sum(r.status == "failed" for r in records),
+              "partial": sum(bool(r.partial) for r in records),
               "sentences": len(rows), "frames": sum(r.frames for r in ok)}
     return {"format": "collabviz.batch.summary", "version": 1, "run": run, "totals": totals,
             "inputs": [r.to_dict() for r in records], **plan_library(rows)}
@@ -167,7 +169,8 @@ def summary_doc(records: list[InputRecord], rows: list[dict[str, Any]], run: dic
 def summary_markdown(doc: dict[str, Any]) -> str:
     t, run = doc["totals"], doc["run"]
     lines = ["# collabviz batch", "",
-             f"{t['inputs']} inputs: {t['ok']} run, {t['skipped']} already done, {t['failed']} failed; "
+             f"{t['inputs']} inputs: {t['ok']} run, {t['skipped']} already done, {t['failed']} failed"
+             + (f", {t['partial']} partial (a video that ended early)" if t.get("partial") else "") + "; "
              f"{t['sentences']} sentences over {t['frames']} frames. Engine {run['engine']} × "
              f"{run['workers']} workers, {run['seconds']:.1f} s; parameters {run['params_hash']}"
              + (f" (preset {run['preset']})" if run.get("preset") else "") + ".", "",
@@ -177,6 +180,8 @@ def summary_markdown(doc: dict[str, Any]) -> str:
         kinds = ", ".join(f"{k} {n}" for k, n in (r.get("kinds") or {}).items())
         truth = {True: "correct", False: "INCORRECT"}.get(r.get("correct"), "")
         status = r["status"] if r["status"] != "failed" else f"failed: {_md(r.get('error', ''))}"
+        if r.get("partial"):
+            status += f", partial: {r['partial']['frames']} of {r['partial']['listed']} frames"
         lines.append(f"| {_md(r['name'])} | {status} | {r.get('frames', 0)} | {r.get('sentences', 0)} | "
                      f"{kinds} | {truth} | {r.get('seconds', 0.0):.1f} s |")
     lines += ["", "## Plan library", "", "Persons abstracted to A, B, … in order of appearance.", "",
@@ -198,7 +203,19 @@ def write_summary(out: Path, doc: dict[str, Any]) -> None:
     write_text_atomic(out / "summary.md", summary_markdown(doc))
 
 
+def partial_line(record: InputRecord) -> str:
+    """Why a result with ``partial`` set covers less than its video, in one line."""
+    p = record.partial
+    return (f"{record.input}: decoded only {p['frames']} of the {p['listed']} frames its container lists "
+            f"(truncated or corrupt?); the result covers frames 0-{p['frames'] - 1}")
+
+
 def write_failures(out: Path, records: list[InputRecord]) -> None:
+    """Inputs without a result, and those whose result covers only part of the
+    video (``partial``: true, their result kept)."""
     failures = [{"input": r.input, "name": r.name, "error": r.error} for r in records if r.status == "failed"]
+    failures += [{"input": r.input, "name": r.name, "error": partial_line(r), "partial": True,
+                  "frames": r.partial["frames"], "listed_frames": r.partial["listed"]}
+                 for r in records if r.partial]
     write_text_atomic(out / "failures.json", json.dumps(
         {"format": "collabviz.batch.failures", "version": 1, "failures": failures}, indent=1))

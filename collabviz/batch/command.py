@@ -14,15 +14,12 @@ import time
 from pathlib import Path
 
 from pipeline import params as params_mod
-from pipeline.atomic import atomic_path, write_text_atomic
-
 from ..errors import UserError
-from .aggregate import InputRecord, sentence_rows, summary_doc, write_failures, write_parquet, write_summary
+from . import store
+from .aggregate import InputRecord, partial_line, sentence_rows, summary_doc, write_failures, write_parquet, write_summary
 from .work import Outcome, Task, WorkerConfig, is_media, params_hash
 
-RESULT, RECORDING, META = "result.json", "result.rrd", "batch.json"
-AGGREGATES = ("sentences.parquet", "summary.md", "summary.json", "failures.json")
-EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
+EXIT_FAILED, EXIT_PARTIAL, EXIT_INTERRUPTED = 1, 3, 130
 
 
 def add_commands(sub) -> None:
@@ -93,32 +90,6 @@ def input_names(inputs: list[str]) -> list[str]:
         used.add(name)
         names.append(name)
     return names
-
-
-def check_out(out: Path, inputs: list[str], names: list[str]) -> None:
-    """Refuse an output folder whose writing would land in or on an input: a clip
-    folder that is also DIR/<name>/, say (``--out .`` beside plain videos is fine)."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: --out must be a folder, and this is a file")
-    root = Path(os.path.realpath(out))
-    written = [root / n for n in names] + [root / f for f in AGGREGATES]
-    for item in inputs:
-        path = Path(os.path.realpath(item))
-        for target in written:
-            if path == target or target in path.parents or path == root:
-                raise UserError(f"{item}: --out {out} would write into this input ({target.name}); "
-                                f"give another output folder")
-
-
-def previous_key(folder: Path, rrd: bool) -> str | None:
-    """The key of a finished result in ``folder`` (its batch.json is written last)."""
-    try:
-        meta = json.loads((folder / META).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not (folder / RESULT).is_file() or (rrd and not (folder / RECORDING).is_file()):
-        return None
-    return meta.get("key") if isinstance(meta, dict) else None
 
 
 def frames_to_detect(path: Path, settings) -> int:
@@ -246,14 +217,16 @@ def cmd_batch(args) -> int:
     out = Path(args.out)
     inputs = expand_inputs(args.inputs)
     names = input_names(inputs)
-    check_out(out, inputs, names)
+    store.check_out(out, inputs, names)
     params = params_mod.from_arguments(args)
     settings = settings_from(args)
     # the rule set the parameters start from (``--preset``, where params.add_arguments has it)
     preset = getattr(args, "preset", None) or ("paper" if hasattr(args, "preset") else None)
     phash = params_hash(params)
-    tasks = [Task(i, item, name, previous_key(out / name, args.rrd))
-             for i, (item, name) in enumerate(zip(inputs, names))]
+    store.claim(out, names)
+    previous = [store.finished(out / name, args.rrd) for name in names]
+    tasks = [Task(i, item, name, meta["key"] if meta else None)
+             for i, (item, name, meta) in enumerate(zip(inputs, names, previous))]
 
     # this machine's cores bound both, except on a Ray cluster (RayEngine checks its CPUs)
     here = cores() if args.address is None else None
@@ -302,8 +275,8 @@ def cmd_batch(args) -> int:
     seconds = time.perf_counter() - started
     all_rows = [r for per_input in rows for r in (per_input or [])]
     run = {"engine": args.engine, "workers": getattr(engine, "workers", workers) if engine else workers,
-           "threads": getattr(engine, "threads", threads) if engine else threads, "seconds": round(seconds, 3), "params_hash": phash, "preset": preset,
-           "params": params.to_dict()}
+           "threads": getattr(engine, "threads", threads) if engine else threads, "seconds": round(seconds, 3),
+           "params_hash": phash, "preset": preset, "params": params.to_dict()}
     if args.engine == "ray" and args.address:
         run["address"] = args.address
     final = [r for r in records if r is not None]
@@ -311,45 +284,46 @@ def cmd_batch(args) -> int:
     write_summary(out, summary_doc(final, all_rows, run))
     write_failures(out, final)
     failed = [r for r in final if r.status == "failed"]
+    partial = [r for r in final if r.partial]
     for r in failed:
         print(f"collabviz: batch: {r.error}", file=sys.stderr)
+    for r in partial:
+        print(f"collabviz: batch: warning: {partial_line(r)}", file=sys.stderr)
     ran = sum(r.status == "ok" for r in final)
     print(f"batch: {len(final)} inputs: {ran} run, {len(final) - ran - len(failed)} already done, "
-          f"{len(failed)} failed; {len(all_rows)} sentences in {seconds:.1f} s")
+          f"{len(failed)} failed" + (f", {len(partial)} partial" if partial else "")
+          + f"; {len(all_rows)} sentences in {seconds:.1f} s")
     print(f"wrote {out / 'sentences.parquet'}, summary.md, summary.json, failures.json")
-    return EXIT_FAILED if failed else 0
+    return EXIT_FAILED if failed else EXIT_PARTIAL if partial else 0
 
 
 def finish(out: Path, task: Task, o: Outcome, phash: str, preset: str | None) -> tuple[InputRecord, list[dict]]:
-    """Write a finished input's files (batch.json last: it marks the result complete)
-    and make its rows; a skipped input's come from the files already there."""
+    """Write a finished input's files (``store``: batch.json last, naming their
+    digests) and make its rows; a skipped input's come from the files already
+    there; a failed input's old result is retired."""
     folder = out / task.name
     record = InputRecord(task.index, task.input, task.name, o.status, error=o.error, seconds=o.seconds)
     if o.status == "failed":
+        store.retire(folder, {"status": "failed", "input": task.input, "name": task.name, "error": o.error})
         return record, []
     if o.status == "skipped":
-        meta = json.loads((folder / META).read_text(encoding="utf-8"))
-        result = json.loads((folder / RESULT).read_text(encoding="utf-8"))
-        for name in ("clip", "fps", "frames", "correct", "detected"):
+        meta = store.finished(folder, False) or {}
+        result = store.read_result(folder)
+        for name in ("clip", "fps", "frames", "correct", "partial"):
             setattr(record, name, meta.get(name))
-        record.detected = False
         record.seconds = meta.get("seconds", 0.0)
     else:
         result = json.loads(o.result_json)
-        write_text_atomic(folder / RESULT, o.result_json)
-        if o.rrd is not None:
-            with atomic_path(folder / RECORDING) as tmp:
-                tmp.write_bytes(o.rrd)
         record.clip, record.fps, record.frames = o.clip, o.fps, o.frames
-        record.detected, record.correct = o.detected, o.correct
+        record.detected, record.correct, record.partial = o.detected, o.correct, o.partial
     kinds: dict[str, int] = {}
     for s in result["sentences"]:
         kinds[s["kind"]] = kinds.get(s["kind"], 0) + 1
     record.sentences, record.kinds = len(result["sentences"]), kinds
     if o.status == "ok":
-        meta = {"format": "collabviz.batch.input", "version": 1, "key": o.key, "input": task.input,
-                "name": task.name, "clip": o.clip, "fps": o.fps, "frames": o.frames, "detected": o.detected,
-                "correct": o.correct, "sentences": record.sentences, "seconds": round(o.seconds, 3),
-                "timings": o.timings, "params_hash": phash, "preset": preset}
-        write_text_atomic(folder / META, json.dumps(meta, indent=1))
+        store.write_result(folder, o.result_json, o.rrd, {
+            "key": o.key, "input": task.input, "name": task.name, "clip": o.clip, "fps": o.fps,
+            "frames": o.frames, "detected": o.detected, "correct": o.correct, "partial": o.partial,
+            "sentences": record.sentences, "seconds": round(o.seconds, 3), "timings": o.timings,
+            "params_hash": phash, "preset": preset})
     return record, sentence_rows(result, record, phash, preset)

@@ -79,6 +79,7 @@ class Outcome:
     frames: int = 0
     detected: bool = False      # the detectors ran (not the cache)
     correct: bool | None = None  # verdict against the clip's truth.json, if it has one
+    partial: dict[str, int] | None = None  # the video ended early: {"frames": decoded, "listed": in its container}
     seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -105,6 +106,18 @@ def is_media(path: Path) -> bool:
 
 def detections_file(path: Path) -> Path:
     return path / "detections.json" if path.is_dir() else path
+
+
+def named_video(detections: Path) -> Path | None:
+    """The file ``clip.video`` of a detections file names (relative to it), if it is
+    one: the recording shows it, so a replaced video redoes the result. A file that
+    does not parse names none (the run then fails on it with the loader's words)."""
+    try:
+        clip = json.loads(detections.read_bytes()).get("clip")
+        video = detections.parent / clip["video"]
+    except (OSError, ValueError, AttributeError, TypeError, KeyError):
+        return None
+    return video if video.is_file() else None
 
 
 def one_line(exc: BaseException, source: str) -> str:
@@ -156,7 +169,8 @@ class Worker:
     def key(self, path: Path) -> str:
         """What a finished result depends on: the input's bytes (for a video or
         images: the detection cache key, which covers the models and detector
-        settings too), the parameters and the action table."""
+        settings too), the video the recording shows, the parameters, the action
+        table and the code (``code_fingerprint``, the detector's included)."""
         settings = self.config.settings
         if not path.exists():
             from pipeline.perception.detect import InputError
@@ -171,14 +185,14 @@ class Worker:
                     from pipeline.perception.detect import InputError
                     raise InputError(f"{path}: no detections yet; pass --objects/--poses "
                                      f"(or run `collabviz detect` on it first)")
-                source = "cache:" + sha1_file(cached)
-        else:  # the detections, the truth beside them and a clip folder's video
-            from pipeline.perception.detect import VIDEO_SUFFIXES
+                media = [path] if path.is_file() else sorted(p for p in path.iterdir() if p.is_file())
+                source = "cache:" + sha1_file(cached) + ",media:" + ",".join(sha1_file(p) for p in media)
+        else:  # the detections, the truth beside them and the video they name
             det = detections_file(path)
             files = [det, *(p for p in (det.parent / "truth.json",) if p.is_file())]
-            if path.is_dir():
-                files += sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
-            source = "clip:" + ",".join(sha1_file(p) for p in files)
+            video = named_video(det)
+            source = "clip:" + ",".join(sha1_file(p) for p in files) + \
+                     ",video:" + (sha1_file(video) if video is not None else "none")
         doc = {"batch": BATCH_VERSION, "code": code_fingerprint(), "input": source,
                "params": self.config.params.to_dict(), "actions": self.actions_key}
         return hashlib.sha1(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
@@ -220,7 +234,19 @@ class Worker:
         det = clip.detections
         return Outcome(task.index, "ok", result_json=result.to_json(indent=1), rrd=rrd,
                        clip=det.clip.name, fps=det.clip.fps, frames=det.num_frames, detected=detected,
-                       correct=None if truth is None else truth.correct, timings=timings)
+                       correct=None if truth is None else truth.correct, timings=timings,
+                       partial=self._partial(Path(task.input), det.num_frames))
+
+    def _partial(self, path: Path, frames: int) -> dict[str, int] | None:
+        """A video input whose detections end before the frames its container lists
+        (and ``--max-frames`` asks for): a truncated or corrupt file, decoded in part."""
+        from pipeline.perception.detect import VIDEO_SUFFIXES, open_source
+        if not (path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES):
+            return None
+        listed = open_source(path).listed_frames
+        limit = self.config.settings.max_frames
+        wanted = min(listed, limit) if listed and limit else listed
+        return {"frames": frames, "listed": listed} if wanted and frames < wanted else None
 
     def _detections(self, task: Task, path: Path) -> tuple[Path, bool]:
         """Through the detection cache: detect (with this worker's models) only when it misses."""
