@@ -14,7 +14,7 @@ from pathlib import Path
 
 from pipeline import params as params_mod
 
-from .errors import EXIT_USAGE, UserError, load_action_model
+from .errors import EXIT_INTERNAL, EXIT_USAGE, classify, load_action_model
 
 
 MAX_PROBLEMS = 20  # a file wrong in every frame: the first lines say what is wrong
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             raise
         for line in _user_lines(exc):
             print(f"collabviz: {line}", file=sys.stderr)
-        return EXIT_USAGE if _is_user_error(exc) else 1
+        return classify(exc)[1]
 
 
 def _stdout_closed() -> bool:
@@ -71,35 +71,16 @@ def _quiet_stdout() -> None:
         pass
 
 
-def _is_user_error(exc: Exception) -> bool:
-    from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
-    from pipeline.inputfile import InputFileError
-    from pipeline.language import CorpusError
-    from pipeline.perception.detect import InputError
-    from pipeline.perception.models import ModelError
-    from .truth import TruthError
-    return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError))
-
-
 def _user_lines(exc: Exception) -> list[str]:
-    from pipeline import DetectionsError
-    if isinstance(exc, DetectionsError):
-        shown = exc.problems[:MAX_PROBLEMS]
-        if len(exc.problems) > MAX_PROBLEMS:
-            first = exc.problems[0].split(": ", 1)[0]
-            shown.append(f"{first}: ... and {len(exc.problems) - MAX_PROBLEMS} more problems")
-        return shown
-    if isinstance(exc, UserError):
-        return list(exc.lines)
-    if isinstance(exc, MemoryError):
-        return [f"out of memory{': ' + str(exc) if str(exc) else ''} (the input needs more memory than "
-                "this process may use)"]
-    if isinstance(exc, OSError) and exc.filename:
-        return [f"{exc.filename}: {exc.strerror or exc}"]
-    if _is_user_error(exc):
-        return [str(exc)]
-    return [f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)"]
+    """``errors.classify``'s lines, at most ``MAX_PROBLEMS`` of them (a file wrong in
+    every frame), an internal error pointing at ``--debug``."""
+    lines, status = classify(exc)
+    if len(lines) > MAX_PROBLEMS:
+        first = lines[0].split(": ", 1)[0]
+        lines = lines[:MAX_PROBLEMS] + [f"{first}: ... and {len(lines) - MAX_PROBLEMS} more problems"]
+    if status == EXIT_INTERNAL:
+        lines = [f"{lines[0]} (run with --debug for the traceback)"]
+    return lines
 
 
 def build_parser() -> argparse.ArgumentParser:

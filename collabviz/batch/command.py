@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from pipeline import params as params_mod
-from ..errors import UserError
+from ..errors import UserError, load_action_model
 from . import store
 from .aggregate import InputRecord, partial_line, sentence_rows, summary_doc, write_failures, write_parquet, write_summary
 from .work import Outcome, Task, WorkerConfig, is_media, params_hash
@@ -50,19 +50,20 @@ def add_commands(sub) -> None:
 
 # --- inputs ------------------------------------------------------------------------------
 
+MAX_LIST_BYTES = 16 << 20   # an @list of paths; more is not a list
+MAX_NAME = 100              # DIR/<name>/ stays well inside the file system's 255 bytes
+
+
 def expand_inputs(items: list[str]) -> list[str]:
     """Paths in the order given; ``@list.txt`` expands to its lines (relative to the
-    list's folder; blank lines and ``#`` comments skipped); repeats dropped."""
+    list's folder; blank lines and ``#`` comments skipped); repeats dropped. A list
+    or an input that is no regular file or folder (a FIFO, ``/dev/zero``) is refused
+    before anything reads it: it would hang or never end."""
     out: list[str] = []
     for item in items:
         if item.startswith("@"):
             listing = Path(item[1:])
-            try:
-                lines = listing.read_text(encoding="utf-8").splitlines()
-            except OSError as exc:
-                raise UserError(f"{listing}: cannot read input list ({exc.strerror or exc})") from None
-            out += [str(listing.parent / ln.strip()) if not Path(ln.strip()).is_absolute() else ln.strip()
-                    for ln in lines if ln.strip() and not ln.strip().startswith("#")]
+            out += [str(listing.parent / ln) if not Path(ln).is_absolute() else ln for ln in read_list(listing)]
         else:
             out.append(item)
     seen, unique = set(), []
@@ -73,21 +74,64 @@ def expand_inputs(items: list[str]) -> list[str]:
             unique.append(item)
     if not unique:
         raise UserError("batch: no inputs (the lists given are empty)")
+    for item in unique:
+        refuse_special(Path(item), "input")
     return unique
 
 
+def refuse_special(path: Path, what: str) -> None:
+    """One line for a path that exists but is neither a regular file nor a folder."""
+    import stat
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return  # missing: the input fails with the loader's words
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise UserError(f"{path}: not a regular file or folder (a pipe or device?); a batch {what} must be one")
+
+
+def read_list(listing: Path) -> list[str]:
+    """The paths of an ``@list`` file, one a line."""
+    refuse_special(listing, "input list")
+    try:
+        with open(listing, "rb") as fh:
+            data = fh.read(MAX_LIST_BYTES + 1)
+    except OSError as exc:
+        raise UserError(f"{listing}: cannot read input list ({exc.strerror or exc})") from None
+    if len(data) > MAX_LIST_BYTES:
+        raise UserError(f"{listing}: input list larger than {MAX_LIST_BYTES >> 20} MiB; not a list of paths")
+    lines = []
+    for n, raw in enumerate(data.splitlines(), 1):
+        try:
+            line = raw.decode("utf-8").strip()
+        except UnicodeDecodeError:
+            raise UserError(f"{listing}: line {n}: not UTF-8 text; an input list holds one path a line") from None
+        if "\0" in line or not line.isprintable():
+            raise UserError(f"{listing}: line {n}: control or NUL characters; an input list holds one path "
+                            f"a line") from None
+        if line and not line.startswith("#"):
+            lines.append(line)
+    return lines
+
+
 def input_names(inputs: list[str]) -> list[str]:
-    """DIR/<name>/ per input: the video's or clip folder's name, made unique by -2, -3, ..."""
-    names, used = [], set()
+    """DIR/<name>/ per input: the video's or clip folder's name, made unique by -2,
+    -3, ... (ignoring case), never one of the batch's own names (``summary``,
+    ``sentences.parquet``: ``store.RESERVED``), long ones cut and told apart by a hash."""
+    from .store import RESERVED
+    import hashlib
+    names, used = [], {n.casefold() for n in RESERVED}
     for item in inputs:
         path = Path(os.path.abspath(item))
-        base = path.name if path.is_dir() else path.parent.name if path.name == "detections.json" else path.stem
+        base = path.name if os.path.isdir(path) else path.parent.name if path.name == "detections.json" else path.stem
         base = re.sub(r"[^A-Za-z0-9._-]+", "_", base).strip("._") or "input"
+        if len(base) > MAX_NAME:
+            base = base[:MAX_NAME - 9] + "-" + hashlib.sha1(base.encode()).hexdigest()[:8]
         name, n = base, 1
-        while name in used:
+        while name.casefold() in used:
             n += 1
             name = f"{base}-{n}"
-        used.add(name)
+        used.add(name.casefold())
         names.append(name)
     return names
 
@@ -220,6 +264,7 @@ def cmd_batch(args) -> int:
     store.check_out(out, inputs, names)
     params = params_mod.from_arguments(args)
     settings = settings_from(args)
+    load_action_model(args.actions_table)  # a bad table is one line now, not a worker that cannot start
     # the rule set the parameters start from (``--preset``, where params.add_arguments has it)
     preset = getattr(args, "preset", None) or ("paper" if hasattr(args, "preset") else None)
     phash = params_hash(params)

@@ -121,27 +121,13 @@ def named_video(detections: Path) -> Path | None:
 
 
 def one_line(exc: BaseException, source: str) -> str:
-    """The error as one line that names the file; the first problem of many, counted."""
-    from pipeline import DetectionsError
-    if isinstance(exc, DetectionsError) and exc.problems:
-        more = len(exc.problems) - 1
-        line = exc.problems[0] + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
-    elif isinstance(exc, OSError) and exc.filename:
-        line = f"{exc.filename}: {exc.strerror or exc}"
-    else:
-        lines = [ln for ln in str(exc).strip().splitlines() if ln.strip()]
-        line = lines[0] if lines else type(exc).__name__
-        if not _is_user_error(exc):
-            line = f"internal error: {type(exc).__name__}: {line}"
+    """The error as one line that names the file (classified as the CLI does:
+    ``errors.classify``); the first problem of many, counted."""
+    from ..errors import classify
+    lines, _ = classify(exc)
+    more = len(lines) - 1
+    line = lines[0] + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
     return line if source in line else f"{source}: {line}"
-
-
-def _is_user_error(exc: BaseException) -> bool:
-    from pipeline import ActionTableError, ParamsError, ParseError
-    from pipeline.perception.detect import InputError
-    from pipeline.perception.models import ModelError
-    from ..errors import UserError
-    return isinstance(exc, (UserError, ParamsError, ParseError, ActionTableError, InputError, ModelError))
 
 
 class Worker:
@@ -198,6 +184,16 @@ class Worker:
         return hashlib.sha1(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
     def process(self, task: Task) -> Outcome:
+        """``task`` run to its Outcome. numpy's floating-point warnings (an empty mean,
+        a 0/0 on a degenerate box) are arithmetic the stages already handle: they
+        would only scatter lines over the progress bar, so they are not shown."""
+        import warnings
+        import numpy as np
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._process(task)
+
+    def _process(self, task: Task) -> Outcome:
         start = time.perf_counter()
         try:
             path = Path(task.input)
