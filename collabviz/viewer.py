@@ -55,6 +55,28 @@ def wait_for_port(host: str, port: int, timeout: float, proc: subprocess.Popen |
 PR_SET_PDEATHSIG = 1
 
 
+def _prctl():
+    """libc's ``prctl`` (None off Linux)."""
+    import ctypes
+    import sys
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+def set_death_signal(signum: int, parent: int, prctl=None) -> None:
+    """Have the kernel send this process ``signum`` when ``parent`` dies, however it
+    dies (SIGKILL included); exit now if it already has. Off Linux, nothing."""
+    prctl = prctl or _prctl()
+    if prctl is not None:
+        prctl(PR_SET_PDEATHSIG, signum, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(128 + signum)
+
+
 def die_with_parent():
     """A ``preexec_fn`` that makes the child get SIGKILL when its parent dies,
     however it dies (SIGKILL included): Linux's ``PR_SET_PDEATHSIG``. The viewer
@@ -64,20 +86,13 @@ def die_with_parent():
     The death signal follows the *thread* that started the child: start the
     viewer from a thread that lives as long as the program (the main one).
     libc is looked up here, before the fork; the child only calls it. None off Linux."""
-    import ctypes
-    import sys
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        prctl = ctypes.CDLL(None, use_errno=True).prctl
-    except (OSError, AttributeError):
+    prctl = _prctl()
+    if prctl is None:
         return None
     parent = os.getpid()
 
     def preexec() -> None:
-        prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        if os.getppid() != parent:  # the parent died before prctl took effect
-            os._exit(1)
+        set_death_signal(signal.SIGKILL, parent, prctl)
     return preexec
 
 

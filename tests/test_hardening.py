@@ -572,3 +572,169 @@ def test_sigkill_of_tune_takes_the_viewer_with_it():
         time.sleep(0.1)
     assert not any(alive(v) for v in viewer), "the rerun viewer outlived collabviz tune"
     assert not listening(web) and not listening(grpc) and not listening(port)
+
+
+# --- issue 24/23: batch's output folder, its keys and its inputs ------------------------
+
+def batch_main(capsys, *args):
+    status = main(["batch", *map(str, args), "--quiet"])
+    out, err = capsys.readouterr()
+    return status, err.strip().splitlines()
+
+
+def clip_copy(tmp_path, name="c-hold-pot-for-stir"):
+    clip = tmp_path / "clips" / name
+    shutil.copytree(CLIP_C, clip)
+    return clip
+
+
+def statuses(out):
+    return {i["name"]: i["status"] for i in json.loads((out / "summary.json").read_text())["inputs"]}
+
+
+def test_batch_redoes_a_damaged_result_and_retires_a_failed_ones(capsys, tmp_path):
+    clip, out = clip_copy(tmp_path), tmp_path / "out"
+    assert batch_main(capsys, clip, "--out", out)[0] == 0
+    result = out / clip.name / "result.json"
+    good = result.read_bytes()
+    result.write_bytes(good[: len(good) // 2])                         # cut: redone, not an internal error
+    assert batch_main(capsys, clip, "--out", out)[0] == 0
+    assert statuses(out) == {clip.name: "ok"} and result.read_bytes() == good
+    (out / clip.name / "batch.json").write_text('{"format": "collabviz.batch.input", "key": ')  # cut too
+    assert batch_main(capsys, clip, "--out", out)[0] == 0 and statuses(out) == {clip.name: "ok"}
+    doc = json.loads((clip / "detections.json").read_text())
+    doc["frames"][3]["hands"][0]["box"] = [10, 10, "wide"]
+    (clip / "detections.json").write_text(json.dumps(doc))            # now it fails: no stale result left
+    status, err = batch_main(capsys, clip, "--out", out)
+    assert status == 1 and "frame 3" in err[0]
+    assert not result.exists() and json.loads((out / clip.name / "batch.json").read_text())["status"] == "failed"
+
+
+def test_batch_key_covers_the_video_the_detections_name(capsys, tmp_path):
+    clip, out = clip_copy(tmp_path), tmp_path / "out"
+    shutil.move(clip / "video.mp4", tmp_path / "video.mp4")            # named from elsewhere
+    doc = json.loads((clip / "detections.json").read_text())
+    doc["clip"]["video"] = "../../video.mp4"
+    (clip / "detections.json").write_text(json.dumps(doc))
+    assert batch_main(capsys, clip, "--out", out, "--rrd")[0] == 0
+    assert batch_main(capsys, clip, "--out", out, "--rrd")[0] == 0 and statuses(out) == {clip.name: "skipped"}
+    shutil.copy(ROOT / "sample_clips" / "a-stir-and-cut" / "video.mp4", tmp_path / "video.mp4")
+    assert batch_main(capsys, clip, "--out", out, "--rrd")[0] == 0 and statuses(out) == {clip.name: "ok"}
+
+
+@pytest.mark.parametrize("foreign", ["summary.md", "failures.json", "c-hold-pot-for-stir/result.json"])
+def test_batch_out_refuses_files_it_did_not_write(capsys, tmp_path, foreign):
+    out = tmp_path / "out"
+    (out / foreign).parent.mkdir(parents=True, exist_ok=True)
+    (out / foreign).write_text("mine")
+    status, err = batch_main(capsys, CLIP_C, "--out", out)
+    assert status == 2 and one_line(err, out, "not a collabviz batch folder")
+    assert (out / foreign).read_text() == "mine" and not (out / ".collabviz-batch").exists()
+    if "/" in foreign:   # inside a folder a batch did make, an input folder it did not make
+        shutil.rmtree(out)
+        out.mkdir()
+        (out / ".collabviz-batch").write_text("{}")
+        (out / foreign).parent.mkdir()
+        (out / foreign).write_text("mine")
+        status, err = batch_main(capsys, CLIP_C, "--out", out)
+        assert status == 2 and one_line(err, "not written by collabviz batch")
+        assert (out / foreign).read_text() == "mine"
+
+
+def test_batch_out_may_hold_other_files(capsys, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert batch_main(capsys, CLIP_C, "--out", out)[0] == 0
+    assert (out / ".collabviz-batch").is_file() and (out / "notes.txt").read_text() == "mine"
+
+
+def test_batch_inputs_named_like_its_outputs_get_their_own_folders(capsys, tmp_path):
+    names = ["sentences.parquet.json", "summary.json", "failures.json"]
+    for name in names:
+        shutil.copy(QUICKSTART, tmp_path / name)
+    out = tmp_path / "out"
+    assert batch_main(capsys, *(tmp_path / n for n in names), "--out", out)[0] == 0
+    assert set(statuses(out)) == {"sentences.parquet-2", "summary-2", "failures-2"}
+    assert (out / "sentences.parquet").is_file() and (out / "summary-2" / "result.json").is_file()
+    assert batch_main(capsys, *(tmp_path / n for n in names), "--out", out)[0] == 0      # not broken for good
+    assert set(statuses(out).values()) == {"skipped"}
+
+
+def test_batch_never_writes_through_a_symlinked_folder_into_an_input(capsys, tmp_path):
+    clip, out = clip_copy(tmp_path), tmp_path / "out"
+    out.mkdir()
+    (out / clip.name).symlink_to(clip)
+    before = snapshot(clip)
+    status, err = batch_main(capsys, clip, "--out", out)
+    assert status == 2 and one_line(err, clip, "would write into this input")
+    assert snapshot(clip) == before
+
+
+def test_batch_records_a_truncated_video_as_partial(capsys, tmp_path):
+    video = tmp_path / "trunc.mp4"
+    video.write_bytes(shared("videos", "street-people.mp4").read_bytes()[:100_000])
+    out = tmp_path / "out"
+    status, err = batch_main(capsys, video, "--out", out, "--objects", shared("models", "yolox_nano.onnx"))
+    assert status == 3, err                                                # documented: partial
+    line = one_line(err, video, "warning", "decoded only", "of the 205 frames")
+    read = int(re.search(r"only (\d+) of", line).group(1))
+    (failure,) = json.loads((out / "failures.json").read_text())["failures"]
+    assert failure["partial"] and (failure["frames"], failure["listed_frames"]) == (read, 205)
+    assert f"partial: {read} of 205 frames" in (out / "summary.md").read_text()
+    assert (out / "trunc" / "result.json").is_file()                      # the part there is, kept
+    assert batch_main(capsys, video, "--out", out)[0] == 3                 # skipped: still partial
+
+
+def test_batch_refuses_pipes_devices_and_binary_lists(capsys, tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    listing = tmp_path / "list.txt"
+    listing.write_text(f"{fifo}\n")
+    for args in ([fifo], ["/dev/zero"], [f"@{fifo}"], ["@/dev/zero"], [f"@{listing}"]):
+        status, err = batch_main(capsys, *args, "--out", tmp_path / "out")
+        assert status == 2 and one_line(err, "not a regular file or folder")
+    for data in (b"a.mp4\0b.mp4\n", b"\xff\xfe\x00binary", b"caf\xe9.mp4\n"):
+        listing.write_bytes(data)
+        status, err = batch_main(capsys, f"@{listing}", "--out", tmp_path / "out")
+        assert status == 2 and one_line(err, listing, "line 1")
+    assert not (tmp_path / "out").exists()
+
+
+def test_batch_workers_keep_numpy_warnings_off_stderr(capsys, monkeypatch):
+    import warnings
+
+    import numpy as np
+    import pipeline
+    from pipeline import Params
+    from pipeline.perception.detect import DetectSettings
+    from collabviz.batch import work
+
+    real = pipeline.run
+
+    def noisy(*args, **kw):
+        np.array([0.0]) / np.array([0.0])                                   # invalid value
+        warnings.warn("Mean of empty slice", RuntimeWarning)
+        return real(*args, **kw)
+    monkeypatch.setattr(pipeline, "run", noisy)
+    worker = work.Worker(work.WorkerConfig(DetectSettings(), Params()))
+    outcome = worker.process(work.Task(0, str(CLIP_C), "c", None))
+    assert outcome.status == "ok" and capsys.readouterr().err == ""
+
+
+def test_batch_and_run_classify_a_bad_file_alike(capsys, tmp_path):
+    """errors.classify decides for both: a user error in `run` is no internal error in `batch`."""
+    from collabviz.batch.work import one_line as batch_line
+    from collabviz.errors import classify
+    from collabviz.truth import TruthError
+    from pipeline.inputfile import InputFileError
+    for exc in (TruthError("t.json: bad"), InputFileError("d.json", "not UTF-8"), PermissionError(13, "no", "d.json")):
+        lines, status = classify(exc)
+        assert status == 2 and "internal error" not in batch_line(exc, "d.json")
+    clip = clip_copy(tmp_path)
+    (clip / "detections.json").write_bytes(b"\xff\xfe not json")
+    status, _, err = run_main(capsys, "run", clip / "detections.json")
+    assert status == 2
+    assert main(["batch", str(clip), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    (failure,) = json.loads((tmp_path / "out" / "failures.json").read_text())["failures"]
+    assert failure["error"] == err[0].removeprefix("collabviz: ")

@@ -158,10 +158,11 @@ class Progress:
     """One line on stderr over inputs and frames; redrawn in place on a terminal,
     otherwise a line per finished input (and every few seconds while detecting)."""
 
-    def __init__(self, inputs: int, frame_totals: list[int], stream=sys.stderr, enabled: bool = True):
+    def __init__(self, inputs: int, frame_totals: list[int], stream=None, enabled: bool = True):
         self.inputs, self.totals = inputs, frame_totals
         self.done = [0] * len(frame_totals)
         self.finished = self.failed = self.detected = 0
+        stream = stream or sys.stderr  # the one of now, not of import time
         self.stream, self.enabled, self.tty = stream, enabled, stream.isatty()
         self.start = time.monotonic()
         self.last_draw = 0.0

@@ -68,24 +68,15 @@ def _on_sigterm(signum, frame):
     os._exit(128 + signum)
 
 
-def die_with_parent(parent: int) -> None:
-    """Have the kernel send this process SIGTERM when the driver dies, however it
-    dies (SIGKILL included): Linux's ``PR_SET_PDEATHSIG``. Elsewhere the task pipe's
-    end of file stops an idle worker (a busy one finishes its input first)."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    if os.getppid() != parent:  # it died before the line above took effect
-        os._exit(128 + signal.SIGTERM)
-
-
 def _pool_main(config: WorkerConfig, conn, parent: int) -> None:
     """A pool worker: models loaded once, then one task at a time from ``conn``
     (``None`` or end of file: stop), each answered with ("done", Outcome);
     ("frames", index, done) while detecting."""
     global _busy
-    die_with_parent(parent)
+    from ..viewer import set_death_signal
+    # SIGTERM when the driver dies, however it dies (SIGKILL included), so this worker
+    # does not run the queue alone; off Linux, the pipe's end of file stops an idle one
+    set_death_signal(signal.SIGTERM, parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group; the driver decides
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
