@@ -718,8 +718,10 @@ def test_batch_workers_keep_numpy_warnings_off_stderr(capsys, monkeypatch):
         return real(*args, **kw)
     monkeypatch.setattr(pipeline, "run", noisy)
     worker = work.Worker(work.WorkerConfig(DetectSettings(), Params()))
-    outcome = worker.process(work.Task(0, str(CLIP_C), "c", None))
-    assert outcome.status == "ok" and capsys.readouterr().err == ""
+    with warnings.catch_warnings(record=True) as shown:   # what would reach stderr (pytest catches them)
+        warnings.simplefilter("always")
+        outcome = worker.process(work.Task(0, str(CLIP_C), "c", None))
+    assert outcome.status == "ok" and [str(w.message) for w in shown] == [] and capsys.readouterr().err == ""
 
 
 def test_batch_and_run_classify_a_bad_file_alike(capsys, tmp_path):

@@ -25,7 +25,13 @@ EXIT_FAILED, EXIT_PARTIAL, EXIT_INTERRUPTED = 1, 3, 130
 def add_commands(sub) -> None:
     from ..detect_cli import add_detector_arguments
     p = sub.add_parser("batch", help="many inputs (videos, image folders, clips, detections files, @list.txt) "
-                       "→ a result each, sentences.parquet, a summary with the plan library; local or on Ray")
+                       "→ a result each, sentences.parquet, a summary with the plan library; local or on Ray",
+                       epilog="exit status: 0 every input has a whole result; 1 some input failed (failures.json "
+                       "names it); 2 bad arguments or --out refused; 3 none failed but a video ended early "
+                       "(truncated: its result covers only the frames decoded; failures.json lists it as "
+                       "partial); 130 interrupted (finished inputs kept). --out is a new or empty folder, one "
+                       "a batch wrote (it holds .collabviz-batch), or one holding none of the names a batch "
+                       "writes.")
     p.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="video, image folder, clip folder, detections file, or @list.txt (one path a line)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (DIR/<name>/result.json, "
