@@ -332,6 +332,7 @@ def cmd_batch(args) -> int:
     if args.engine == "ray" and args.address:
         run["address"] = args.address
     final = [r for r in records if r is not None]
+    store.mark(out)
     write_parquet(out / "sentences.parquet", all_rows)
     write_summary(out, summary_doc(final, all_rows, run))
     write_failures(out, final)
@@ -354,6 +355,7 @@ def finish(out: Path, task: Task, o: Outcome, phash: str, preset: str | None) ->
     digests) and make its rows; a skipped input's come from the files already
     there; a failed input's old result is retired."""
     folder = out / task.name
+    store.mark(out)
     record = InputRecord(task.index, task.input, task.name, o.status, error=o.error, seconds=o.seconds)
     if o.status == "failed":
         store.retire(folder, {"status": "failed", "input": task.input, "name": task.name, "error": o.error})

@@ -56,8 +56,8 @@ def check_out(out: Path, inputs: list[str], names: list[str]) -> None:
 
 
 def claim(out: Path, names: list[str]) -> None:
-    """Make ``out`` this batch's folder (its marker written), or refuse it in one
-    line when it holds files a batch did not write."""
+    """Refuse ``out`` in one line, before any work, when it holds files a batch did
+    not write (``mark`` then makes it the batch's when the first file is written)."""
     if out.is_dir():
         ours = (out / MARKER).is_file()
         if not ours:
@@ -73,6 +73,10 @@ def claim(out: Path, names: list[str]) -> None:
             if folder.is_dir() and any(folder.iterdir()) and not owned(folder):
                 raise UserError(f"{folder}: not written by collabviz batch (no {META} of its own); "
                                 f"move it or give another --out")
+
+
+def mark(out: Path) -> None:
+    """``out`` made this batch's folder: its marker, written before anything else."""
     out.mkdir(parents=True, exist_ok=True)
     if not (out / MARKER).is_file():
         write_text_atomic(out / MARKER, json.dumps({"format": "collabviz.batch.folder", "version": 1}) + "\n")
