@@ -11,25 +11,27 @@ import shutil
 import signal
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 from pipeline import params as params_mod
-from pipeline.atomic import atomic_path, write_text_atomic
-
-from ..errors import UserError
-from .aggregate import InputRecord, sentence_rows, summary_doc, write_failures, write_parquet, write_summary
+from ..errors import UserError, load_action_model
+from . import store
+from .aggregate import InputRecord, partial_line, sentence_rows, summary_doc, write_failures, write_parquet, write_summary
 from .work import Outcome, Task, WorkerConfig, is_media, params_hash
 
-RESULT, RECORDING, META = "result.json", "result.rrd", "batch.json"
-AGGREGATES = ("sentences.parquet", "summary.md", "summary.json", "failures.json")
-EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
+EXIT_FAILED, EXIT_PARTIAL, EXIT_INTERRUPTED = 1, 3, 130
 
 
 def add_commands(sub) -> None:
     from ..detect_cli import add_detector_arguments
     p = sub.add_parser("batch", help="many inputs (videos, image folders, clips, detections files, @list.txt) "
-                       "→ a result each, sentences.parquet, a summary with the plan library; local or on Ray")
+                       "→ a result each, sentences.parquet, a summary with the plan library; local or on Ray",
+                       epilog="exit status: 0 every input has a whole result; 1 some input failed (failures.json "
+                       "names it); 2 bad arguments or --out refused; 3 none failed but a video ended early "
+                       "(truncated: its result covers only the frames decoded; failures.json lists it as "
+                       "partial); 130 interrupted (finished inputs kept). --out is a new or empty folder, one "
+                       "a batch wrote (it holds .collabviz-batch), or one holding none of the names a batch "
+                       "writes.")
     p.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="video, image folder, clip folder, detections file, or @list.txt (one path a line)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (DIR/<name>/result.json, "
@@ -54,19 +56,20 @@ def add_commands(sub) -> None:
 
 # --- inputs ------------------------------------------------------------------------------
 
+MAX_LIST_BYTES = 16 << 20   # an @list of paths; more is not a list
+MAX_NAME = 100              # DIR/<name>/ stays well inside the file system's 255 bytes
+
+
 def expand_inputs(items: list[str]) -> list[str]:
     """Paths in the order given; ``@list.txt`` expands to its lines (relative to the
-    list's folder; blank lines and ``#`` comments skipped); repeats dropped."""
+    list's folder; blank lines and ``#`` comments skipped); repeats dropped. A list
+    or an input that is no regular file or folder (a FIFO, ``/dev/zero``) is refused
+    before anything reads it: it would hang or never end."""
     out: list[str] = []
     for item in items:
         if item.startswith("@"):
             listing = Path(item[1:])
-            try:
-                lines = listing.read_text(encoding="utf-8").splitlines()
-            except OSError as exc:
-                raise UserError(f"{listing}: cannot read input list ({exc.strerror or exc})") from None
-            out += [str(listing.parent / ln.strip()) if not Path(ln.strip()).is_absolute() else ln.strip()
-                    for ln in lines if ln.strip() and not ln.strip().startswith("#")]
+            out += [str(listing.parent / ln) if not Path(ln).is_absolute() else ln for ln in read_list(listing)]
         else:
             out.append(item)
     seen, unique = set(), []
@@ -77,49 +80,66 @@ def expand_inputs(items: list[str]) -> list[str]:
             unique.append(item)
     if not unique:
         raise UserError("batch: no inputs (the lists given are empty)")
+    for item in unique:
+        refuse_special(Path(item), "input")
     return unique
 
 
+def refuse_special(path: Path, what: str) -> None:
+    """One line for a path that exists but is neither a regular file nor a folder."""
+    import stat
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return  # missing: the input fails with the loader's words
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise UserError(f"{path}: not a regular file or folder (a pipe or device?); a batch {what} must be one")
+
+
+def read_list(listing: Path) -> list[str]:
+    """The paths of an ``@list`` file, one a line."""
+    refuse_special(listing, "input list")
+    try:
+        with open(listing, "rb") as fh:
+            data = fh.read(MAX_LIST_BYTES + 1)
+    except OSError as exc:
+        raise UserError(f"{listing}: cannot read input list ({exc.strerror or exc})") from None
+    if len(data) > MAX_LIST_BYTES:
+        raise UserError(f"{listing}: input list larger than {MAX_LIST_BYTES >> 20} MiB; not a list of paths")
+    lines = []
+    for n, raw in enumerate(data.splitlines(), 1):
+        try:
+            line = raw.decode("utf-8").strip()
+        except UnicodeDecodeError:
+            raise UserError(f"{listing}: line {n}: not UTF-8 text; an input list holds one path a line") from None
+        if "\0" in line or not line.isprintable():
+            raise UserError(f"{listing}: line {n}: control or NUL characters; an input list holds one path "
+                            f"a line") from None
+        if line and not line.startswith("#"):
+            lines.append(line)
+    return lines
+
+
 def input_names(inputs: list[str]) -> list[str]:
-    """DIR/<name>/ per input: the video's or clip folder's name, made unique by -2, -3, ..."""
-    names, used = [], set()
+    """DIR/<name>/ per input: the video's or clip folder's name, made unique by -2,
+    -3, ... (ignoring case), never one of the batch's own names (``summary``,
+    ``sentences.parquet``: ``store.RESERVED``), long ones cut and told apart by a hash."""
+    from .store import RESERVED
+    import hashlib
+    names, used = [], {n.casefold() for n in RESERVED}
     for item in inputs:
         path = Path(os.path.abspath(item))
-        base = path.name if path.is_dir() else path.parent.name if path.name == "detections.json" else path.stem
+        base = path.name if os.path.isdir(path) else path.parent.name if path.name == "detections.json" else path.stem
         base = re.sub(r"[^A-Za-z0-9._-]+", "_", base).strip("._") or "input"
+        if len(base) > MAX_NAME:
+            base = base[:MAX_NAME - 9] + "-" + hashlib.sha1(base.encode()).hexdigest()[:8]
         name, n = base, 1
-        while name in used:
+        while name.casefold() in used:
             n += 1
             name = f"{base}-{n}"
-        used.add(name)
+        used.add(name.casefold())
         names.append(name)
     return names
-
-
-def check_out(out: Path, inputs: list[str], names: list[str]) -> None:
-    """Refuse an output folder whose writing would land in or on an input: a clip
-    folder that is also DIR/<name>/, say (``--out .`` beside plain videos is fine)."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: --out must be a folder, and this is a file")
-    root = Path(os.path.realpath(out))
-    written = [root / n for n in names] + [root / f for f in AGGREGATES]
-    for item in inputs:
-        path = Path(os.path.realpath(item))
-        for target in written:
-            if path == target or target in path.parents or path == root:
-                raise UserError(f"{item}: --out {out} would write into this input ({target.name}); "
-                                f"give another output folder")
-
-
-def previous_key(folder: Path, rrd: bool) -> str | None:
-    """The key of a finished result in ``folder`` (its batch.json is written last)."""
-    try:
-        meta = json.loads((folder / META).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not (folder / RESULT).is_file() or (rrd and not (folder / RECORDING).is_file()):
-        return None
-    return meta.get("key") if isinstance(meta, dict) else None
 
 
 def frames_to_detect(path: Path, settings) -> int:
@@ -144,10 +164,11 @@ class Progress:
     """One line on stderr over inputs and frames; redrawn in place on a terminal,
     otherwise a line per finished input (and every few seconds while detecting)."""
 
-    def __init__(self, inputs: int, frame_totals: list[int], stream=sys.stderr, enabled: bool = True):
+    def __init__(self, inputs: int, frame_totals: list[int], stream=None, enabled: bool = True):
         self.inputs, self.totals = inputs, frame_totals
         self.done = [0] * len(frame_totals)
         self.finished = self.failed = self.detected = 0
+        stream = stream or sys.stderr  # the one of now, not of import time
         self.stream, self.enabled, self.tty = stream, enabled, stream.isatty()
         self.start = time.monotonic()
         self.last_draw = 0.0
@@ -191,21 +212,42 @@ class Progress:
             print(file=self.stream)
 
 
-@contextmanager
-def interrupts_as_keyboard_interrupt():
+class Interrupts:
     """SIGTERM (and SIGINT, even if inherited as ignored) → KeyboardInterrupt in the
-    driver, so both stop the workers the same way."""
-    def stop(signum, frame):
+    driver, so both stop the workers the same way. ``arm`` again after starting Ray:
+    ``ray.init`` installs its own SIGTERM handler (a C++ stack dump and exit 1)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self.old = {s: signal.getsignal(s) for s in self.SIGNALS}
+        self.arm()
+        return self
+
+    def arm(self) -> None:
+        for s in self.SIGNALS:
+            signal.signal(s, self._stop)
+
+    @staticmethod
+    def _stop(signum, frame):
         raise KeyboardInterrupt
-    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self.old.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
 
 # --- the command ---------------------------------------------------------------------------
+
+def at_most(flag: str, value: int | None, cores: int | None) -> int | None:
+    """``--workers``/``--threads`` beyond the cores only oversubscribe them (2000
+    inference threads stall the machine): capped, with one line saying so."""
+    if value is None or cores is None or value <= cores:
+        return value
+    from ..errors import warn
+    warn(f"{flag} {value} is more than the {cores} cores here; using {cores}")
+    return cores
+
 
 def make_engine(args, config: WorkerConfig, workers: int | None, threads: int, tasks: list[Task]):
     if args.engine == "ray":
@@ -226,21 +268,26 @@ def cmd_batch(args) -> int:
     out = Path(args.out)
     inputs = expand_inputs(args.inputs)
     names = input_names(inputs)
-    check_out(out, inputs, names)
+    store.check_out(out, inputs, names)
     params = params_mod.from_arguments(args)
     settings = settings_from(args)
+    load_action_model(args.actions_table)  # a bad table is one line now, not a worker that cannot start
     # the rule set the parameters start from (``--preset``, where params.add_arguments has it)
     preset = getattr(args, "preset", None) or ("paper" if hasattr(args, "preset") else None)
     phash = params_hash(params)
-    tasks = [Task(i, item, name, previous_key(out / name, args.rrd))
-             for i, (item, name) in enumerate(zip(inputs, names))]
+    store.claim(out, names)
+    previous = [store.finished(out / name, args.rrd) for name in names]
+    tasks = [Task(i, item, name, meta["key"] if meta else None)
+             for i, (item, name, meta) in enumerate(zip(inputs, names, previous))]
 
+    # this machine's cores bound both, except on a Ray cluster (RayEngine checks its CPUs)
+    here = cores() if args.address is None else None
+    workers, threads = at_most("--workers", args.workers, here), at_most("--threads", args.threads, here)
     if args.engine == "ray":
-        threads = args.threads or 1
-        workers = args.workers
+        threads = threads or 1
     else:
-        workers = min(args.workers or cores(), len(tasks))
-        threads = args.threads or max(1, cores() // workers)
+        workers = min(workers or cores(), len(tasks))
+        threads = threads or max(1, cores() // workers)
     config = WorkerConfig(settings, params, args.actions_table, args.rrd, threads)
     progress = Progress(len(tasks), [frames_to_detect(Path(t.input), settings) if t.previous_key is None else 0
                                      for t in tasks], enabled=not args.quiet)
@@ -248,12 +295,13 @@ def cmd_batch(args) -> int:
     rows: list[list[dict] | None] = [None] * len(tasks)
     started = time.perf_counter()
     engine = None
-    with interrupts_as_keyboard_interrupt():
+    with Interrupts() as interrupts:
         try:
             if args.engine == "ray" and not args.quiet:
                 print(f"batch: {'joining the Ray cluster at ' + args.address if args.address else 'starting Ray'}"
                       f" ...", file=sys.stderr, flush=True)
             engine = make_engine(args, config, workers, threads, tasks)
+            interrupts.arm()
             progress.start = time.monotonic()  # the rate counts from when the workers can work
             for event in engine.run(tasks):
                 if isinstance(event, Outcome):
@@ -279,54 +327,57 @@ def cmd_batch(args) -> int:
     seconds = time.perf_counter() - started
     all_rows = [r for per_input in rows for r in (per_input or [])]
     run = {"engine": args.engine, "workers": getattr(engine, "workers", workers) if engine else workers,
-           "threads": threads, "seconds": round(seconds, 3), "params_hash": phash, "preset": preset,
-           "params": params.to_dict()}
+           "threads": getattr(engine, "threads", threads) if engine else threads, "seconds": round(seconds, 3),
+           "params_hash": phash, "preset": preset, "params": params.to_dict()}
     if args.engine == "ray" and args.address:
         run["address"] = args.address
     final = [r for r in records if r is not None]
+    store.mark(out)
     write_parquet(out / "sentences.parquet", all_rows)
     write_summary(out, summary_doc(final, all_rows, run))
     write_failures(out, final)
     failed = [r for r in final if r.status == "failed"]
+    partial = [r for r in final if r.partial]
     for r in failed:
         print(f"collabviz: batch: {r.error}", file=sys.stderr)
+    for r in partial:
+        print(f"collabviz: batch: warning: {partial_line(r)}", file=sys.stderr)
     ran = sum(r.status == "ok" for r in final)
     print(f"batch: {len(final)} inputs: {ran} run, {len(final) - ran - len(failed)} already done, "
-          f"{len(failed)} failed; {len(all_rows)} sentences in {seconds:.1f} s")
+          f"{len(failed)} failed" + (f", {len(partial)} partial" if partial else "")
+          + f"; {len(all_rows)} sentences in {seconds:.1f} s")
     print(f"wrote {out / 'sentences.parquet'}, summary.md, summary.json, failures.json")
-    return EXIT_FAILED if failed else 0
+    return EXIT_FAILED if failed else EXIT_PARTIAL if partial else 0
 
 
 def finish(out: Path, task: Task, o: Outcome, phash: str, preset: str | None) -> tuple[InputRecord, list[dict]]:
-    """Write a finished input's files (batch.json last: it marks the result complete)
-    and make its rows; a skipped input's come from the files already there."""
+    """Write a finished input's files (``store``: batch.json last, naming their
+    digests) and make its rows; a skipped input's come from the files already
+    there; a failed input's old result is retired."""
     folder = out / task.name
+    store.mark(out)
     record = InputRecord(task.index, task.input, task.name, o.status, error=o.error, seconds=o.seconds)
     if o.status == "failed":
+        store.retire(folder, {"status": "failed", "input": task.input, "name": task.name, "error": o.error})
         return record, []
     if o.status == "skipped":
-        meta = json.loads((folder / META).read_text(encoding="utf-8"))
-        result = json.loads((folder / RESULT).read_text(encoding="utf-8"))
-        for name in ("clip", "fps", "frames", "correct", "detected"):
+        meta = store.finished(folder, False) or {}
+        result = store.read_result(folder)
+        for name in ("clip", "fps", "frames", "correct", "partial"):
             setattr(record, name, meta.get(name))
-        record.detected = False
         record.seconds = meta.get("seconds", 0.0)
     else:
         result = json.loads(o.result_json)
-        write_text_atomic(folder / RESULT, o.result_json)
-        if o.rrd is not None:
-            with atomic_path(folder / RECORDING) as tmp:
-                tmp.write_bytes(o.rrd)
         record.clip, record.fps, record.frames = o.clip, o.fps, o.frames
-        record.detected, record.correct = o.detected, o.correct
+        record.detected, record.correct, record.partial = o.detected, o.correct, o.partial
     kinds: dict[str, int] = {}
     for s in result["sentences"]:
         kinds[s["kind"]] = kinds.get(s["kind"], 0) + 1
     record.sentences, record.kinds = len(result["sentences"]), kinds
     if o.status == "ok":
-        meta = {"format": "collabviz.batch.input", "version": 1, "key": o.key, "input": task.input,
-                "name": task.name, "clip": o.clip, "fps": o.fps, "frames": o.frames, "detected": o.detected,
-                "correct": o.correct, "sentences": record.sentences, "seconds": round(o.seconds, 3),
-                "timings": o.timings, "params_hash": phash, "preset": preset}
-        write_text_atomic(folder / META, json.dumps(meta, indent=1))
+        store.write_result(folder, o.result_json, o.rrd, {
+            "key": o.key, "input": task.input, "name": task.name, "clip": o.clip, "fps": o.fps,
+            "frames": o.frames, "detected": o.detected, "correct": o.correct, "partial": o.partial,
+            "sentences": record.sentences, "seconds": round(o.seconds, 3), "timings": o.timings,
+            "params_hash": phash, "preset": preset})
     return record, sentence_rows(result, record, phash, preset)

@@ -79,6 +79,7 @@ class Outcome:
     frames: int = 0
     detected: bool = False      # the detectors ran (not the cache)
     correct: bool | None = None  # verdict against the clip's truth.json, if it has one
+    partial: dict[str, int] | None = None  # the video ended early: {"frames": decoded, "listed": in its container}
     seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -107,28 +108,26 @@ def detections_file(path: Path) -> Path:
     return path / "detections.json" if path.is_dir() else path
 
 
+def named_video(detections: Path) -> Path | None:
+    """The file ``clip.video`` of a detections file names (relative to it), if it is
+    one: the recording shows it, so a replaced video redoes the result. A file that
+    does not parse names none (the run then fails on it with the loader's words)."""
+    try:
+        clip = json.loads(detections.read_bytes()).get("clip")
+        video = detections.parent / clip["video"]
+    except (OSError, ValueError, AttributeError, TypeError, KeyError):
+        return None
+    return video if video.is_file() else None
+
+
 def one_line(exc: BaseException, source: str) -> str:
-    """The error as one line that names the file; the first problem of many, counted."""
-    from pipeline import DetectionsError
-    if isinstance(exc, DetectionsError) and exc.problems:
-        more = len(exc.problems) - 1
-        line = exc.problems[0] + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
-    elif isinstance(exc, OSError) and exc.filename:
-        line = f"{exc.filename}: {exc.strerror or exc}"
-    else:
-        lines = [ln for ln in str(exc).strip().splitlines() if ln.strip()]
-        line = lines[0] if lines else type(exc).__name__
-        if not _is_user_error(exc):
-            line = f"internal error: {type(exc).__name__}: {line}"
+    """The error as one line that names the file (classified as the CLI does:
+    ``errors.classify``); the first problem of many, counted."""
+    from ..errors import classify
+    lines, _ = classify(exc)
+    more = len(lines) - 1
+    line = lines[0] + (f" (and {more} more problem{'s' * (more > 1)})" if more else "")
     return line if source in line else f"{source}: {line}"
-
-
-def _is_user_error(exc: BaseException) -> bool:
-    from pipeline import ActionTableError, ParamsError, ParseError
-    from pipeline.perception.detect import InputError
-    from pipeline.perception.models import ModelError
-    from ..errors import UserError
-    return isinstance(exc, (UserError, ParamsError, ParseError, ActionTableError, InputError, ModelError))
 
 
 class Worker:
@@ -156,7 +155,8 @@ class Worker:
     def key(self, path: Path) -> str:
         """What a finished result depends on: the input's bytes (for a video or
         images: the detection cache key, which covers the models and detector
-        settings too), the parameters and the action table."""
+        settings too), the video the recording shows, the parameters, the action
+        table and the code (``code_fingerprint``, the detector's included)."""
         settings = self.config.settings
         if not path.exists():
             from pipeline.perception.detect import InputError
@@ -171,19 +171,29 @@ class Worker:
                     from pipeline.perception.detect import InputError
                     raise InputError(f"{path}: no detections yet; pass --objects/--poses "
                                      f"(or run `collabviz detect` on it first)")
-                source = "cache:" + sha1_file(cached)
-        else:  # the detections, the truth beside them and a clip folder's video
-            from pipeline.perception.detect import VIDEO_SUFFIXES
+                media = [path] if path.is_file() else sorted(p for p in path.iterdir() if p.is_file())
+                source = "cache:" + sha1_file(cached) + ",media:" + ",".join(sha1_file(p) for p in media)
+        else:  # the detections, the truth beside them and the video they name
             det = detections_file(path)
             files = [det, *(p for p in (det.parent / "truth.json",) if p.is_file())]
-            if path.is_dir():
-                files += sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_SUFFIXES)
-            source = "clip:" + ",".join(sha1_file(p) for p in files)
+            video = named_video(det)
+            source = "clip:" + ",".join(sha1_file(p) for p in files) + \
+                     ",video:" + (sha1_file(video) if video is not None else "none")
         doc = {"batch": BATCH_VERSION, "code": code_fingerprint(), "input": source,
                "params": self.config.params.to_dict(), "actions": self.actions_key}
         return hashlib.sha1(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
     def process(self, task: Task) -> Outcome:
+        """``task`` run to its Outcome. numpy's floating-point warnings (an empty mean,
+        a 0/0 on a degenerate box) are arithmetic the stages already handle: they
+        would only scatter lines over the progress bar, so they are not shown."""
+        import warnings
+        import numpy as np
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._process(task)
+
+    def _process(self, task: Task) -> Outcome:
         start = time.perf_counter()
         try:
             path = Path(task.input)
@@ -220,7 +230,19 @@ class Worker:
         det = clip.detections
         return Outcome(task.index, "ok", result_json=result.to_json(indent=1), rrd=rrd,
                        clip=det.clip.name, fps=det.clip.fps, frames=det.num_frames, detected=detected,
-                       correct=None if truth is None else truth.correct, timings=timings)
+                       correct=None if truth is None else truth.correct, timings=timings,
+                       partial=self._partial(Path(task.input), det.num_frames))
+
+    def _partial(self, path: Path, frames: int) -> dict[str, int] | None:
+        """A video input whose detections end before the frames its container lists
+        (and ``--max-frames`` asks for): a truncated or corrupt file, decoded in part."""
+        from pipeline.perception.detect import VIDEO_SUFFIXES, open_source
+        if not (path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES):
+            return None
+        listed = open_source(path).listed_frames
+        limit = self.config.settings.max_frames
+        wanted = min(listed, limit) if listed and limit else listed
+        return {"frames": frames, "listed": listed} if wanted and frames < wanted else None
 
     def _detections(self, task: Task, path: Path) -> tuple[Path, bool]:
         """Through the detection cache: detect (with this worker's models) only when it misses."""
