@@ -438,17 +438,64 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
     return cases
 
 
-def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0) -> int:
+FIT_TRIALS = 200
+FIT_SPEEDUP_TARGET = 1.6
+
+
+def fit_cases() -> list[dict]:
+    """``collabviz fit``'s search: 200 trials over the 32 Something-Else videos, on one
+    worker (in this process) and on two (the local pool, started and warm), one run."""
+    import os
+    import tempfile
+    from pathlib import Path
+    try:
+        import optuna  # noqa: F401
+    except ImportError:
+        return [{"name": "fit", "skipped": "optuna is not installed (pip install 'collabviz[fit]')"}]
+    from pipeline import Params
+    from .fit import clips_for, load_clips, make_pool, search, space
+    from .importers.something_else import import_something_else
+    data = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "something-else"
+    if not data.exists():
+        return [{"name": "fit", "skipped": f"{data} is absent"}]
+    seconds = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        import_something_else(data / "annots_dev.json", data / "phases_dev.csv", Path(tmp) / "se")
+        roots = [str(Path(tmp) / "se")]
+        chosen = clips_for("contact", load_clips(roots))
+        for workers in (1, 2):
+            pool = make_pool(roots, "local", workers)
+            try:
+                pool.map([({}, Params().to_dict(), chosen)] * workers)     # started, clips loaded
+                t = time.perf_counter()
+                search(pool, "contact", space(), Params(), chosen, FIT_TRIALS, 0, 0.85, "bench", lambda _: None)
+                seconds[workers] = time.perf_counter() - t
+            finally:
+                pool.close()
+    speedup = seconds[1] / seconds[2]
+    return [{"name": "fit", "trials": FIT_TRIALS, "clips": len(chosen), "seconds_1": seconds[1],
+             "seconds_2": seconds[2], "speedup": speedup, "target_speedup": FIT_SPEEDUP_TARGET,
+             "load_average": round(os.getloadavg()[0], 1), "meets_target": speedup >= FIT_SPEEDUP_TARGET}]
+
+
+def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
+              fit: bool = False) -> int:
     cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
              + sweep_cases(quick)
              + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
-             + perception_cases(quick) + (batch_cases() if batch else []))
+             + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else []))
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
         if "skipped" in c:
             print(f"{c['name']:<12} skipped: {c['skipped']}")
+            continue
+        if c["name"] == "fit":
+            ok = "  ok" if c["meets_target"] else "  MISSED"
+            print(f"{'fit':<12} {c['trials']} trials × {c['clips']} clips: 1 worker {c['seconds_1']:.1f} s, "
+                  f"2 workers {c['seconds_2']:.1f} s, {c['speedup']:.2f}x  target >= {c['target_speedup']}x{ok} "
+                  f"(load average {c['load_average']})")
             continue
         if c["name"] == "batch":
             ok = "  ok" if c["meets_target"] else "  MISSED"

@@ -124,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also measure resident memory over N changes on the 18,000-frame clip")
     p.add_argument("--batch", action="store_true", help="also `batch` scaling, 1 vs 2 workers, local and Ray "
                    "(about a minute)")
+    p.add_argument("--fit", action="store_true", help="also `fit`'s search, 200 trials on 1 vs 2 workers "
+                   "(the Something-Else videos of ../shared; a few minutes)")
     p.set_defaults(handler=cmd_bench)
 
     for extra in _extensions():
@@ -193,7 +195,7 @@ def cmd_params(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch, memory=args.memory)
+    return run_bench(as_json=args.json, quick=args.quick, batch=args.batch, memory=args.memory, fit=args.fit)
 
 
 if __name__ == "__main__":

@@ -198,8 +198,12 @@ class LocalPool:
         self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                         initializer=_init_worker, initargs=(roots,))
 
-    def map(self, jobs: list[tuple[dict, dict, list[int]]]) -> list[list[dict]]:
-        return list(self.pool.map(_evaluate, *zip(*jobs)))
+    def submit(self, jobs: list[tuple[dict, dict, list[int]]]) -> Callable[[], list[list[dict]]]:
+        futures = [self.pool.submit(_evaluate, *job) for job in jobs]
+        return lambda: [f.result() for f in futures]
+
+    def map(self, jobs):
+        return self.submit(jobs)()
 
     def close(self) -> None:
         self.pool.shutdown(wait=False, cancel_futures=True)
@@ -211,8 +215,11 @@ class InProcess:
     def __init__(self, roots: list[str]):
         _init_worker_here(roots)
 
+    def submit(self, jobs):
+        return lambda: [_evaluate(*job) for job in jobs]   # run when its results are wanted
+
     def map(self, jobs):
-        return [_evaluate(*job) for job in jobs]
+        return self.submit(jobs)()
 
     def close(self) -> None:
         pass
@@ -238,9 +245,12 @@ class RayPool:
         actor = ray.remote(num_cpus=1)(_RayWorker)
         self.actors = [actor.remote(roots) for _ in range(workers)]
 
-    def map(self, jobs):
+    def submit(self, jobs):
         refs = [self.actors[i % len(self.actors)].evaluate.remote(*job) for i, job in enumerate(jobs)]
-        return self.ray.get(refs)
+        return lambda: self.ray.get(refs)
+
+    def map(self, jobs):
+        return self.submit(jobs)()
 
     def close(self) -> None:
         for a in self.actors:
@@ -290,11 +300,24 @@ def search(pool, objective: str, knobs, start: Params, clips: list[int], trials:
     out = Search(label, clips, study=study)
     begun = time.monotonic()
     start_dict = start.to_dict()
+    asked_so_far = 0
+
+    def ask_batch():
+        nonlocal asked_so_far
+        batch = [study.ask(dists) for _ in range(min(BATCH, trials - asked_so_far))]
+        asked_so_far += len(batch)
+        return batch, pool.submit([(t.params, start_dict, clips) for t in batch])
+
     try:
-        while len(out.trials) < trials:
-            asked = [study.ask(dists) for _ in range(min(BATCH, trials - len(out.trials)))]
-            raws = pool.map([(t.params, start_dict, clips) for t in asked])
-            for t, raw in zip(asked, raws):
+        # Two batches in flight: the next is asked (the sampler's own time, ~50 ms a trial with
+        # 200 behind it) while the workers run this one. The order of asks and tells is the
+        # same for any pool, so a seed still gives one fit.
+        pending = [ask_batch()]
+        while pending:
+            if asked_so_far < trials:
+                pending.append(ask_batch())
+            asked, results = pending.pop(0)
+            for t, raw in zip(asked, results()):
                 s = score(objective, raw, min_recall)
                 study.tell(t, s.value)
                 out.trials.append({"number": len(out.trials), "params": dict(t.params), "value": round(s.value, 6),
