@@ -91,6 +91,23 @@ def panel_in_browser(clip: Path, height: int):
 
 
 
+@contextmanager
+def window_running(clip: Path, with_viewer: bool = True):
+    """``collabviz tune``'s whole window (``window.Running``) on free loopback ports, its first
+    run done and explained; closed after."""
+    import time
+    from collabviz.window import serve_window
+    run = serve_window(clip, port=0, with_viewer=with_viewer)
+    try:
+        run.session.wait_idle(30)
+        deadline = time.monotonic() + 10
+        while run.page.window.explanation is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        yield run
+    finally:
+        run.close()
+
+
 def page_request(running, path: str, body: dict | None = None, timeout: float = 30):
     """``path`` of a running window (``window.Running``) as its own page asks for it: with
     the run's secret, and for a POST the page's own Origin. Returns the response's bytes."""

@@ -6,27 +6,21 @@ import http.client
 import json
 import shutil
 import socket
-import time
 
 import pytest
 
 from collabviz.access import Access
 from collabviz.window import MAX_BODY, serve_window
 
-from conftest import ROOT, launch_chromium, page_request, playwright_or_skip
+from conftest import ROOT, launch_chromium, page_request, playwright_or_skip, window_running
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 
 
 @pytest.fixture(scope="module")
 def running():
-    run = serve_window(CLIP_L, port=0, with_viewer=False)
-    run.session.wait_idle(30)
-    deadline = time.monotonic() + 10
-    while run.page.window.explanation is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    yield run
-    run.close()
+    with window_running(CLIP_L, with_viewer=False) as run:
+        yield run
 
 
 def raw(port: int, method: str, path: str, headers: dict[str, str], body: bytes = b"") -> tuple[int, bytes, dict]:

@@ -6,10 +6,8 @@ import urllib.request
 
 import pytest
 
-from collabviz.viewer import free_port
-from collabviz.window import serve_window
 
-from conftest import ROOT, launch_chromium, page_request, playwright_or_skip
+from conftest import ROOT, launch_chromium, page_request, playwright_or_skip, window_running
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
@@ -17,13 +15,8 @@ ARTIFACTS = ROOT / "test-artifacts"
 
 @pytest.fixture(scope="module")
 def running():
-    run = serve_window(CLIP_L, port=free_port())
-    run.session.wait_idle(30)
-    deadline = time.monotonic() + 10
-    while run.page.window.explanation is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    yield run
-    run.close()
+    with window_running(CLIP_L) as run:
+        yield run
 
 
 @pytest.fixture(scope="module")
