@@ -73,13 +73,15 @@ def _quiet_stdout() -> None:
 
 def _is_user_error(exc: Exception) -> bool:
     from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
+    from pipeline.cachedirs import CachePlaceError
     from pipeline.inputfile import InputFileError
     from pipeline.language import CorpusError
     from pipeline.perception.detect import InputError
     from pipeline.perception.models import ModelError
     from .truth import TruthError
     return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError))
+                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError,
+                            CachePlaceError))
 
 
 def _user_lines(exc: Exception) -> list[str]:

@@ -23,9 +23,11 @@ def open_clip(arg: str | Path, detector_args=None) -> ClipInput:
     ``arg`` is a video or image (detect once, then the cache)."""
     from .errors import UserError, warn
     from .samples import resolve
+    from .detect_cli import settings_from
+    settings = settings_from(detector_args) if detector_args is not None else None  # --cache too
     path = resolve(arg)
     if path.is_dir() and not (path / "detections.json").exists() or _is_media(path):
-        path = _detections_for_media(path, detector_args)
+        path = _detections_for_media(path, settings, detector_args)
     elif path.is_dir():
         path = path / "detections.json"
     if not path.exists():
@@ -62,19 +64,19 @@ def _is_media(path: Path) -> bool:
     return path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES | IMAGE_SUFFIXES
 
 
-def _detections_for_media(path: Path, detector_args) -> Path:
+def _detections_for_media(path: Path, settings, detector_args) -> Path:
     """Cached detections of a video/image/folder: those of the given detector
-    settings (detecting now if needed), else the newest cached ones."""
-    from pipeline.perception.detect import newest_cache
-    from .errors import UserError
-    from .detect_cli import detect_input, settings_from
-    settings = settings_from(detector_args) if detector_args is not None else None
+    settings (detecting now if needed), else the one cache entry made from this
+    input's current bytes (never merely the newest: the video may have been replaced)."""
+    from pipeline.perception.detect import cached_entry
+    from .errors import UserError, warn
+    from .detect_cli import detect_input
     if settings is not None and (settings.objects or settings.poses):
         return detect_input(path, settings, quiet=getattr(detector_args, "quiet", False))[0]
-    cached = newest_cache(path)
+    cached = cached_entry(path, note=warn)
     if cached is None:
-        raise UserError(f"{path}: no detections yet; run `collabviz detect {path} --objects MODEL "
-                        f"--poses MODEL` (or pass --objects/--poses here)")
+        raise UserError(f"{path}: no detections of this file's current content; pass --objects MODEL "
+                        f"--poses MODEL to detect (or run `collabviz detect {path} --objects ... --poses ...`)")
     return cached
 
 

@@ -12,12 +12,26 @@ SETTINGS_TITLE = "detector settings"
 
 
 def add_detector_arguments(parser) -> None:
+    from pipeline.cachedirs import BESIDE, ENV, MODES
     from pipeline.perception.detect import DetectSettings
     params_mod.add_arguments(parser, DetectSettings, title=SETTINGS_TITLE)
+    parser.add_argument_group("caches").add_argument(
+        "--cache", choices=MODES, default=None,
+        help=f"where detections and video web copies are kept: auto (default) {BESIDE}/ beside the input "
+             f"when its folder takes writes (not read-only, owner write bit set), else the user cache "
+             f"(~/.cache/collabviz); beside: only there; user: never in an input folder; off: nowhere "
+             f"(also the {ENV} environment variable)")
 
 
 def settings_from(args):
+    """The detector settings the flags give. ``--cache`` goes to the environment, where
+    every cache (and every batch worker process started from here) reads it."""
+    import os
+    from pipeline.cachedirs import ENV, mode
     from pipeline.perception.detect import DetectSettings
+    if getattr(args, "cache", None):
+        os.environ[ENV] = args.cache
+    mode()  # a bad COLLABVIZ_CACHE is one line now, not after the work
     return params_mod.from_arguments(args, cls=DetectSettings)
 
 
@@ -108,11 +122,16 @@ def cmd_detect(args) -> int:
     source = Path(args.input)
     files = sorted(p for p in source.iterdir() if p.is_file()) if source.is_dir() else [source]
     refuse_clashes({"--out": args.out}, {"input": files, **detector_inputs(args)})
+    from pipeline.atomic import name_problem
+    from .errors import UserError
+    if args.out and not is_stdout(args.out) and name_problem(args.out):
+        raise UserError(f"{args.out}: {name_problem(args.out)}")  # before the work, not after it
     path, cached = detect_input(source, settings_from(args), args.quiet or is_stdout(args.out))
     report = sys.stderr if is_stdout(args.out) else sys.stdout
     print(f"{'cached' if cached else 'detected'}: {path}", file=report)
     if args.out:
-        doc = json.loads(path.read_text())
+        from pipeline.perception.detect import strip_entry_header
+        doc = strip_entry_header(json.loads(path.read_text()))
         if "video" in doc["clip"]:  # keep the video reachable from the new location
             video = (path.parent / doc["clip"]["video"]).resolve()
             where = Path.cwd() if is_stdout(args.out) else Path(args.out).resolve().parent

@@ -12,8 +12,8 @@ per sample. So a video the browser plays frame by frame is logged as it is;
 anything else is re-encoded once per file version (Constrained Baseline
 H.264, no B-frames, a keyframe every second so a seek decodes at most one
 second) into ``.collabviz-cache/`` beside it, or the user's cache directory
-when that is not writable, or into memory when neither can hold it (a full
-disk). The user's file is never touched. Without PyAV (the
+when that folder does not take it (``pipeline.cachedirs``, which also honours
+``--cache user|off``), or into memory when neither can hold it (a full disk). The user's file is never touched. Without PyAV (the
 ``scenes`` or ``test`` extra) such a video goes out as JPEG frames instead.
 """
 
@@ -23,7 +23,6 @@ import errno
 import hashlib
 import io
 import mmap
-import os
 import struct
 from dataclasses import dataclass
 from fractions import Fraction
@@ -33,10 +32,10 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from pipeline import cachedirs
 from pipeline.atomic import atomic_path
 
 TIMELINE = "frame"
-CACHE_DIR = ".collabviz-cache"
 RECIPE = "web1"  # part of every transcode's name: a new recipe never reuses an old file
 PLAYABLE_PROFILES = {66: "Baseline", 77: "Main", 100: "High"}  # 8-bit 4:2:0, what browsers decode
 
@@ -178,8 +177,8 @@ def transcoded(video: Path, num_frames: int) -> Path | bytes:
     import av  # noqa: F401  (fail before anything is written)
     with open(video, "rb") as fh:
         digest = hashlib.file_digest(fh, "sha1").hexdigest()[:16]
-    name = f"{video.stem}-{digest}-{num_frames}f-{RECIPE}.mp4"
-    for directory in (video.parent / CACHE_DIR, user_cache_dir()):
+    name = f"{cachedirs.entry_stem(video.stem)}-{digest}-{num_frames}f-{RECIPE}.mp4"
+    for directory in web_copy_folders(video.parent):
         target = directory / name
         if target.exists():
             return target
@@ -199,9 +198,14 @@ def transcoded(video: Path, num_frames: int) -> Path | bytes:
 _NO_ROOM = {errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 
-def user_cache_dir() -> Path:
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "collabviz"
+def web_copy_folders(folder: Path) -> list[Path]:
+    """Where a web copy of a video in ``folder`` is looked for and made, in order: the
+    folder's ``.collabviz-cache`` when it takes writes (``cachedirs``), then the user
+    cache, as ``--cache`` allows; where none is left, the copy is made in memory."""
+    mode = cachedirs.mode()
+    beside = [folder / cachedirs.BESIDE] if mode in ("auto", "beside") and cachedirs.beside_takes_writes(folder) else []
+    return {"off": [], "beside": beside, "user": [cachedirs.user_cache_dir()],
+            "auto": beside + [cachedirs.user_cache_dir()]}[mode]
 
 
 def encode_web_h264(src: Path, dst: Path | io.BytesIO, num_frames: int) -> None:

@@ -63,6 +63,25 @@ def destination(path: str | Path) -> Path:
     return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 
+#: what the temporary name adds to the destination's: "." + name + "." + 8 random characters + ".tmp"
+TEMP_NAME_EXTRA = 14
+
+
+def name_problem(path: str | Path) -> str | None:
+    """Why ``path`` cannot be written through a temporary file beside it (its name is
+    longer than the folder's file system takes), or None: checked before the work."""
+    path = destination(path)
+    folder = next((p for p in (path.parent, *path.parent.parents) if p.exists()), Path("."))
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    size = len(os.fsencode(path.name))
+    if size + TEMP_NAME_EXTRA > limit:
+        return f"file name too long ({size} bytes; at most {limit - TEMP_NAME_EXTRA} here)"
+    return None
+
+
 def _renamed(exc: OSError, tmp: str | None, path: Path) -> OSError:
     """``exc`` as the user should read it: about ``path``, not the temporary file."""
     names = {tmp, os.fspath(path.parent)} - {None}

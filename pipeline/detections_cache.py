@@ -9,7 +9,8 @@ that validated are cached, so a bad file reports its problems every time.
 
 The cache lives in ``$COLLABVIZ_CACHE_DIR`` (default
 ``$XDG_CACHE_HOME/collabviz/detections``, i.e. ``~/.cache/...``) and keeps the
-``KEEP`` most recently used entries.
+``KEEP`` most recently used entries; ``COLLABVIZ_CACHE=off`` (``--cache off``)
+turns it off. Entries are verified on read and rebuilt when damaged.
 """
 
 from __future__ import annotations
@@ -23,21 +24,20 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bulk, inputfile
+from . import bulk, cachedirs, inputfile
 from . import detections as detections_mod
 from .atomic import atomic_path
 from .detections import Clip, Detections, detections_from_bytes, load_detections
 from .types import Hand, Side
 
-SCHEMA = 1
+SCHEMA = 2  # 2: the key is stored inside each entry
 KEEP = 16
 
 
 def cache_dir() -> Path:
     if os.environ.get("COLLABVIZ_CACHE_DIR"):
         return Path(os.environ["COLLABVIZ_CACHE_DIR"])
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "collabviz" / "detections"
+    return cachedirs.user_cache_dir() / "detections"
 
 
 @lru_cache(maxsize=1)
@@ -54,32 +54,42 @@ def key_of(data: bytes) -> str:
 
 
 def load_detections_cached(path: str | Path, directory: Path | None = None) -> Detections:
-    """``load_detections(path)``, from the array cache when these bytes validated before."""
+    """``load_detections(path)``, from the array cache when these bytes validated before.
+
+    An entry is verified on read: the key stored inside it must be the one its
+    name says (a file swapped in from another clip is refused), and every array
+    must be there and intact (the zip's CRC). A damaged entry is removed, with a
+    note on stderr, and rebuilt from the file; it is never trusted."""
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except OSError:
+        data = inputfile.read_bytes(path)
+    except inputfile.InputFileError:
         return load_detections(path)  # the loader reports the problem in its own words
+    if cachedirs.mode() == "off":
+        return detections_from_bytes(data, path)
     directory = directory or cache_dir()
-    entry = directory / f"{key_of(data)}.npz"
+    key = key_of(data)
+    entry = directory / f"{key}.npz"
     if entry.exists():
         try:
-            det = read_entry(entry, source=str(path))
+            det = read_entry(entry, source=str(path), key=key)
             os.utime(entry)  # most recently used
             return det
-        except (OSError, ValueError, KeyError):
-            pass  # unreadable entry: validate again and rewrite it
+        except Exception as exc:  # noqa: BLE001 - whatever a damaged zip raises: rebuild
+            entry.unlink(missing_ok=True)
+            cachedirs.note(f"{entry}: damaged cache entry ({type(exc).__name__}: {str(exc)[:80]}); "
+                  f"removed, validating {path} again")
     det = detections_from_bytes(data, path)  # the bytes already read: a long file is read once
     try:
-        write_entry(det, entry)
+        write_entry(det, entry, key)
         _evict(directory)
     except OSError:
         pass  # a read-only or full cache only costs speed
     return det
 
 
-def write_entry(det: Detections, entry: Path) -> None:
-    arrays, meta = {}, {}
+def write_entry(det: Detections, entry: Path, key: str) -> None:
+    arrays, meta = {}, {"key": key}
     for f in dataclasses.fields(det):
         value = getattr(det, f.name)
         if isinstance(value, np.ndarray):
@@ -98,10 +108,17 @@ def write_entry(det: Detections, entry: Path) -> None:
             np.savez(out, **arrays)
 
 
-def read_entry(entry: Path, source: str) -> Detections:
+def read_entry(entry: Path, source: str, key: str) -> Detections:
+    """The entry's detections; ValueError if it was written under another key or
+    lacks a field (reading each array checks its CRC: BadZipFile on damage)."""
     with np.load(entry, allow_pickle=False) as npz:
         meta = json.loads(npz["meta"].tobytes())
         arrays = {name: npz[name] for name in npz.files if name != "meta"}
+    if not isinstance(meta, dict) or meta.get("key") != key:
+        raise ValueError("it holds another file's detections (its key does not match)")
+    names = {f.name for f in dataclasses.fields(Detections)} - {"source"}
+    if names - set(arrays) - set(meta):
+        raise ValueError(f"missing {', '.join(sorted(names - set(arrays) - set(meta)))}")
     values = {}
     for f in dataclasses.fields(Detections):
         if f.name in arrays:

@@ -10,6 +10,7 @@ a traceback from the decoder.
 from __future__ import annotations
 
 import json
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +30,24 @@ def read_json(path: str | Path) -> Any:
 def read_bytes(path: str | Path) -> bytes:
     path = Path(path)
     try:
+        problem = not_a_regular_file(path)
+        if problem:
+            raise InputFileError(path, problem)
         return path.read_bytes()
     except OSError as exc:
         raise InputFileError(path, f"cannot read: {exc.strerror or exc}") from None
+
+
+def not_a_regular_file(path: Path) -> str | None:
+    """Why ``path`` (after symlinks) is a FIFO, device or socket, which a read would
+    wait on forever or never finish (``/dev/zero``), or None; a missing file is the
+    reader's to report (``OSError``)."""
+    mode = path.stat().st_mode
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    kind = "a FIFO" if stat.S_ISFIFO(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) \
+        else "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
+    return f"{kind}, not a regular file; give a file"
 
 
 def decode_json(data: bytes, path: str | Path = "<bytes>") -> Any:

@@ -14,9 +14,11 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import sys
 import time
 import tomllib
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Callable, Iterator
@@ -24,7 +26,9 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..atomic import write_text_atomic
+from ..cachedirs import entry_stem, note, read_folders, write_folder
 from ..detections import document
+from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
 from .hands import hand_boxes
 from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names
@@ -32,7 +36,8 @@ from .tracking import IoUTracker
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"}
-CACHE_DIR = ".collabviz-cache"
+FILE_SETTINGS = ("objects", "poses", "classes", "class_map")  # settings that name files
+ENTRY_SCHEMA = 2  # the layout of a cache entry
 
 
 @dataclass(frozen=True)
@@ -99,8 +104,11 @@ def open_source(path: str | Path) -> FrameSource:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file or directory")
+    problem = not_a_regular_file(path)
+    if problem:  # a FIFO would block the decoder forever, /dev/zero spin it
+        raise InputError(f"{path}: {problem}")
     if path.is_dir():
-        images = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        images = source_files(path)
         if not images:
             raise InputError(f"{path}: no images in this folder ({', '.join(sorted(IMAGE_SUFFIXES))})")
         first = _read_image(images[0])
@@ -169,7 +177,8 @@ class Detector:
             label_probs = np.zeros((len(boxes), len(self.labels)))
             mapped = self.to_label >= 0
             np.add.at(label_probs.T, self.to_label[mapped], probs[:, mapped].T)
-            label_probs /= label_probs.sum(axis=1, keepdims=True)
+            total = label_probs.sum(axis=1, keepdims=True)  # 0 only for a box of no class at all
+            label_probs /= np.where(total > 0, total, 1.0)
             for track, box, score, p in zip(object_tracker.update(boxes), boxes, scores, label_probs):
                 objects.append({"track": int(track), "box": _r(box), "score": round(float(score), 4),
                                 "probs": _probs(p)})
@@ -226,39 +235,133 @@ def detect(source: FrameSource, settings: DetectSettings,
                     detector={k: v for k, v in settings.to_dict().items() if v is not None})
 
 
-def _sha1(path: Path) -> str:
-    h = hashlib.sha1()
+@lru_cache(maxsize=256)
+def _digest(path: str, size: int, mtime_ns: int, inode: int, ctime_ns: int) -> str:
+    """The bytes' SHA-1, once per file version: the stat fields are only the memo's key
+    (``ctime`` changes on any write or replacement, which ``touch -r`` cannot hide)."""
     with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
+        return hashlib.file_digest(fh, "sha1").hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    st = path.stat()
+    return _digest(str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns)
+
+
+def source_files(source: Path) -> list[Path]:
+    """The files an input is: a video or image itself, or a folder's images in frame order."""
+    if not source.is_dir():
+        return [source]
+    return sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
+
+
+def input_digest(source: Path) -> str:
+    """What the input is, by its bytes (a folder: its images' names and bytes, in order)."""
+    if not source.is_dir():
+        return file_digest(source)
+    h = hashlib.sha1(b"folder")
+    for p in source_files(source):
+        h.update(f"{p.name}\0{file_digest(p)}\0".encode())
     return h.hexdigest()
 
 
-def cache_key(source: Path, settings: DetectSettings) -> str:
-    """Hash of the input's bytes, every model file's bytes and the settings."""
-    h = hashlib.sha1()
-    files = [source] if source.is_file() else sorted(p for p in source.iterdir() if p.is_file())
-    for p in files:
-        h.update(_sha1(p).encode())
-    for name in ("objects", "poses", "classes", "class_map"):
+@lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """The detector's own source and the shipped class map: a change to how frames
+    become detections invalidates every entry."""
+    from . import hands, models, tracking
+    from .. import detections
+    h = hashlib.sha1(f"entry {ENTRY_SCHEMA}".encode())
+    for module in (sys.modules[__name__], hands, models, tracking, detections):
+        h.update(Path(module.__file__).read_bytes())
+    h.update((resources.files("pipeline") / "data" / "coco_classmap.toml").read_bytes())
+    return h.hexdigest()
+
+
+def model_files(settings: DetectSettings) -> dict[str, list[Path]]:
+    """The files each file-naming setting points at (a Darknet .cfg brings its .weights)."""
+    files = {}
+    for name in FILE_SETTINGS:
         value = getattr(settings, name)
         if value:
             model = Path(value)
-            h.update(_sha1(model).encode() if model.is_file() else value.encode())
-            if model.suffix == ".cfg" and model.with_suffix(".weights").is_file():
-                h.update(_sha1(model.with_suffix(".weights")).encode())
-    numbers = {k: v for k, v in settings.to_dict().items() if k not in ("objects", "poses", "classes", "class_map")}
-    h.update(json.dumps(numbers, sort_keys=True).encode())
-    return h.hexdigest()[:16]
+            files[name] = [model] + ([model.with_suffix(".weights")] if model.suffix == ".cfg" else [])
+    return files
 
 
-def _cache_dir_and_stem(source: Path) -> tuple[Path, str]:
-    return (source.parent, source.stem) if source.is_file() else (source, source.name)
+def cache_key(source: Path, settings: DetectSettings) -> str:
+    """Everything an entry depends on: the input's bytes, the detector's code, every
+    model file's bytes and the other settings (40 hex digits; names use the first 16)."""
+    models = {name: [file_digest(p) if p.is_file() else str(p) for p in paths]
+              for name, paths in model_files(settings).items()}
+    numbers = {k: v for k, v in settings.to_dict().items() if k not in FILE_SETTINGS}
+    doc = {"code": code_fingerprint(), "input": input_digest(source), "models": models, "settings": numbers}
+    return hashlib.sha1(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
-def cache_path(source: Path, settings: DetectSettings) -> Path:
-    base, stem = _cache_dir_and_stem(source)
-    return base / CACHE_DIR / f"{stem}-{cache_key(source, settings)}.json"
+def _base_and_stem(source: Path) -> tuple[Path, str]:
+    return (source.parent, source.stem) if not source.is_dir() else (source, source.name)
+
+
+def _entry_name(stem: str, key: str) -> str:
+    return f"{entry_stem(stem)}-{key[:16]}.json"
+
+
+#: an entry's first bytes: the key it was written under and the input it was made from
+_HEADER = re.compile(rb'\{"cache":\{"key":"([0-9a-f]{40})","input":"([0-9a-f]{40})"\}')
+
+
+def entry_header(entry: Path) -> tuple[str, str] | None:
+    """(key, input digest) an entry says it holds, or None if it is not one of ours."""
+    try:
+        with open(entry, "rb") as fh:
+            found = _HEADER.match(fh.read(160))
+    except OSError:
+        return None
+    return (found[1].decode(), found[2].decode()) if found else None
+
+
+def entry_problem(entry: Path, key: str | None = None) -> str | None:
+    """Why ``entry`` must not be used (None: it is sound): not a cache entry, written
+    under another key (``key``, else the one its name carries), or not valid detections."""
+    header = entry_header(entry)
+    if header is None:
+        return "not a detections cache entry (damaged?)"
+    if not header[0].startswith(entry.stem[-16:]) or key is not None and header[0] != key:
+        return "holds detections of another input or settings (its key does not match)"
+    from ..detections import DetectionsError
+    from ..detections_cache import load_detections_cached
+    try:
+        load_detections_cached(entry)  # validated once per content, then kept as arrays
+    except DetectionsError as exc:
+        return "damaged: " + str(exc).splitlines()[0].removeprefix(f"{entry}: ")
+    return None
+
+
+def sound_entry(entry: Path, key: str | None = None, note: Callable[[str], None] = note) -> bool:
+    """Whether ``entry`` exists and is sound; a damaged one is removed (never trusted)."""
+    if not entry.is_file():
+        return False
+    problem = entry_problem(entry, key)
+    if problem is None:
+        return True
+    entry.unlink(missing_ok=True)
+    note(f"{entry}: {problem}; removed, it will be made again")
+    return False
+
+
+def cache_path(source: Path, settings: DetectSettings, note: Callable[[str], None] = note) -> Path:
+    """The entry of ``source`` under ``settings``: a sound existing one (a damaged one
+    is removed on the way), else where a new one goes, decided now, before the work
+    (``cachedirs``: beside the input when that folder takes it, else the user cache)."""
+    source = Path(source)
+    base, stem = _base_and_stem(source)
+    key = cache_key(source, settings)
+    name = _entry_name(stem, key)
+    for folder in read_folders(base):
+        if sound_entry(folder / name, key, note):
+            return folder / name
+    return write_folder(base) / name
 
 
 def cached_detections(source: str | Path, settings: DetectSettings,
@@ -269,20 +372,42 @@ def cached_detections(source: str | Path, settings: DetectSettings,
     Returns (path, whether it was already cached)."""
     import os
     src = open_source(source)
-    path = cache_path(src.path, settings)
+    path = cache_path(src.path, settings, note=warn or note)
     if path.exists():
         return path, True
+    key = cache_key(src.path, settings)
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
     doc = detect(src, settings, progress, video_ref=ref, detector=detector, warn=warn)
-    write_text_atomic(path, json.dumps(doc, separators=(",", ":")))
+    stamp = json.dumps({"cache": {"key": key, "input": input_digest(src.path)}}, separators=(",", ":"))
+    write_text_atomic(path, stamp[:-1] + "," + json.dumps(doc, separators=(",", ":"))[1:])
     return path, False
 
 
-def newest_cache(source: str | Path) -> Path | None:
-    """The most recent cache entry of exactly this input: ``street.mp4`` must not
-    match ``street-people.mp4``'s entries, so the key part is checked too."""
-    base, stem = _cache_dir_and_stem(Path(source))
-    pattern = re.compile(re.escape(stem) + r"-[0-9a-f]{16}\.json")
-    found = sorted((p for p in (base / CACHE_DIR).glob(f"{stem}-*.json") if pattern.fullmatch(p.name)),
-                   key=lambda p: p.stat().st_mtime)
-    return found[-1] if found else None
+def strip_entry_header(doc: dict) -> dict:
+    """A cache entry's document as a detections file of its own (``detect --out``)."""
+    return {k: v for k, v in doc.items() if k != "cache"}
+
+
+def cached_entry(source: str | Path, note: Callable[[str], None] = note) -> Path | None:
+    """The sound cache entry made from exactly ``source``'s current bytes, whatever
+    the detector settings, or None. Never the newest by time: a replaced video must
+    not get the old one's boxes. Several (other settings) are refused: which one is
+    meant only the detector flags can say."""
+    source = Path(source)
+    base, stem = _base_and_stem(source)
+    digest = input_digest(source)
+    pattern = re.compile(re.escape(entry_stem(stem)) + r"-[0-9a-f]{16}\.json")
+    found = []
+    for folder in read_folders(base):
+        for entry in sorted(folder.glob("*.json")) if folder.is_dir() else ():
+            header = pattern.fullmatch(entry.name) and entry_header(entry)
+            if header and header[1] == digest and sound_entry(entry, note=note):
+                found.append(entry)
+    if len(found) > 1:
+        raise InputError(f"{source}: {len(found)} cached detections of this input, made with different "
+                         f"detector settings; pass --objects/--poses (and any other detector flags) "
+                         f"to choose one")
+    return found[0] if found else None
+
+
+newest_cache = cached_entry  # the name collabviz.batch still calls it by

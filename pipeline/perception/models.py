@@ -38,6 +38,7 @@ COCO_CLASSES = (
     "teddy bear", "hair drier", "toothbrush")
 
 NMS_IOU = 0.45
+MAX_LOG_SIZE = 20.0  # YOLOX log sizes beyond e^20 strides overflow float32; the frame clips them anyway
 
 
 class ModelError(ValueError):
@@ -87,12 +88,36 @@ def _onnx_session(path: Path):
         raise ModelError(f"{path}: not a usable ONNX model ({first[:160]})") from None
 
 
+#: what each ONNX input type is fed as; the values follow the layout (0-255 or 0-1), the type the model
+_DTYPES = {"tensor(float)": np.float32, "tensor(float16)": np.float16, "tensor(double)": np.float64,
+           "tensor(int32)": np.int32, "tensor(int64)": np.int64, "tensor(uint8)": np.uint8}
+FLOAT_INPUTS = ("tensor(float)", "tensor(float16)", "tensor(double)")
+
+
+def _input_dtype(path: Path, session, accepted: tuple[str, ...]):
+    """The numpy type the model's image input takes, or ModelError before any frame."""
+    inp = session.get_inputs()[0]
+    if inp.type not in accepted:
+        raise ModelError(f"{path}: input {inp.name!r} is {inp.type}; this layout needs "
+                         f"{' or '.join(accepted)}")
+    return _DTYPES[inp.type]
+
+
+def _infer(session, path: Path, name: str, blob: np.ndarray, dtype) -> np.ndarray:
+    """The first output's first row; the model's own refusal becomes one line naming it."""
+    try:
+        return session.run(None, {name: blob.astype(dtype, copy=False)})[0][0]
+    except Exception as exc:  # onnxruntime raises its own exception types
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"{path}: the model failed on a frame ({first[:160]})") from None
+
+
 def _letterbox(frame: np.ndarray, size: tuple[int, int], centred: bool) -> tuple[np.ndarray, float, tuple[int, int]]:
     import cv2
     h, w = frame.shape[:2]
     th, tw = size
     r = min(th / h, tw / w)
-    nh, nw = int(round(h * r)), int(round(w * r))
+    nh, nw = max(1, int(round(h * r))), max(1, int(round(w * r)))  # a 1×30000 strip keeps a row
     canvas = np.full((th, tw, 3), 114, np.uint8)
     top, left = ((th - nh) // 2, (tw - nw) // 2) if centred else (0, 0)
     canvas[top:top + nh, left:left + nw] = cv2.resize(frame, (nw, nh), interpolation=cv2.INTER_LINEAR)
@@ -115,11 +140,11 @@ def _check_class_count(path: Path, n_classes: int, classes: Sequence[str]) -> No
                          f"class names were given (use --classes FILE)")
 
 
-def _ultralytics_forward(session, input_name: str, frame: np.ndarray, size):
+def _ultralytics_forward(model, frame: np.ndarray, size):
     """Ultralytics exports: RGB / 255, centred letterbox; one row per anchor back."""
     img, r, offset = _letterbox(frame, size, centred=True)
-    blob = (img[:, :, ::-1].transpose(2, 0, 1)[None] / 255.0).astype(np.float32)
-    return session.run(None, {input_name: blob})[0][0].T, r, offset
+    blob = img[:, :, ::-1].transpose(2, 0, 1)[None] / np.float32(255.0)
+    return _infer(model.session, model.path, model.input_name, blob, model.input_dtype).T, r, offset
 
 
 def _distribution(class_scores: np.ndarray) -> np.ndarray:
@@ -149,6 +174,7 @@ class OnnxObjectDetector:
         self.size = tuple(d if isinstance(d, int) else 640 for d in shape[2:4])
         out = self.session.get_outputs()[0].shape
         self.layout = self._layout(out)
+        self.input_dtype = _input_dtype(self.path, self.session, FLOAT_INPUTS)
         names = classes or self._metadata_names() or COCO_CLASSES
         self.classes = tuple(names)
         n_classes = (out[2] - 5) if self.layout == "yolox" else (out[1] - 4)
@@ -188,13 +214,12 @@ class OnnxObjectDetector:
     def __call__(self, frame: np.ndarray, score_threshold: float) -> ObjectDetections:
         if self.layout == "yolox":  # BGR, raw 0-255, top-left letterbox
             img, r, (left, top) = _letterbox(frame, self.size, centred=False)
-            blob = img.transpose(2, 0, 1)[None].astype(np.float32)
-            out = self.session.run(None, {self.input_name: blob})[0][0]
+            out = _infer(self.session, self.path, self.input_name, img.transpose(2, 0, 1)[None], self.input_dtype)
             xy = (out[:, :2] + self.grid) * self.strides
-            wh = np.exp(out[:, 2:4]) * self.strides
+            wh = np.exp(np.minimum(out[:, 2:4], MAX_LOG_SIZE)) * self.strides
             obj, cls = out[:, 4], out[:, 5:]
         else:  # ultralytics: no objectness
-            out, r, (left, top) = _ultralytics_forward(self.session, self.input_name, frame, self.size)
+            out, r, (left, top) = _ultralytics_forward(self, frame, self.size)
             xy, wh, cls = out[:, :2], out[:, 2:4], out[:, 4:]
             obj = np.ones(len(out), np.float32)
         return decode_boxes(xy, wh, obj, cls, r, (left, top), score_threshold, frame.shape)
@@ -260,13 +285,15 @@ class OnnxPoseModel:
         self.path = Path(path)
         self.session = _onnx_session(self.path)
         inp = self.session.get_inputs()[0]
-        self.input_name, self.input_type = inp.name, inp.type
+        self.input_name = inp.name
         out = self.session.get_outputs()[0].shape
-        if list(out[1:]) == [6, 56]:
+        if list(out[1:]) == [6, 56]:  # 0-255 RGB: int32 as published, float in a float conversion
             self.layout, self.size = "movenet", input_size
+            self.input_dtype = _input_dtype(self.path, self.session, tuple(_DTYPES))
         elif len(out) == 3 and out[1] == 56:
             self.layout = "ultralytics"
             self.size = inp.shape[2] if isinstance(inp.shape[2], int) else 640
+            self.input_dtype = _input_dtype(self.path, self.session, FLOAT_INPUTS)
         else:
             raise ModelError(f"{self.path}: output shape {list(out)} matches no known pose layout "
                              f"(MoveNet MultiPose 1×6×56, ultralytics pose 1×56×N)")
@@ -276,16 +303,14 @@ class OnnxPoseModel:
         if self.layout == "movenet":  # RGB int32, padded to a square (top-left), S×S
             side = max(h, w)
             img, r, _ = _letterbox(frame, (self.size, self.size), centred=False)
-            blob = img[:, :, ::-1][None].astype(np.int32)
-            out = self.session.run(None, {self.input_name: blob})[0][0]
+            out = _infer(self.session, self.path, self.input_name, img[:, :, ::-1][None], self.input_dtype)
             kp = out[:, :51].reshape(6, 17, 3)
             keypoints = np.stack([kp[..., 1] * side, kp[..., 0] * side, kp[..., 2]], axis=-1)
             boxes = out[:, [52, 51, 54, 53]] * side
             scores = out[:, 55]
             keep = scores >= score_threshold
             return Poses(keypoints[keep], boxes[keep], scores[keep])
-        out, r, (left, top) = _ultralytics_forward(self.session, self.input_name, frame,
-                                                   (self.size, self.size))
+        out, r, (left, top) = _ultralytics_forward(self, frame, (self.size, self.size))
         scores = out[:, 4]
         boxes = np.column_stack([out[:, 0] - out[:, 2] / 2, out[:, 1] - out[:, 3] / 2,
                                  out[:, 0] + out[:, 2] / 2, out[:, 1] + out[:, 3] / 2])
