@@ -400,8 +400,12 @@ def cached_entry(source: str | Path, note: Callable[[str], None] = note) -> Path
     found = []
     for folder in read_folders(base):
         for entry in sorted(folder.glob("*.json")) if folder.is_dir() else ():
-            header = pattern.fullmatch(entry.name) and entry_header(entry)
-            if header and header[1] == digest and sound_entry(entry, note=note):
+            if not pattern.fullmatch(entry.name):
+                continue
+            header = entry_header(entry)
+            if header and header[0].startswith(entry.stem[-16:]) and header[1] != digest:
+                continue  # made from another version of the file
+            if sound_entry(entry, note=note):  # ours and sound, or damaged and removed
                 found.append(entry)
     if len(found) > 1:
         raise InputError(f"{source}: {len(found)} cached detections of this input, made with different "
