@@ -24,7 +24,7 @@ import pytest
 
 from collabviz.cli import main
 
-from conftest import ROOT, shared
+from conftest import ROOT, shared, shared_copy
 
 CLIP_C = ROOT / "sample_clips" / "c-hold-pot-for-stir"
 QUICKSTART = ROOT / "sample_clips" / "quickstart.json"
@@ -572,3 +572,100 @@ def test_sigkill_of_tune_takes_the_viewer_with_it():
         time.sleep(0.1)
     assert not any(alive(v) for v in viewer), "the rerun viewer outlived collabviz tune"
     assert not listening(web) and not listening(grpc) and not listening(port)
+
+
+# --- issue 24, item 9: inputs that hang, spin or crash the detector -----------
+
+YOLOX = ("models", "yolox_nano.onnx")
+IMAGE = ("images", "COCO_val2017_000000002431.jpg")
+
+
+@pytest.fixture
+def private_caches(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("COLLABVIZ_CACHE", "auto")  # restored at teardown, whatever --cache set
+
+
+@pytest.mark.parametrize("command", ["detect", "run", "tune"])
+@pytest.mark.parametrize("kind", ["fifo.mp4", "fifo.json", "/dev/zero"])
+def test_a_fifo_or_device_is_refused_not_waited_on(tmp_path, command, kind):
+    path = Path(kind) if kind.startswith("/") else tmp_path / kind
+    if not kind.startswith("/"):
+        os.mkfifo(path)
+    flags = {"detect": ["--objects", shared(*YOLOX)], "run": ["--quiet"], "tune": ["--no-browser"]}[command]
+    r = cli(command, path, *flags, timeout=60, env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "xdg")})
+    assert r.returncode == 2
+    one_line(r.stderr.strip().splitlines(), path, "not a regular file")
+
+
+def test_an_image_folder_skips_a_fifo_named_like_an_image(tmp_path):
+    folder = tmp_path / "frames"
+    shared_copy(folder, *IMAGE)
+    os.mkfifo(folder / "z.jpg")
+    r = cli("detect", folder, "--quiet", "--objects", shared(*YOLOX), timeout=60,
+            env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "xdg")})
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+def test_a_1x30000_image_is_detected(tmp_path, capsys, private_caches):
+    import cv2
+    import numpy as np
+    for shape in ((1, 30000, 3), (30000, 1, 3)):
+        image = tmp_path / f"strip-{shape[0]}.png"
+        cv2.imwrite(str(image), np.full(shape, 128, np.uint8))
+        status, _, err = run_main(capsys, "detect", image, "--quiet", "--objects", shared(*YOLOX),
+                                  "--poses", shared("models", "movenet-multipose.onnx"))
+        assert status == 0 and err == [], err
+
+
+def test_a_float_input_pose_model_runs(tmp_path, capsys, private_caches):
+    """A MoveNet conversion whose input is float (0-255) instead of int32."""
+    import numpy as np
+    from test_perception import constant_model
+    out = np.zeros((1, 6, 56))
+    out[0, 0, 51:55] = [0.1, 0.1, 0.9, 0.5]                 # a person box, normalised
+    out[0, 0, 55] = 0.9
+    model = constant_model(tmp_path / "movenet-float.onnx", out, input_shape=(1, 256, 256, 3))
+    image = shared_copy(tmp_path / "in", *IMAGE)
+    status, _, err = run_main(capsys, "detect", image, "--quiet", "--poses", model, "--out", tmp_path / "o.json")
+    assert status == 0 and err == [], err
+    assert any(fr["persons"] for fr in json.loads((tmp_path / "o.json").read_text())["frames"])
+
+
+def test_a_model_with_an_unusable_input_type_is_one_line(tmp_path, capsys, private_caches):
+    """A MoveNet-layout model whose image input is boolean: refused when loaded, in one line."""
+    import numpy as np
+    from test_perception import constant_model
+    path = constant_model(tmp_path / "bool.onnx", np.zeros((1, 6, 56)), input_shape=(1, 256, 256, 3),
+                          input_type="BOOL")
+    image = shared_copy(tmp_path / "in", *IMAGE)
+    status, _, err = run_main(capsys, "detect", image, "--quiet", "--poses", path)
+    assert status == 2
+    one_line(err, path, "tensor(bool)")
+
+
+def test_no_numpy_warning_reaches_stderr(tmp_path):
+    """A YOLOX-layout model whose size logits overflow ``exp``: boxes clipped, stderr silent."""
+    import numpy as np
+    from test_perception import constant_model
+    out = np.zeros((1, 3549, 85))
+    out[..., 2:4], out[..., 4], out[..., 5 + 41] = 1000.0, 1.0, 1.0   # huge cups everywhere
+    model = constant_model(tmp_path / "yolox-huge.onnx", out, input_shape=(1, 3, 416, 416))
+    image = shared_copy(tmp_path / "in", *IMAGE)
+    r = cli("detect", image, "--quiet", "--objects", model, "--out", tmp_path / "o.json",
+            env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "xdg"), "PYTHONWARNINGS": "default"})
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+def test_a_long_input_name_works_and_a_long_output_name_is_refused_before_detecting(tmp_path, capsys,
+                                                                                      private_caches):
+    image = shared_copy(tmp_path / "in", *IMAGE).rename(tmp_path / "in" / ("x" * 226 + ".jpg"))  # 230 characters
+    status, _, err = run_main(capsys, "detect", image, "--quiet", "--objects", shared(*YOLOX),
+                              "--out", tmp_path / ("y" * 230 + ".json"))
+    assert status == 0 and err == [], err
+    shutil.rmtree(tmp_path / "in" / ".collabviz-cache")
+    too_long = tmp_path / ("z" * 245 + ".json")
+    status, _, err = run_main(capsys, "detect", image, "--quiet", "--objects", shared(*YOLOX), "--out", too_long)
+    assert status == 2
+    one_line(err, too_long.name, "too long")
+    assert not (tmp_path / "in" / ".collabviz-cache").exists()          # refused before the work

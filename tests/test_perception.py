@@ -146,17 +146,19 @@ def test_image_folder_source(tmp_path):
     assert {doc["labels"][int(np.argmax(o["probs"]))] for fr in doc["frames"] for o in fr["objects"]} >= {"cup", "bowl"}
 
 
-def constant_model(path, output, input_shape=(1, 3, 640, 640), metadata=None):
+def constant_model(path, output, input_shape=(1, 3, 640, 640), metadata=None, input_type="FLOAT"):
     """An ONNX model that outputs ``output`` whatever the image: the exact layout
-    an ultralytics export has, run through onnxruntime like a user's file."""
+    an ultralytics export has, run through onnxruntime like a user's file.
+    ``input_type``: the ``TensorProto`` name of its input's element type."""
     onnx = pytest.importorskip("onnx")
     from onnx import TensorProto, helper, numpy_helper
+    cast = [] if input_type == "FLOAT" else [helper.make_node("Cast", ["images"], ["f"], to=TensorProto.FLOAT)]
     graph = helper.make_graph(
-        [helper.make_node("ReduceMean", ["images"], ["m"], keepdims=0),
+        cast + [helper.make_node("ReduceMean", ["f" if cast else "images"], ["m"], keepdims=0),
          helper.make_node("Mul", ["m", "zero"], ["z"]),
          helper.make_node("Add", ["const", "z"], ["output0"])],
         "ultralytics_layout",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, list(input_shape))],
+        [helper.make_tensor_value_info("images", getattr(TensorProto, input_type), list(input_shape))],
         [helper.make_tensor_value_info("output0", TensorProto.FLOAT, list(output.shape))],
         [numpy_helper.from_array(output.astype(np.float32), "const"),
          numpy_helper.from_array(np.zeros((), np.float32), "zero")])
