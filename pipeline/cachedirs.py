@@ -107,7 +107,8 @@ def write_folder(input_folder: Path) -> Path:
     if chosen in ("auto", "beside") and beside_takes_writes(input_folder):
         return input_folder / BESIDE
     if chosen == "beside":
-        raise CachePlaceError(f"{input_folder}: cannot write {BESIDE}/ here (read-only); "
+        raise CachePlaceError(f"{input_folder}: cannot write {BESIDE}/ here (read-only, or its mode "
+                              f"lacks the owner write bit); "
                               f"use --cache user (or auto) to keep the cache in {user_cache_dir()}")
     return user_folder(input_folder)
 

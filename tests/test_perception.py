@@ -83,7 +83,7 @@ def test_run_and_rrd_on_a_video_use_the_cache(tmp_path):
     assert first.returncode == 0, first.stderr
     from rerun.chunk import RrdReader
     assert "/scene/video" in RrdReader(str(tmp_path / "s.rrd")).store().summary()
-    second = subprocess.run(cli, capture_output=True, text=True, cwd=ROOT)  # no flags: the newest cache
+    second = subprocess.run(cli, capture_output=True, text=True, cwd=ROOT)  # no flags: the entry of these bytes
     assert second.returncode == 0 and "detect" not in second.stderr
 
 
@@ -211,12 +211,12 @@ def test_class_count_mismatch_is_refused(tmp_path):
 
 def test_max_frames_counts_exactly_and_caches_never_cross_inputs(tmp_path):
     """``street.mp4`` beside ``street-people.mp4``: each finds only its own cache entry."""
-    from pipeline.perception.detect import newest_cache
+    from pipeline.perception.detect import cached_entry
     for name in ("street-people.mp4", "street.mp4"):
         (tmp_path / name).symlink_to(shared("videos", "street-people.mp4"))
     settings = DetectSettings(objects=str(shared("models", "yolox_nano.onnx")), max_frames=12)
     path, _ = cached_detections(tmp_path / "street-people.mp4", settings)
     doc = json.loads(path.read_text())
     assert doc["clip"]["num_frames"] == 12 and max(fr["index"] for fr in doc["frames"]) <= 11
-    assert newest_cache(tmp_path / "street.mp4") is None
-    assert newest_cache(tmp_path / "street-people.mp4") == path
+    assert cached_entry(tmp_path / "street.mp4") is None
+    assert cached_entry(tmp_path / "street-people.mp4") == path

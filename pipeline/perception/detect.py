@@ -4,9 +4,16 @@ Per frame: objects (class distribution mapped onto the pipeline's labels),
 persons (pose model) with their left and right hand boxes; objects and
 persons keep their ids across frames through ``IoUTracker``. Each frame also
 carries ``persons`` (id, box, score), an extra key of the v1 format, so the
-person tracks themselves can be checked and shown. Results are
-cached next to the input, keyed by the input's bytes, the models' bytes and
-the settings, so detection runs once per input and settings.
+person tracks themselves can be checked and shown.
+
+Results are cached (``.collabviz-cache/`` beside the input, or the user cache:
+``pipeline.cachedirs`` decides where, before the work), so detection runs once
+per input and settings. An entry's name carries its key, a hash of all it
+depends on: the input's bytes, the detector's code, every model file's bytes
+and the settings; the entry's first bytes repeat the key and the input's
+digest, so a swapped, truncated or otherwise damaged entry is recognised on
+read, removed and made again. Without models, the entry made from the input's
+current bytes is the one used: never merely the newest.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..cachedirs import entry_stem, note, read_folders, write_folder
+from ..cachedirs import CachePlaceError, entry_stem, note, read_folders, write_folder
 from ..detections import document
 from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
@@ -361,7 +368,10 @@ def cache_path(source: Path, settings: DetectSettings, note: Callable[[str], Non
     for folder in read_folders(base):
         if sound_entry(folder / name, key, note):
             return folder / name
-    return write_folder(base) / name
+    try:
+        return write_folder(base) / name
+    except CachePlaceError as exc:  # --cache beside on a read-only folder: this input's problem
+        raise InputError(str(exc)) from None
 
 
 def cached_detections(source: str | Path, settings: DetectSettings,
