@@ -211,6 +211,21 @@ def test_a_folder_whose_mode_says_read_only_gets_no_cache_even_as_root(tmp_path,
         folder.chmod(0o755)
 
 
+def test_batch_on_a_folder_whose_mode_says_read_only(tmp_path, user_cache, capsys):
+    folder = tmp_path / "shared-data"
+    image = shared_copy(folder, "images", IMAGE_A)
+    folder.chmod(0o555)
+    try:
+        status, _, err = cli_lines(capsys, "batch", image, "--out", tmp_path / "runs", "--quiet", *objects_flag())
+        assert status == 0, err
+        assert sorted(p.name for p in folder.iterdir()) == [IMAGE_A] and len(entries(user_cache / "inputs")) == 1
+        status, _, err = cli_lines(capsys, "batch", image, "--out", tmp_path / "runs2", "--quiet",
+                                   "--cache", "beside", *objects_flag())
+        assert status == 1 and "internal error" not in " ".join(err) and "--cache user" in err[-1], err
+    finally:
+        folder.chmod(0o755)
+
+
 def test_cache_user_and_off_keep_input_folders_clean(tmp_path, user_cache, capsys):
     image = shared_copy(tmp_path / "in", "images", IMAGE_A)
     status, out, _ = cli_lines(capsys, "detect", image, "--quiet", "--cache", "user", *objects_flag())
