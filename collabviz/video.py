@@ -13,8 +13,9 @@ anything else is re-encoded once per file version (Constrained Baseline
 H.264, no B-frames, a keyframe every second so a seek decodes at most one
 second) into ``.collabviz-cache/`` beside it, or the user's cache directory
 when that folder does not take it (``pipeline.cachedirs``, which also honours
-``--cache user|off``), or into memory when neither can hold it (a full disk). The user's file is never touched. Without PyAV (the
-``scenes`` or ``test`` extra) such a video goes out as JPEG frames instead.
+``--cache user|off``), or into memory when neither can hold it (a full disk).
+The user's file is never touched. Without PyAV (the ``scenes`` or ``test``
+extra) such a video goes out as JPEG frames instead.
 """
 
 from __future__ import annotations
@@ -203,7 +204,8 @@ def web_copy_folders(folder: Path) -> list[Path]:
     folder's ``.collabviz-cache`` when it takes writes (``cachedirs``), then the user
     cache, as ``--cache`` allows; where none is left, the copy is made in memory."""
     mode = cachedirs.mode()
-    beside = [folder / cachedirs.BESIDE] if mode in ("auto", "beside") and cachedirs.beside_takes_writes(folder) else []
+    beside = [folder / cachedirs.BESIDE] if mode in ("auto", "beside") and \
+        cachedirs.beside_takes_writes(folder) else []
     return {"off": [], "beside": beside, "user": [cachedirs.user_cache_dir()],
             "auto": beside + [cachedirs.user_cache_dir()]}[mode]
 

@@ -94,9 +94,8 @@ def read_folders(input_folder: Path) -> list[Path]:
     chosen = mode()
     if chosen == "off":
         return [private_folder()]
-    places = {"auto": [input_folder / BESIDE, user_folder(input_folder)],
-              "beside": [input_folder / BESIDE], "user": [user_folder(input_folder)]}[chosen]
-    return places
+    return {"auto": [input_folder / BESIDE, user_folder(input_folder)],
+            "beside": [input_folder / BESIDE], "user": [user_folder(input_folder)]}[chosen]
 
 
 def write_folder(input_folder: Path) -> Path:

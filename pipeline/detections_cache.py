@@ -78,7 +78,7 @@ def load_detections_cached(path: str | Path, directory: Path | None = None) -> D
         except Exception as exc:  # noqa: BLE001 - whatever a damaged zip raises: rebuild
             entry.unlink(missing_ok=True)
             cachedirs.note(f"{entry}: damaged cache entry ({type(exc).__name__}: {str(exc)[:80]}); "
-                  f"removed, validating {path} again")
+                           f"removed, validating {path} again")
     det = detections_from_bytes(data, path)  # the bytes already read: a long file is read once
     try:
         write_entry(det, entry, key)

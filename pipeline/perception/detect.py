@@ -333,7 +333,7 @@ def entry_problem(entry: Path, key: str | None = None) -> str | None:
     under another key (``key``, else the one its name carries), or not valid detections."""
     header = entry_header(entry)
     if header is None:
-        return "not a detections cache entry (damaged?)"
+        return "not an entry this version wrote (an older collabviz's, or damaged)"
     if not header[0].startswith(entry.stem[-16:]) or key is not None and header[0] != key:
         return "holds detections of another input or settings (its key does not match)"
     from ..detections import DetectionsError
@@ -352,8 +352,11 @@ def sound_entry(entry: Path, key: str | None = None, note: Callable[[str], None]
     problem = entry_problem(entry, key)
     if problem is None:
         return True
-    entry.unlink(missing_ok=True)
-    note(f"{entry}: {problem}; removed, it will be made again")
+    try:
+        entry.unlink(missing_ok=True)
+        note(f"{entry}: {problem}; removed, it will be made again")
+    except OSError:  # in a folder we may not write: passed over (a new entry goes elsewhere)
+        note(f"{entry}: {problem}; ignored (cannot remove it here)")
     return False
 
 
@@ -361,15 +364,19 @@ def cache_path(source: Path, settings: DetectSettings, note: Callable[[str], Non
     """The entry of ``source`` under ``settings``: a sound existing one (a damaged one
     is removed on the way), else where a new one goes, decided now, before the work
     (``cachedirs``: beside the input when that folder takes it, else the user cache)."""
-    source = Path(source)
+    return _locate(Path(source), settings, note)[0]
+
+
+def _locate(source: Path, settings: DetectSettings, note: Callable[[str], None]) -> tuple[Path, str]:
+    """``cache_path`` and the key it is named by."""
     base, stem = _base_and_stem(source)
     key = cache_key(source, settings)
     name = _entry_name(stem, key)
     for folder in read_folders(base):
         if sound_entry(folder / name, key, note):
-            return folder / name
+            return folder / name, key
     try:
-        return write_folder(base) / name
+        return write_folder(base) / name, key
     except CachePlaceError as exc:  # --cache beside on a read-only folder: this input's problem
         raise InputError(str(exc)) from None
 
@@ -382,10 +389,9 @@ def cached_detections(source: str | Path, settings: DetectSettings,
     Returns (path, whether it was already cached)."""
     import os
     src = open_source(source)
-    path = cache_path(src.path, settings, note=warn or note)
+    path, key = _locate(src.path, settings, warn or note)
     if path.exists():
         return path, True
-    key = cache_key(src.path, settings)
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
     doc = detect(src, settings, progress, video_ref=ref, detector=detector, warn=warn)
     stamp = json.dumps({"cache": {"key": key, "input": input_digest(src.path)}}, separators=(",", ":"))
