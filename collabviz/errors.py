@@ -33,13 +33,15 @@ def load_action_model(path: str | None):
 def is_user_error(exc: BaseException) -> bool:
     """A bad file or value the user can fix (exit 2), not a defect of this tool."""
     from pipeline import ActionTableError, DetectionsError, ParamsError, ParseError
+    from pipeline.cachedirs import CachePlaceError
     from pipeline.inputfile import InputFileError
     from pipeline.language import CorpusError
     from pipeline.perception.detect import InputError
     from pipeline.perception.models import ModelError
     from .truth import TruthError
     return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError))
+                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError,
+                            CachePlaceError))
 
 
 def classify(exc: BaseException) -> tuple[list[str], int]:

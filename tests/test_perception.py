@@ -83,7 +83,7 @@ def test_run_and_rrd_on_a_video_use_the_cache(tmp_path):
     assert first.returncode == 0, first.stderr
     from rerun.chunk import RrdReader
     assert "/scene/video" in RrdReader(str(tmp_path / "s.rrd")).store().summary()
-    second = subprocess.run(cli, capture_output=True, text=True, cwd=ROOT)  # no flags: the newest cache
+    second = subprocess.run(cli, capture_output=True, text=True, cwd=ROOT)  # no flags: the entry of these bytes
     assert second.returncode == 0 and "detect" not in second.stderr
 
 
@@ -146,17 +146,19 @@ def test_image_folder_source(tmp_path):
     assert {doc["labels"][int(np.argmax(o["probs"]))] for fr in doc["frames"] for o in fr["objects"]} >= {"cup", "bowl"}
 
 
-def constant_model(path, output, input_shape=(1, 3, 640, 640), metadata=None):
+def constant_model(path, output, input_shape=(1, 3, 640, 640), metadata=None, input_type="FLOAT"):
     """An ONNX model that outputs ``output`` whatever the image: the exact layout
-    an ultralytics export has, run through onnxruntime like a user's file."""
+    an ultralytics export has, run through onnxruntime like a user's file.
+    ``input_type``: the ``TensorProto`` name of its input's element type."""
     onnx = pytest.importorskip("onnx")
     from onnx import TensorProto, helper, numpy_helper
+    cast = [] if input_type == "FLOAT" else [helper.make_node("Cast", ["images"], ["f"], to=TensorProto.FLOAT)]
     graph = helper.make_graph(
-        [helper.make_node("ReduceMean", ["images"], ["m"], keepdims=0),
+        cast + [helper.make_node("ReduceMean", ["f" if cast else "images"], ["m"], keepdims=0),
          helper.make_node("Mul", ["m", "zero"], ["z"]),
          helper.make_node("Add", ["const", "z"], ["output0"])],
         "ultralytics_layout",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, list(input_shape))],
+        [helper.make_tensor_value_info("images", getattr(TensorProto, input_type), list(input_shape))],
         [helper.make_tensor_value_info("output0", TensorProto.FLOAT, list(output.shape))],
         [numpy_helper.from_array(output.astype(np.float32), "const"),
          numpy_helper.from_array(np.zeros((), np.float32), "zero")])
@@ -209,12 +211,12 @@ def test_class_count_mismatch_is_refused(tmp_path):
 
 def test_max_frames_counts_exactly_and_caches_never_cross_inputs(tmp_path):
     """``street.mp4`` beside ``street-people.mp4``: each finds only its own cache entry."""
-    from pipeline.perception.detect import newest_cache
+    from pipeline.perception.detect import cached_entry
     for name in ("street-people.mp4", "street.mp4"):
         (tmp_path / name).symlink_to(shared("videos", "street-people.mp4"))
     settings = DetectSettings(objects=str(shared("models", "yolox_nano.onnx")), max_frames=12)
     path, _ = cached_detections(tmp_path / "street-people.mp4", settings)
     doc = json.loads(path.read_text())
     assert doc["clip"]["num_frames"] == 12 and max(fr["index"] for fr in doc["frames"]) <= 11
-    assert newest_cache(tmp_path / "street.mp4") is None
-    assert newest_cache(tmp_path / "street-people.mp4") == path
+    assert cached_entry(tmp_path / "street.mp4") is None
+    assert cached_entry(tmp_path / "street-people.mp4") == path

@@ -286,7 +286,9 @@ class RayEngine:
             raise UserError("--engine ray needs Ray: pip install 'collabviz[ray]'") from None
         self.ray = ray
         env = {"env_vars": {"PYTHONPATH": os.pathsep.join(
-            p for p in (code_root(), os.environ.get("PYTHONPATH")) if p)}}
+            p for p in (code_root(), os.environ.get("PYTHONPATH")) if p),
+            # where detection caches go (--cache): the nodes of a running cluster get it from here
+            **{k: os.environ[k] for k in ("COLLABVIZ_CACHE", "XDG_CACHE_HOME") if k in os.environ}}}
         common = dict(include_dashboard=False, runtime_env=env, logging_level="warning",
                       configure_logging=True, log_to_driver=True)
         if address:

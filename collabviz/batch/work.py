@@ -162,11 +162,11 @@ class Worker:
             from pipeline.perception.detect import InputError
             raise InputError(f"{path}: no such file or directory")
         if is_media(path):
-            from pipeline.perception.detect import cache_key, newest_cache
+            from pipeline.perception.detect import cache_key, cached_entry
             if settings.objects or settings.poses:
                 source = "detect:" + cache_key(path, settings)
             else:
-                cached = newest_cache(path)
+                cached = cached_entry(path)
                 if cached is None:
                     from pipeline.perception.detect import InputError
                     raise InputError(f"{path}: no detections yet; pass --objects/--poses "
@@ -246,10 +246,10 @@ class Worker:
 
     def _detections(self, task: Task, path: Path) -> tuple[Path, bool]:
         """Through the detection cache: detect (with this worker's models) only when it misses."""
-        from pipeline.perception.detect import cache_path, cached_detections, newest_cache
+        from pipeline.perception.detect import cache_path, cached_detections, cached_entry
         settings = self.config.settings
         if not (settings.objects or settings.poses):
-            return newest_cache(path), False
+            return cached_entry(path), False
         known = cache_path(path, settings)
         if known.exists():  # the models need not be loaded at all
             return known, False
