@@ -2,9 +2,10 @@
 and from another folder run the README's quick start, a bundled clip by name and
 the demo panel — on the wheel's collabviz, not this checkout's.
 
-The venv sees this interpreter's site-packages (``--system-site-packages``) so the
-dependencies are not downloaded again; the wheel is installed with ``--no-deps
---no-index`` and built with ``--no-build-isolation``: no network at all.
+The venv sees the running environment's site-packages (a ``.pth`` file listing them,
+see ``inherit_site_packages``) so the dependencies are not downloaded again; the wheel
+is installed with ``--no-deps --no-index`` and built with ``--no-build-isolation``: no
+network at all.
 """
 
 import importlib.util
@@ -49,21 +50,54 @@ def venv(tmp_path_factory):
                     str(base / "dist"), str(src)], check=True, capture_output=True, timeout=300)
     wheel = next((base / "dist").glob("collabviz-*.whl"))
     env = base / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(env)],
-                   check=True, timeout=120)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(env)], check=True, timeout=120)
     python = env / "bin" / "python"
-    subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", "-q", str(wheel)],
-                   check=True, capture_output=True, timeout=300)
+    # --ignore-installed: an editable install of this checkout (its collabviz.egg-info in the
+    # current folder, or its dist-info in the inherited site-packages) must not pass for the wheel
+    subprocess.run([*pip, "--python", str(python), "install", "--no-deps", "--no-index", "--ignore-installed",
+                    "-q", str(wheel)], check=True, capture_output=True, timeout=300, cwd=base, env=clean_env())
+    inherit_site_packages(python)
     elsewhere = base / "elsewhere"
     elsewhere.mkdir()
     return python, elsewhere, wheel
 
 
+def running_site_packages() -> list[str]:
+    """The folders this environment installs packages into: in a virtual environment its
+    own site-packages (and the base interpreter's only if it was made with
+    ``--system-site-packages``), else the interpreter's; then the user's, if enabled."""
+    import site
+    folders = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE:
+        folders.append(site.getusersitepackages())
+    return [f for f in folders if Path(f).is_dir()]
+
+
+def inherit_site_packages(python: Path) -> None:
+    """Let the venv at ``python`` import what the running environment has installed.
+
+    ``venv --system-site-packages`` is no good here: run from inside a virtual environment
+    it inherits the *base* interpreter's packages, not that environment's. A ``.pth`` file
+    of plain folder names appends the running environment's site-packages to the venv's
+    ``sys.path``, after the venv's own, so the wheel's collabviz comes first; being plain
+    names (not ``site.addsitedir``), their own ``.pth`` files are not run, so an editable
+    install of this checkout's collabviz stays out.
+    """
+    r = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                       capture_output=True, text=True, check=True, timeout=60)
+    target = Path(r.stdout.strip())
+    (target / "_running_environment.pth").write_text("".join(f"{f}\n" for f in running_site_packages()))
+
+
 def in_venv(venv, *args, timeout=240):
     python, elsewhere, _ = venv
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     return subprocess.run([str(python.parent / "collabviz"), *map(str, args)], capture_output=True, text=True,
-                          cwd=elsewhere, env=env, timeout=timeout)
+                          cwd=elsewhere, env=clean_env(), timeout=timeout)
+
+
+def clean_env() -> dict[str, str]:
+    """This environment without PYTHONPATH: the venv must not import this checkout."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
 
 
 def test_the_wheel_carries_the_sample_clips(venv):
@@ -78,7 +112,8 @@ def test_the_wheel_carries_the_sample_clips(venv):
 def test_the_installed_collabviz_is_the_wheels(venv):
     python, elsewhere, _ = venv
     r = subprocess.run([str(python), "-c", "import collabviz, pipeline; print(collabviz.__file__); "
-                        "print(pipeline.__file__)"], capture_output=True, text=True, cwd=elsewhere, check=True)
+                        "print(pipeline.__file__)"], capture_output=True, text=True, cwd=elsewhere, env=clean_env(),
+                       check=True)
     prefix = str(python.parent.parent)
     assert all(line.startswith(prefix) for line in r.stdout.split()), r.stdout
 
@@ -105,9 +140,8 @@ def test_demo_serves_the_bundled_clip(venv):
     from collabviz.viewer import free_port
     python, elsewhere, _ = venv
     port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     p = subprocess.Popen([str(python.parent / "collabviz"), "demo", "--no-browser", "--port", str(port)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=elsewhere, env=env)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=elsewhere, env=clean_env())
     try:
         deadline = time.monotonic() + 120
         line = ""
