@@ -105,7 +105,8 @@ def cmd_detect(args) -> int:
     import json
     import os
     from .outputs import describe, is_stdout, refuse_clashes, write_output
-    source = Path(args.input)
+    from .samples import resolve
+    source = resolve(args.input)
     files = sorted(p for p in source.iterdir() if p.is_file()) if source.is_dir() else [source]
     refuse_clashes({"--out": args.out}, {"input": files, **detector_inputs(args)})
     path, cached = detect_input(source, settings_from(args), args.quiet or is_stdout(args.out))

@@ -48,13 +48,14 @@ class _AxisOption(argparse.Action):
 
 def cmd_sweep(args) -> int:
     from pipeline.atomic import write_text_atomic
+    from .samples import resolve
     from .sweep import axis, field, load_clips, markdown, plot_png, report_lines, sweep
     if not args.axes:
         raise UserError("sweep: give at least one --param NAME")
     if len(args.axes) > 2:
         raise UserError("sweep: at most two --param (one parameter, or the grid of two)")
     base = params_mod.from_arguments(args)
-    target = Path(args.target)
+    target = resolve(args.target)
     if not target.exists():
         raise UserError(f"{target}: no such file or directory")
     for spec in args.axes:  # names first: a typo fails before any clip loads

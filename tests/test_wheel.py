@@ -136,6 +136,14 @@ def test_run_on_a_bundled_clip_by_name(venv):
     assert r.returncode == 0 and json.loads(r.stdout)["format"] == "collabviz.result"
 
 
+def test_sweep_and_batch_resolve_bundled_names(venv):
+    r = in_venv(venv, "sweep", "sample_clips", "--param", "k1", "--values", "7")
+    assert r.returncode == 0 and "10/12" in r.stdout, r.stderr
+    r = in_venv(venv, "batch", "c-hold-pot-for-stir", "--out", "b", "--workers", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((venv[1] / "b" / "summary.json").read_text())["inputs"][0]["status"] == "ok"
+
+
 def test_demo_serves_the_bundled_clip(venv):
     from collabviz.viewer import free_port
     python, elsewhere, _ = venv

@@ -56,7 +56,8 @@ def add_commands(sub) -> None:
 
 def expand_inputs(items: list[str]) -> list[str]:
     """Paths in the order given; ``@list.txt`` expands to its lines (relative to the
-    list's folder; blank lines and ``#`` comments skipped); repeats dropped."""
+    list's folder; blank lines and ``#`` comments skipped); repeats dropped; a bundled
+    sample clip's name (``c-hold-pot-for-stir``) means that clip."""
     out: list[str] = []
     for item in items:
         if item.startswith("@"):
@@ -65,10 +66,10 @@ def expand_inputs(items: list[str]) -> list[str]:
                 lines = listing.read_text(encoding="utf-8").splitlines()
             except OSError as exc:
                 raise UserError(f"{listing}: cannot read input list ({exc.strerror or exc})") from None
-            out += [str(listing.parent / ln.strip()) if not Path(ln.strip()).is_absolute() else ln.strip()
-                    for ln in lines if ln.strip() and not ln.strip().startswith("#")]
+            out += [locate(ln.strip(), listing.parent) for ln in lines
+                    if ln.strip() and not ln.strip().startswith("#")]
         else:
-            out.append(item)
+            out.append(locate(item))
     seen, unique = set(), []
     for item in out:
         key = os.path.abspath(item)  # symlinks stay apart: each has its own detection cache
@@ -78,6 +79,17 @@ def expand_inputs(items: list[str]) -> list[str]:
     if not unique:
         raise UserError("batch: no inputs (the lists given are empty)")
     return unique
+
+
+def locate(item: str, folder: Path | None = None) -> str:
+    """An input as given (relative to ``folder``, its list's folder), or else the bundled
+    sample clip it names (``samples.resolve``, as every command taking a clip does)."""
+    from ..samples import resolve
+    path = Path(item) if folder is None or Path(item).is_absolute() else folder / item
+    if path.exists():
+        return str(path)
+    bundled = resolve(item)
+    return str(bundled) if bundled != Path(item) else str(path)
 
 
 def input_names(inputs: list[str]) -> list[str]:
