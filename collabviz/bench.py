@@ -405,7 +405,8 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
             try:
                 import ray  # noqa: F401
             except ImportError:
-                cases.append({"name": "batch", "engine": "ray", "skipped": "ray is not installed"})
+                cases.append({"name": "batch", "engine": "ray",
+                              "skipped": "ray is not installed (pip install 'collabviz[ray]')"})
                 continue
         fps = {}
         for workers in (1, 2):

@@ -17,6 +17,17 @@ class UserError(Exception):
         super().__init__("\n".join(lines))
 
 
+def require_extra(module: str, extra: str, needs: str):
+    """The optional ``module``, imported; or, when it is missing, a one-line error
+    (``needs``, e.g. "lm build needs lemminflect") naming the extra that brings it
+    (pyproject.toml's optional-dependencies): what to install, not a ModuleNotFoundError."""
+    import importlib
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise UserError(f"{needs}: pip install 'collabviz[{extra}]'") from None
+
+
 def warn(line: str) -> None:
     """A problem that does not stop the command: one line on stderr."""
     import sys

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError, load_action_model
+from .errors import UserError, load_action_model, require_extra
 
 
 def add_commands(sub) -> None:
@@ -35,10 +35,7 @@ def add_commands(sub) -> None:
 def cmd_lm_build(args) -> int:
     from pipeline.language import build_from_files
     from .outputs import is_stdout, refuse_clashes, write_output
-    try:
-        import lemminflect  # noqa: F401
-    except ImportError:
-        raise UserError("lm build needs lemminflect: pip install 'collabviz[corpus]'") from None
+    require_extra("lemminflect", "corpus", "lm build needs lemminflect")
     for path in args.corpus:
         if not Path(path).is_file():
             raise UserError(f"{path}: no such corpus file")

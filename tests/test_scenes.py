@@ -24,12 +24,6 @@ def masked(tokens):
     return tuple(tokens)
 
 
-def test_generation_is_deterministic(tmp_path):
-    a, b = generate(SCENES["l"], tmp_path / "a"), generate(SCENES["l"], tmp_path / "b")
-    for name in ("video.mp4", "detections.json", "truth.json"):
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
-
-
 @pytest.mark.parametrize("key", list(SCENES))
 def test_committed_clip_is_what_the_generator_makes(key):
     scene = SCENES[key]
@@ -38,6 +32,74 @@ def test_committed_clip_is_what_the_generator_makes(key):
     assert (clip / "video.mp4").read_bytes()[4:8] == b"ftyp"
     assert (clip / "detections.json").read_text() == dumps_detections(detect(scene, LABELS, seed_of(scene)))
     assert json.loads((clip / "truth.json").read_text()) == truth_document(scene)
+
+
+def x264_core(video: bytes) -> bytes:
+    """The x264 build an H.264 stream was encoded with (its SEI names it)."""
+    start = video.index(b"x264 - core ")
+    return video[start:start + 16]
+
+
+def test_rendering_is_byte_reproducible_across_processes(tmp_path):
+    """The README's claim: `collabviz scenes` makes the committed files. Two fresh
+    processes (other hash seeds): the same bytes; and the committed video of clip (j)
+    (the one that differed by 20 bytes before the renderer left out CPU-dependent paths)."""
+    import os
+    import subprocess
+    import sys
+    pytest.importorskip("av")
+    made = []
+    for seed in ("1", "2"):
+        out = tmp_path / seed
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONHASHSEED": seed}
+        subprocess.run([sys.executable, "-m", "collabviz", "scenes", "--only", "j", "--out", str(out)],
+                       check=True, capture_output=True, env=env, timeout=120)
+        made.append({name: (out / SCENES["j"].name / name).read_bytes()
+                     for name in ("video.mp4", "detections.json", "truth.json")})
+    assert made[0] == made[1]
+    made = [m["video.mp4"] for m in made]
+    committed = (CLIPS / SCENES["j"].name / "video.mp4").read_bytes()
+    if x264_core(committed) != x264_core(made[0]):
+        pytest.skip(f"the sample videos were encoded by {x264_core(committed)!r}, this PyAV has "
+                    f"{x264_core(made[0])!r}: another encoder, other bytes")
+    assert made[0] == committed
+
+
+@pytest.mark.parametrize("key", list(SCENES))
+def test_sample_videos_have_no_b_frames(key):
+    """Decode order is display order, so the web viewer shows the file as it is
+    (collabviz/video.py re-encodes a video with B-frames)."""
+    av = pytest.importorskip("av")
+    from collabviz.video import web_playable
+    video = CLIPS / SCENES[key].name / "video.mp4"
+    with av.open(str(video)) as c:
+        packets = [(p.pts, p.dts) for p in c.demux(video=0) if p.size]
+    with av.open(str(video)) as c:
+        types = {str(f.pict_type) for f in c.decode(video=0)}
+    assert len(packets) == 100 and all(pts == dts for pts, dts in packets)
+    assert types <= {"I", "P", "PictureType.I", "PictureType.P", "1", "2"}, types
+    assert web_playable(video) == video
+
+
+def test_scenes_without_pyav_names_the_extra_and_writes_nothing(tmp_path):
+    import os
+    import subprocess
+    import sys
+    blocker = tmp_path / "no-av"
+    blocker.mkdir()
+    (blocker / "sitecustomize.py").write_text("import sys\nsys.modules['av'] = None  # import av fails\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(blocker), str(ROOT)])}
+    out = tmp_path / "clips"
+    r = subprocess.run([sys.executable, "-m", "collabviz", "scenes", "--only", "a", "--out", str(out)],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == ("collabviz: scenes needs PyAV to encode the videos (--no-video skips them): "
+                        "pip install 'collabviz[scenes]'\n")
+    assert not out.exists()
+    r = subprocess.run([sys.executable, "-m", "collabviz", "scenes", "--only", "a", "--out", str(out), "--no-video"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and sorted(p.name for p in (out / SCENES["a"].name).iterdir()) == [
+        "detections.json", "truth.json"], r.stderr
 
 
 def test_video_is_h264():

@@ -1,5 +1,5 @@
 """A clip's video as the Rerun web viewer can show it: B-frame H.264 (the street
-video, the sample clips) goes out as a cached Constrained Baseline copy with
+video, most files) goes out as a cached Constrained Baseline copy with
 one frame per sample in display order; the timeline plays at the clip's fps."""
 
 import subprocess
@@ -33,12 +33,29 @@ def probe(path: Path) -> dict:
     return {"profile": profile, "rate": rate, "packets": packets, "types": types}
 
 
+def b_frame_video(path: Path, frames: int = 40) -> Path:
+    """A small H.264 MP4 with x264's defaults: B-frames (what cameras and most files have)."""
+    av = pytest.importorskip("av")
+    with av.open(str(path), "w", format="mp4") as c:
+        s = c.add_stream("libx264", rate=30)
+        s.width, s.height, s.pix_fmt = 160, 96, "yuv420p"
+        s.options = {"threads": "1"}
+        for i in range(frames):
+            img = np.zeros((96, 160, 3), np.uint8)
+            img[:, (3 * i) % 160:(3 * i) % 160 + 20] = (200, 120, 40)
+            c.mux(s.encode(av.VideoFrame.from_ndarray(img, format="rgb24")))
+        c.mux(s.encode())
+    return path
+
+
 def test_a_b_frame_video_is_detected_and_a_playable_one_passes(tmp_path):
-    facts = mp4_facts(CLIP_L / "video.mp4")
+    video = b_frame_video(tmp_path / "b.mp4")
+    facts = mp4_facts(video)
     assert facts.codec == "avc1" and facts.reordered         # x264 defaults: B-frames
-    assert web_playable(CLIP_L / "video.mp4") is None
+    assert web_playable(video) is None
+    assert web_playable(CLIP_L / "video.mp4") == CLIP_L / "video.mp4"  # rendered without B-frames
     assert mp4_facts(ROOT / "README.md") is None
-    copy = video_mod.transcoded(CLIP_L / "video.mp4", 30)   # beside it, in .collabviz-cache/
+    copy = video_mod.transcoded(video, 30)   # beside it, in .collabviz-cache/
     assert copy.parent.name == ".collabviz-cache" and web_playable(copy) == copy
 
 

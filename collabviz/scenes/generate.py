@@ -57,11 +57,13 @@ def add_commands(sub) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from ..errors import UserError
+    from ..errors import UserError, require_extra
     keys = args.only.split(",") if args.only else list(SCENES)
     unknown = [k for k in keys if k not in SCENES]
     if unknown:
         raise UserError(f"--only: unknown clip(s) {', '.join(unknown)}; known: {', '.join(SCENES)}")
+    if not args.no_video:  # before any folder is made: a missing encoder leaves nothing behind
+        require_extra("av", "scenes", "scenes needs PyAV to encode the videos (--no-video skips them)")
     for key in keys:
         path = generate(SCENES[key], Path(args.out), video=not args.no_video)
         size = sum(p.stat().st_size for p in path.iterdir())

@@ -1,7 +1,16 @@
 """Draw a scene: simple but legible graphics, encoded as H.264 MP4.
 
-H.264 because Rerun's ``AssetVideo`` plays nothing else; PyAV's libx264
-with one thread gives the same bytes for the same frames.
+H.264 because Rerun's ``AssetVideo`` plays nothing else; and without B-frames
+(decode order = display order), so the web viewer shows the file as it is:
+``collabviz/video.py`` re-encodes any video with B-frames on its first recording.
+
+The same scene gives the same bytes on any machine with the same PyAV: nothing on
+the way from the drawing to the file takes a CPU-dependent path. OpenCV draws in
+plain C; RGB becomes YUV 4:2:0 here, in integer arithmetic (libswscale picks SIMD
+code by CPU, and its rounding differs between them); libx264 runs one thread at a
+constant quantiser, without B-frames, scene-cut detection or macroblock-tree rate
+control (mbtree's float SIMD differs between CPUs: a few flipped decisions changed
+clip (j) by 20 bytes); and the muxer leaves out its version string (bitexact).
 """
 
 from __future__ import annotations
@@ -121,16 +130,38 @@ def _rotated(img, centre, size, angle, colour, half=False) -> None:
     cv2.polylines(img, [poly], True, INK, 1, cv2.LINE_AA)
 
 
+def rgb_to_yuv420p(frame: np.ndarray) -> np.ndarray:
+    """An RGB frame as planar YUV 4:2:0 (BT.601, limited range: what players assume for
+    untagged SD video), in PyAV's layout: Y rows, then U, then V, ``(H * 3 // 2, W)``.
+    Integer arithmetic only, so the result is the same on every machine; chroma is the
+    rounded mean of each 2×2 block."""
+    h, w = frame.shape[:2]
+    rgb = frame.astype(np.int32)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    y = ((66 * r + 129 * g + 25 * b + 128) >> 8) + 16
+    blocks = rgb.reshape(h // 2, 2, w // 2, 2, 3).sum(axis=(1, 3))  # 4 × the block's mean
+    r, g, b = blocks[..., 0], blocks[..., 1], blocks[..., 2]
+    u = ((-38 * r - 74 * g + 112 * b + 512) >> 10) + 128
+    v = ((112 * r - 94 * g - 18 * b + 512) >> 10) + 128
+    return np.concatenate([y.ravel(), u.ravel(), v.ravel()]).astype(np.uint8).reshape(h * 3 // 2, w)
+
+
+#: libx264 settings that make the same frames the same bytes on any CPU (module docstring)
+X264_PARAMS = "bframes=0:scenecut=0:mbtree=0"
+
+
 def encode_h264(frames, path: Path, fps: float = FPS) -> None:
-    """Write RGB frames as H.264 MP4 (yuv420p), deterministically."""
+    """Write RGB frames as H.264 MP4 (yuv420p, no B-frames, a keyframe every second),
+    deterministically (see the module docstring)."""
     import av
-    container = av.open(str(path), "w", format="mp4")
+    container = av.open(str(path), "w", format="mp4", options={"fflags": "+bitexact"})
     try:
         stream = container.add_stream("libx264", rate=int(fps))
         stream.width, stream.height, stream.pix_fmt = WIDTH, HEIGHT, "yuv420p"
-        stream.options = {"crf": "26", "preset": "medium", "threads": "1", "g": "30"}
+        stream.options = {"qp": "26", "preset": "medium", "threads": "1", "g": str(int(fps)),
+                          "x264-params": X264_PARAMS}
         for frame in frames:
-            for packet in stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")):
+            for packet in stream.encode(av.VideoFrame.from_ndarray(rgb_to_yuv420p(frame), format="yuv420p")):
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)
