@@ -9,8 +9,10 @@ the way from the drawing to the file takes a CPU-dependent path. OpenCV draws in
 plain C; RGB becomes YUV 4:2:0 here, in integer arithmetic (libswscale picks SIMD
 code by CPU, and its rounding differs between them); libx264 runs one thread at a
 constant quantiser, without B-frames, scene-cut detection or macroblock-tree rate
-control (mbtree's float SIMD differs between CPUs: a few flipped decisions changed
-clip (j) by 20 bytes); and the muxer leaves out its version string (bitexact).
+control (float work whose SIMD versions differ between CPUs); and the muxer leaves
+out its version string (bitexact). Before, clip (j) made elsewhere differed from
+the same code's output here by 20 bytes, in one group of pictures (frames 30-59):
+a decision flipped by such a CPU-dependent path.
 """
 
 from __future__ import annotations
