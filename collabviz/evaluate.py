@@ -132,7 +132,12 @@ def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.0f}%"
 
 
+NO_SENTENCE_TRUTH = "sentences: not scored, no clip has sentence truth (truth.json)"
+
+
 def markdown(report: dict) -> str:
+    if not report["total"]:  # only contact truth: its block (contact_eval.markdown) is the report
+        return "\n".join(["# collabviz eval", "", NO_SENTENCE_TRUTH, ""])
     lines = ["# collabviz eval", "",
              f"**{report['correct']} / {report['total']} clips correct** — sentence precision "
              f"{_pct(report['sentence_precision'])}, recall {_pct(report['sentence_recall'])}, "
@@ -162,6 +167,9 @@ def print_report(report: dict) -> None:
             print(f"     missing    {' '.join(tokens)}")
         if not c["correct"] and c["failure_expected"]:
             print(f"     (a known failure: {c['failure_expected']})")
+    if not report["total"]:
+        print(NO_SENTENCE_TRUTH)
+        return
     print(f"\n{report['correct']}/{report['total']} clips correct; sentence precision "
           f"{_pct(report['sentence_precision'])}, recall {_pct(report['sentence_recall'])}; "
           f"object accuracy {_pct(report['object_accuracy'])}, action accuracy "
@@ -170,8 +178,8 @@ def print_report(report: dict) -> None:
 
 def add_commands(sub) -> None:
     from pipeline import params as params_mod
-    p = sub.add_parser("eval", help="score the pipeline on clip directories holding truth.json")
-    p.add_argument("dir", help="directory searched for clip folders (detections.json + truth.json)")
+    p = sub.add_parser("eval", help="score the pipeline on clip directories holding truth.json and/or contact.json")
+    p.add_argument("dir", help="directory searched for clip folders (detections.json + truth.json or contact.json)")
     p.add_argument("--out", metavar="DIR", help="write eval.md and eval.json here")
     p.add_argument("--params", metavar="P.toml")
     p.add_argument("--json", action="store_true", help="print the JSON report")

@@ -6,6 +6,12 @@ the pipeline over every clip with truth for every value (one parameter, or the
 grid of two) and reports, per value, how many clips are correct and which,
 sentence precision and recall, the best values, and what fixes and breaks
 what; ``--out`` writes a PNG plot (drawn with OpenCV), JSON and Markdown.
+
+What it scores (the *objective*, ``choose_objective``): the clips' sentence truth
+(``truth.json``) when any clip has it, and only the clips that have it (a clip
+without sentence truth does not "expect no sentences"); else their contact truth
+(``contact.json``, e.g. imported Something-Else clips), scored as ``eval``'s
+contact block does, the best values being those of the highest balanced accuracy.
 The tuning panel's bands (``bands.py``) use ``clip_bands``/``set_bands``.
 
 Names, types and valid ranges all come from ``pipeline.Params`` metadata: a
@@ -29,6 +35,7 @@ band for every slider of a clip, in well under a second):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import math
@@ -49,8 +56,12 @@ from pipeline.pairing import pair
 from pipeline.result import Result
 from pipeline.sentences import build_sentences
 
+from . import contact_eval
 from .evaluate import ClipScore, clip_dirs, score_clip, summarise
 from .truth import Truth
+
+SENTENCES, CONTACT = "sentences", "contact"
+OBJECTIVES = (SENTENCES, CONTACT)
 
 MAX_GRID_POINTS = 20_000
 FORK_WORK = 100_000  # frames × points from which a sweep is split over both cores
@@ -226,13 +237,18 @@ class ClipEvaluator:
     truth: dict | None
     model: pipeline.ActionModel
     clip_set: str = ""
+    contact: dict | None = None   # parsed contact.json (contact_eval.parse_contact), if the clip has one
 
     def __post_init__(self):
         self._aligned = self.model.aligned(self.detections.labels)
         self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
         self._pairings = _Memo()
         self._scores = _Memo()
+        self._contact_scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
+
+    def has_truth(self, objective: str) -> bool:
+        return (self.truth if objective == SENTENCES else self.contact) is not None
 
     @property
     def frames(self) -> int:
@@ -241,6 +257,14 @@ class ClipEvaluator:
     def score(self, params: Params) -> ClipScore:
         pairing = self._pairings.get(params, None, self._pair)
         return self._scores.get(params, pairing, self._finish)
+
+    def contact_score(self, params: Params) -> dict:
+        """The clip's contact counts and timing (``contact_eval.score_clip``): Alg. 1 only."""
+        pairing = self._pairings.get(params, None, self._pair)
+        return self._contact_scores.get(params, pairing, self._contact)
+
+    def _contact(self, _params, pairing) -> dict:
+        return contact_eval.score_clip(self.name, self.contact, self.detections, pairing)
 
     def _pair(self, params, _none) -> _Upstream:
         self.runs += 1
@@ -255,32 +279,53 @@ class ClipEvaluator:
 
 
 def load_clips(target: Path, model: pipeline.ActionModel | None = None) -> list[ClipEvaluator]:
-    """Every clip with truth at or below ``target`` (a clip directory or a
-    directory of clips); the clip set is the folder holding the clip."""
+    """Every clip with truth (sentences or contact) at or below ``target`` (a clip
+    directory or a directory of clips); the clip set is the folder holding the clip."""
     from .clip import open_clip
     from .errors import UserError
+    from .truth import FILENAME
     target = Path(target)
     model = model or pipeline.ActionModel.default()
-    if (target / "detections.json").exists() and (target / "truth.json").exists():
+    if (target / "detections.json").exists() and any((target / f).exists() for f in (FILENAME, contact_eval.FILE)):
         dirs, root = [target], target.parent
     elif target.is_dir():
         dirs, root = clip_dirs(target), target
     else:
         raise UserError(f"{target}: not a clip directory or a directory of clips")
     if not dirs:
-        raise UserError(f"{target}: no clip directories (detections.json + truth.json) at or below it")
+        raise UserError(f"{target}: no clip directories (detections.json + truth.json or contact.json) "
+                        f"at or below it")
     out = []
     for d in dirs:
         clip = open_clip(d)
         parent = d.parent.relative_to(root) if d.parent != root else Path(root.name or ".")
-        out.append(ClipEvaluator(d.name, clip.detections, clip.truth, model, str(parent)))
+        contact = d / contact_eval.FILE
+        out.append(ClipEvaluator(d.name, clip.detections, clip.truth, model, str(parent),
+                                 contact_eval.load_contact(contact) if contact.exists() else None))
     return out
+
+
+def choose_objective(evaluators: Sequence[ClipEvaluator], wanted: str | None = None) -> str:
+    """What a sweep scores: ``wanted`` (``--objective``), else sentences when any clip
+    has sentence truth, else contact. Raises ParamsError when no clip has its truth."""
+    if wanted is None:
+        wanted = SENTENCES if any(ev.has_truth(SENTENCES) for ev in evaluators) else CONTACT
+    if wanted not in OBJECTIVES:
+        raise ParamsError(f"--objective: expected one of {', '.join(OBJECTIVES)}, got {wanted!r}")
+    if not any(ev.has_truth(wanted) for ev in evaluators):
+        raise ParamsError(f"--objective {wanted}: no clip has {_TRUTH_FILE[wanted]}")
+    return wanted
+
+
+_TRUTH_FILE = {SENTENCES: "sentence truth (truth.json)", CONTACT: "contact truth (contact.json)"}
 
 
 # --- sweeps over many clips ------------------------------------------------
 
 @dataclass(frozen=True)
 class Point:
+    """One grid point scored on sentences: clips correct, sentence precision and recall."""
+
     values: dict[str, Any]
     correct: int
     total: int
@@ -291,43 +336,102 @@ class Point:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @property
+    def rank(self) -> tuple:
+        """What "best" maximises: clips correct, then precision, then recall."""
+        return self.correct, self.precision or 0.0, self.recall or 0.0
+
+    @property
+    def outcome(self) -> tuple:
+        """Equal for two points that score every clip alike."""
+        return tuple(sorted(self.clips.items())), self.precision, self.recall
+
+
+@dataclass(frozen=True)
+class ContactPoint:
+    """One grid point scored on contact truth: ``contact_eval.summarise`` of its clips'
+    scores, the block ``eval`` reports (totals over all annotated frames, per clip)."""
+
+    values: dict[str, Any]
+    scores: tuple[dict, ...]     # contact_eval.score_clip per clip
+
+    @functools.cached_property
+    def block(self) -> dict:
+        return contact_eval.summarise(list(self.scores))
+
+    def of(self, names: Iterable[str]) -> dict:
+        """The block of some of the clips only (a clip set)."""
+        wanted = set(names)
+        return contact_eval.summarise([s for s in self.scores if s["name"] in wanted])
+
+    @property
+    def clips(self) -> dict[str, dict]:
+        return {c["name"]: c for c in self.block["clips"]}
+
+    def to_dict(self) -> dict:
+        block = self.block
+        return {"values": self.values, "contact": {k: v for k, v in block.items() if k != "clips"},
+                "clips": {c["name"]: {k: v for k, v in c.items() if k != "name"} for c in block["clips"]}}
+
+    @property
+    def rank(self) -> tuple:
+        """What "best" maximises: balanced accuracy (recall and specificity alike: with
+        mostly-contact truth, "always in contact" has a high F1), then F1."""
+        block = self.block
+        return block["balanced_accuracy"] or 0.0, block["f1"] or 0.0
+
+    @property
+    def outcome(self) -> tuple:
+        return tuple((s["name"], s["tp"], s["fp"], s["tn"], s["fn"], tuple(s["onsets"]), tuple(s["offsets"]))
+                     for s in self.scores)
+
 
 @dataclass(frozen=True)
 class Sweep:
     axes: tuple[Axis, ...]
     base: Params
-    points: tuple[Point, ...]
-    clip_sets: dict[str, str]          # clip name -> clip set
+    points: tuple[Point | ContactPoint, ...]
+    clip_sets: dict[str, str]          # clip name -> clip set, for the clips scored
     seconds: float = 0.0
+    objective: str = SENTENCES         # what the points score (choose_objective)
+    not_scored: tuple[str, ...] = ()   # clips without the objective's truth
+    chosen: bool = False               # the objective was asked for (--objective), not inferred
 
     def to_json(self) -> dict:
-        """The ``--json`` shape of issue 11, nothing more."""
-        return {"params": [a.name for a in self.axes], "points": [p.to_dict() for p in self.points]}
+        """The ``--json`` shape of issue 11, and what was scored: the objective (a
+        contact point holds eval's contact block instead of clips correct) and the
+        clips left out for want of its truth."""
+        return {"params": [a.name for a in self.axes], "objective": self.objective,
+                "not_scored": list(self.not_scored), "points": [p.to_dict() for p in self.points]}
 
     @property
-    def base_point(self) -> Point | None:
+    def base_point(self) -> Point | ContactPoint | None:
         base = {a.name: getattr(self.base, a.name) for a in self.axes}
         return next((p for p in self.points if p.values == base), None)
 
-    def best(self) -> list[Point]:
-        """The points with the most clips correct, ties broken by precision then recall."""
+    def best(self) -> list[Point | ContactPoint]:
+        """The points of the highest rank (``Point.rank``, ``ContactPoint.rank``)."""
         if not self.points:
             return []
-        key = lambda p: (p.correct, p.precision or 0.0, p.recall or 0.0)  # noqa: E731
-        top = max(key(p) for p in self.points)
-        return [p for p in self.points if key(p) == top]
+        top = max(p.rank for p in self.points)
+        return [p for p in self.points if p.rank == top]
 
 
-def _score_group(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params]) -> list[list[ClipScore]]:
-    return [[ev.score(p) for p in grid] for ev in evaluators]
+_SCORER = {SENTENCES: ClipEvaluator.score, CONTACT: ClipEvaluator.contact_score}
 
 
-_FORKED: tuple | None = None  # what forked workers inherit: (evaluators, grid)
+def _score_group(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
+                 objective: str = SENTENCES) -> list[list]:
+    scorer = _SCORER[objective]
+    return [[scorer(ev, p) for p in grid] for ev in evaluators]
 
 
-def _forked_group(indices: list[int]) -> list[list[ClipScore]]:
-    evaluators, grid = _FORKED
-    return _score_group([evaluators[i] for i in indices], grid)
+_FORKED: tuple | None = None  # what forked workers inherit: (evaluators, grid, objective)
+
+
+def _forked_group(indices: list[int]) -> list[list]:
+    evaluators, grid, objective = _FORKED
+    return _score_group([evaluators[i] for i in indices], grid, objective)
 
 
 def _groups(evaluators: Sequence[ClipEvaluator], n: int) -> list[list[int]]:
@@ -350,8 +454,8 @@ def workers() -> int:
 
 
 def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
-               jobs: int | None = None) -> list[list[ClipScore]]:
-    """``scores[clip][point]``. Forks one worker per core when it pays and is
+               jobs: int | None = None, objective: str = SENTENCES) -> list[list]:
+    """``scores[clip][point]``: ClipScores, or contact score dicts. Forks one worker per core when it pays and is
     safe (fork with other threads running is not: then it runs here). By
     default it pays from ``FORK_WORK`` frame-points (about half a second of
     work): below that, starting the workers costs what the second core saves."""
@@ -360,17 +464,17 @@ def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
     if jobs is None:
         jobs = workers() if work >= FORK_WORK else 1
     if jobs < 2 or len(evaluators) < 2 or threading.active_count() > 1:
-        return _score_group(evaluators, grid)
+        return _score_group(evaluators, grid, objective)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     groups = _groups(evaluators, jobs)
-    _FORKED = (list(evaluators), list(grid))
+    _FORKED = (list(evaluators), list(grid), objective)
     try:
         with ProcessPoolExecutor(len(groups), mp_context=multiprocessing.get_context("fork")) as pool:
             parts = list(pool.map(_forked_group, groups))
     finally:
         _FORKED = None
-    out: list[list[ClipScore] | None] = [None] * len(evaluators)
+    out: list[list | None] = [None] * len(evaluators)
     for group, part in zip(groups, parts):
         for i, scores in zip(group, part):
             out[i] = scores
@@ -378,8 +482,14 @@ def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
 
 
 def sweep(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Params | None = None,
-          jobs: int | None = None) -> Sweep:
+          jobs: int | None = None, objective: str | None = None) -> Sweep:
+    """Every point of the grid scored on the clips that have the objective's truth
+    (``choose_objective``: ``objective``, else sentences if any clip has them, else contact)."""
     base = base or Params()
+    chosen = objective is not None
+    objective = choose_objective(evaluators, objective)
+    not_scored = tuple(ev.name for ev in evaluators if not ev.has_truth(objective))
+    evaluators = [ev for ev in evaluators if ev.has_truth(objective)]
     if not 1 <= len(axes) <= 2:
         raise ParamsError("sweep one parameter or the grid of two")
     if len(axes) == 2 and axes[0].name == axes[1].name:
@@ -390,16 +500,19 @@ def sweep(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Param
                           f"narrow it with --values or --range")
     started = time.perf_counter()
     grid = points(axes, base)
-    scores = score_grid(evaluators, grid, jobs)
+    scores = score_grid(evaluators, grid, jobs, objective)
     out = []
     for j, p in enumerate(grid):
         column = [scores[i][j] for i in range(len(evaluators))]
+        values = {a.name: getattr(p, a.name) for a in axes}
+        if objective == CONTACT:
+            out.append(ContactPoint(values, tuple(column)))
+            continue
         summary = summarise(column, p)
-        out.append(Point({a.name: getattr(p, a.name) for a in axes}, summary["correct"], summary["total"],
-                         {s.name: s.correct for s in column}, summary["sentence_precision"],
-                         summary["sentence_recall"]))
+        out.append(Point(values, summary["correct"], summary["total"], {s.name: s.correct for s in column},
+                         summary["sentence_precision"], summary["sentence_recall"]))
     return Sweep(tuple(axes), base, tuple(out), {ev.name: ev.clip_set for ev in evaluators},
-                 time.perf_counter() - started)
+                 time.perf_counter() - started, objective, not_scored, chosen)
 
 
 # --- fixes and breaks ------------------------------------------------------
@@ -415,8 +528,9 @@ class Change:
 
 
 def changes(s: Sweep) -> list[Change]:
+    """Per clip wrong at the base (sentences; a contact score has no right or wrong)."""
     base = s.base_point
-    if base is None:
+    if base is None or s.objective != SENTENCES:
         return []
     out = []
     for clip, ok in base.clips.items():
@@ -544,11 +658,11 @@ def format_value(v: Any) -> str:
 
 # --- output -----------------------------------------------------------------
 
-def _groups_of_points(s: Sweep) -> list[tuple[list[Point], tuple]]:
+def _groups_of_points(s: Sweep) -> list[tuple[list, tuple]]:
     """Consecutive points (one-parameter sweeps) with the same outcome merged."""
-    out: list[tuple[list[Point], tuple]] = []
+    out: list[tuple[list, tuple]] = []
     for p in s.points:
-        key = (tuple(sorted(p.clips.items())), p.precision, p.recall)
+        key = p.outcome
         if out and out[-1][1] == key and len(s.axes) == 1:
             out[-1][0].append(p)
         else:
@@ -572,57 +686,128 @@ def _wrong_text(wrong: list[str], total: int) -> str:
     return "-" if not wrong else "all" if len(wrong) == total > 1 else ", ".join(wrong)
 
 
+def objective_line(s: Sweep) -> str:
+    """What the sweep scored, and which clips it left out."""
+    if s.objective == SENTENCES:
+        text = "objective: sentences (truth.json): clips correct, then sentence precision and recall"
+    else:
+        text = ("objective: contact (contact.json), as eval's contact block: balanced accuracy, then F1"
+                + ("" if s.chosen else "; no clip has sentence truth (truth.json)"))
+    if s.not_scored:
+        shown = ", ".join(s.not_scored[:8]) + (f" and {len(s.not_scored) - 8} more" if len(s.not_scored) > 8 else "")
+        text += f"; not scored, without {_TRUTH_FILE[s.objective]}: {shown}"
+    return text
+
+
+def _where(s: Sweep, pts: Sequence) -> str:
+    """The values of some points: ``k1 = 3–7, 12`` on one axis, a list on a grid."""
+    if len(s.axes) == 1:
+        a = s.axes[0].name
+        return f"{a} = " + describe(intervals([p.values[a] for p in s.points], [p in pts for p in s.points]))
+    shown = "; ".join(_values_text(s, [p]) for p in pts[:8])
+    return shown + (f" (and {len(pts) - 8} more)" if len(pts) > 8 else "")
+
+
+def _params_text(values: dict) -> str:
+    return ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
+
+
 def report_lines(s: Sweep) -> list[str]:
     names = " × ".join(a.name for a in s.axes)
     n_clips = len(s.clip_sets)
-    lines = [f"sweep of {names}: {len(s.points)} point(s) × {n_clips} clip(s) in {s.seconds:.2f} s", ""]
+    lines = [f"sweep of {names}: {len(s.points)} point(s) × {n_clips} clip(s) in {s.seconds:.2f} s",
+             objective_line(s), ""]
     base = s.base_point
     base_key = None if base is None else base.values
     width = max([len(_values_text(s, g)) for g, _ in _groups_of_points(s)] + [12])
-    lines.append(f"{'values':<{width}}  correct  precision  recall  wrong clips")
+    contact = s.objective == CONTACT
+    lines.append(f"{'values':<{width}}  " + ("balanced  recall  specificity     F1  onset err  offset err"
+                                             if contact else "correct  precision  recall  wrong clips"))
     for pts, _ in _groups_of_points(s):
         p = pts[0]
-        wrong = [c for c, ok in p.clips.items() if not ok]
         mark = "  <- base" if base_key is not None and any(q.values == base_key for q in pts) else ""
+        if contact:
+            b = p.block
+            lines.append(f"{_values_text(s, pts):<{width}}  {_f3(b['balanced_accuracy']):>8}  {_f3(b['recall']):>6}  "
+                         f"{_f3(b['specificity']):>11}  {_f3(b['f1']):>5}  {_num(b['onset_error']):>9}  "
+                         f"{_num(b['offset_error']):>10}{mark}")
+            continue
+        wrong = [c for c, ok in p.clips.items() if not ok]
         lines.append(f"{_values_text(s, pts):<{width}}  {p.correct:>3}/{p.total:<3}  {_pct(p.precision):>9}  "
                      f"{_pct(p.recall):>6}  {_wrong_text(wrong, p.total)}{mark}")
     lines.append("")
-    if base is not None:
-        base_text = ", ".join(f"{k} = {format_value(v)}" for k, v in base.values.items())
-        lines.append(f"base ({base_text}): {base.correct}/{base.total} correct")
     best = s.best()
+    if contact:
+        lines += _contact_summary(s, base, best)
+        return lines
+    if base is not None:
+        lines.append(f"base ({_params_text(base.values)}): {base.correct}/{base.total} correct")
     if best:
         if len(s.axes) == 1:
-            a = s.axes[0].name
-            best_values = describe(intervals([p.values[a] for p in s.points], [p in best for p in s.points]))
-            lines.append(f"best: {a} = {best_values}: {best[0].correct}/{best[0].total} correct, "
+            lines.append(f"best: {_where(s, best)}: {best[0].correct}/{best[0].total} correct, "
                          f"precision {_pct(best[0].precision)}, recall {_pct(best[0].recall)}")
         else:
-            shown = "; ".join(_values_text(s, [p]) for p in best[:8])
-            more = f" (and {len(best) - 8} more)" if len(best) > 8 else ""
-            lines.append(f"best ({best[0].correct}/{best[0].total} correct): {shown}{more}")
+            lines.append(f"best ({best[0].correct}/{best[0].total} correct): {_where(s, best)}")
     for c in changes(s):
         if not c.fixed_by:
             lines.append(f"{c.clip}: wrong at the base and at every value swept")
             continue
-        if len(s.axes) == 1:
-            a = s.axes[0].name
-            fixed = describe(intervals([p.values[a] for p in s.points],
-                                       [p.values in c.fixed_by for p in s.points]))
-            where = f"{a} = {fixed}"
-        else:
-            where = f"{len(c.fixed_by)} of {len(s.points)} points"
+        fixing = [p for p in s.points if p.values in c.fixed_by]
+        where = _where(s, fixing) if len(s.axes) == 1 else f"{len(c.fixed_by)} of {len(s.points)} points"
         broken = (", ".join(f"{k} ({n} of {len(c.fixed_by)})" if n < len(c.fixed_by) else k
                             for k, n in c.breaks.items()) or "nothing")
         lines.append(f"{c.clip}: fixed by {where}; those values break {broken}")
     return lines
 
 
+def _contact_summary(s: Sweep, base: ContactPoint | None, best: list[ContactPoint]) -> list[str]:
+    """The base, the best values, and the clips the best values make worse than the base."""
+    lines = []
+
+    def scores(p: ContactPoint) -> str:
+        b = p.block
+        return (f"balanced accuracy {_f3(b['balanced_accuracy'])}, recall {_f3(b['recall'])}, "
+                f"specificity {_f3(b['specificity'])}, F1 {_f3(b['f1'])}")
+    if base is not None:
+        lines.append(f"base ({_params_text(base.values)}): {scores(base)}")
+    if not best:
+        return lines
+    lines.append(f"best: {_where(s, best)}: {scores(best[0])}")
+    if base is not None and best[0] is not base:
+        before, after = base.clips, best[0].clips
+        ba = {c: (before[c]["balanced_accuracy"], after[c]["balanced_accuracy"]) for c in before}
+        known = {c: v for c, v in ba.items() if None not in v}
+        worse = sorted((c for c, (x, y) in known.items() if y < x), key=lambda c: known[c][1] - known[c][0])
+        better = [c for c, (x, y) in known.items() if y > x]
+        shown = ", ".join(f"{c} ({_f3(known[c][0])} -> {_f3(known[c][1])})" for c in worse[:5])
+        more = f" and {len(worse) - 5} more" if len(worse) > 5 else ""
+        lines.append(f"at {_params_text(best[0].values)}, against the base: balanced accuracy up on "
+                     f"{len(better)} clip(s), down on {len(worse)}" + (f": {shown}{more}" if worse else ""))
+    return lines
+
+
+def _f3(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def _num(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:g}"
+
+
 def markdown(s: Sweep) -> str:
     names = [a.name for a in s.axes]
-    rows = [f"# collabviz sweep: {' × '.join(names)}", "", "```", *report_lines(s), "```", "",
-            "| " + " | ".join(names) + " | correct | precision | recall | wrong clips |",
-            "|" + "---|" * (len(names) + 4)]
+    rows = [f"# collabviz sweep: {' × '.join(names)}", "", "```", *report_lines(s), "```", ""]
+    if s.objective == CONTACT:
+        rows += ["| " + " | ".join(names) + " | balanced accuracy | recall | specificity | F1 | onset err | "
+                 "offset err |", "|" + "---|" * (len(names) + 6)]
+        for p in s.points:
+            b = p.block
+            rows.append("| " + " | ".join(format_value(p.values[n]) for n in names)
+                        + f" | {_f3(b['balanced_accuracy'])} | {_f3(b['recall'])} | {_f3(b['specificity'])} | "
+                        f"{_f3(b['f1'])} | {_num(b['onset_error'])} | {_num(b['offset_error'])} |")
+        return "\n".join(rows) + "\n"
+    rows += ["| " + " | ".join(names) + " | correct | precision | recall | wrong clips |",
+             "|" + "---|" * (len(names) + 4)]
     for p in s.points:
         wrong = ", ".join(c for c, ok in p.clips.items() if not ok) or "—"
         rows.append("| " + " | ".join(format_value(p.values[n]) for n in names)
@@ -637,9 +822,10 @@ COLOURS_BGR = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (18
 
 
 def plot_series(s: Sweep) -> tuple[str, list[tuple[str, list[float], list[float]]], list[str] | None]:
-    """What the plot draws: x axis name, one (label, xs, clips correct) line per
-    clip set (and all clips, when there are several sets; for a grid, per
-    value of the second parameter), and tick labels for a choice parameter."""
+    """What the plot draws: x axis name, one (label, xs, ys) line per clip set (and
+    all clips, when there are several sets; for a grid, per value of the second
+    parameter), and tick labels for a choice parameter. ys: clips correct, or the
+    balanced accuracy of contact (``y_axis``)."""
     a = s.axes[0]
     categorical = any(isinstance(v, str) for v in a.values)
     xpos = {v: float(i) if categorical else float(v) for i, v in enumerate(a.values)}
@@ -648,15 +834,28 @@ def plot_series(s: Sweep) -> tuple[str, list[tuple[str, list[float], list[float]
     if len(s.axes) == 1:
         for name in sets + (["all clips"] if len(sets) > 1 else []):
             members = [c for c, cs in s.clip_sets.items() if name == "all clips" or cs == name]
-            ys = [float(sum(p.clips[c] for c in members)) for p in s.points]
+            ys = [_contact_y(p.of(members)) if s.objective == CONTACT else float(sum(p.clips[c] for c in members))
+                  for p in s.points]
             series.append((f"{name} ({len(members)} clips)", [xpos[p.values[a.name]] for p in s.points], ys))
     else:
         b = s.axes[1]
         for v in b.values:
             pts = [p for p in s.points if p.values[b.name] == v]
             series.append((f"{b.name} = {format_value(v)}", [xpos[p.values[a.name]] for p in pts],
-                           [float(p.correct) for p in pts]))
+                           [_contact_y(p.block) if s.objective == CONTACT else float(p.correct) for p in pts]))
     return a.name, series, ([str(v) for v in a.values] if categorical else None)
+
+
+def _contact_y(block: dict) -> float:
+    return block["balanced_accuracy"] or 0.0
+
+
+def y_axis(s: Sweep) -> tuple[str, float, list[float]]:
+    """The plot's y: its name, its top, its gridlines."""
+    if s.objective == CONTACT:
+        return "balanced accuracy", 1.0, [i / 5 for i in range(6)]
+    total = max(len(s.clip_sets), 1)
+    return "clips correct", float(total), [float(v) for v in range(0, total + 1, max(1, total // 6))]
 
 
 def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
@@ -671,17 +870,17 @@ def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
     x0, x1 = min(xs), max(xs)
     if x1 == x0:
         x0, x1 = x0 - 0.5, x1 + 0.5
-    total = max(len(s.clip_sets), 1)
+    yname, total, gridlines = y_axis(s)
     font = cv2.FONT_HERSHEY_SIMPLEX
 
     def px(x: float, y: float) -> tuple[int, int]:
         return (int(round(left + (x - x0) / (x1 - x0) * (W - left - right))),
                 int(round(H - bottom - y / total * (H - top - bottom))))
 
-    for yv in range(0, total + 1, max(1, total // 6)):
+    for yv in gridlines:
         p, q = px(x0, yv), px(x1, yv)
         cv2.line(img, p, q, (228, 228, 228), 1, cv2.LINE_AA)
-        cv2.putText(img, str(yv), (left - 30, p[1] + 5), font, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
+        cv2.putText(img, f"{yv:g}", (left - 30, p[1] + 5), font, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
     tick_values = list(range(len(ticks))) if ticks else list(np.linspace(x0, x1, 6))
     for i, xv in enumerate(tick_values):
         p = px(xv, 0)
@@ -699,11 +898,11 @@ def plot_png(s: Sweep, path: Path, size: tuple[int, int] = (960, 560)) -> Path:
                     cv2.LINE_AA)
     cv2.putText(img, xname, (left + (W - left - right) // 2 - 5 * len(xname), H - 20), font, 0.55,
                 (0, 0, 0), 1, cv2.LINE_AA)
-    label = np.full((24, 160, 3), 255, np.uint8)
-    cv2.putText(label, "clips correct", (4, 17), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
+    label = np.full((24, 200, 3), 255, np.uint8)
+    cv2.putText(label, yname, (4, 17), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     rotated = cv2.rotate(label, cv2.ROTATE_90_COUNTERCLOCKWISE)
-    y = top + (H - top - bottom) // 2 - 80
-    img[y:y + 160, 8:32] = rotated
+    y = top + (H - top - bottom) // 2 - 100
+    img[y:y + 200, 8:32] = rotated
     cv2.putText(img, f"collabviz sweep: {' x '.join(a.name for a in s.axes)}", (left, 30), font, 0.6,
                 (0, 0, 0), 1, cv2.LINE_AA)
     for k, (name, sx, sy) in enumerate(series):

@@ -14,13 +14,17 @@ from .errors import UserError
 
 def add_commands(sub) -> None:
     p = sub.add_parser("sweep", help="sweep one parameter (or the grid of two) over every clip with truth")
-    p.add_argument("target", metavar="DIR|CLIP", help="a clip directory with truth.json, or a directory of them")
+    p.add_argument("target", metavar="DIR|CLIP",
+                   help="a clip directory with truth.json or contact.json, or a directory of them")
     p.add_argument("--param", dest="axes", action=_NewAxis, metavar="NAME", default=[],
                    help="a parameter to sweep (pipeline.Params; twice for a grid)")
     p.add_argument("--values", action=_AxisOption, metavar="V1,V2,...",
                    help="the values of the preceding --param")
     p.add_argument("--range", action=_AxisOption, metavar="LO:HI:N",
                    help="N evenly spaced values of the preceding --param (default: its slider's range)")
+    p.add_argument("--objective", choices=("sentences", "contact"),
+                   help="what to score: the clips' sentence truth (truth.json) or contact truth (contact.json), "
+                        "as eval's contact block (default: sentences when any clip has them, else contact)")
     p.add_argument("--params", metavar="P.toml", help="the fixed parameters (default: the defaults)")
     p.add_argument("--json", action="store_true", help="print the sweep as JSON")
     p.add_argument("--out", metavar="DIR", help="write sweep.json, sweep.md and sweep.png here")
@@ -63,7 +67,7 @@ def cmd_sweep(args) -> int:
     evaluators = load_clips(target)
     frames = max(ev.frames for ev in evaluators)
     axes = [axis(spec["name"], spec.get("values"), spec.get("range"), frames) for spec in args.axes]
-    result = sweep(evaluators, axes, base)
+    result = sweep(evaluators, axes, base, objective=args.objective)
     if args.json:
         print(json.dumps(result.to_json()))
     else:

@@ -12,7 +12,7 @@ from collabviz import sweep as S
 from collabviz.bands import BandWorker, band_html, log_bands
 from collabviz.cli import main
 
-from conftest import ROOT, panel_in_browser
+from conftest import ROOT, panel_in_browser, shared
 
 CLIPS = ROOT / "sample_clips"
 L = "l-not-touching-the-bowl"
@@ -294,3 +294,91 @@ def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evalu
     (path,) = files
     summary = RrdReader(str(path)).store().summary()
     assert "/sweep/k2 " in summary and "/sweep/summary" in summary and "/runs/1/" in summary
+
+
+# --- what a sweep scores: sentence truth where there is some, else contact truth ----
+
+def contact_only_clips(root, k1: int) -> list:
+    """Clip folders with detections and a contact.json, no truth.json: the bundled
+    clips (c) and (l) with, as contact truth, the kept round 1 pairs at ``k1``."""
+    import shutil
+    import numpy as np
+    from pipeline.pairing import NONE
+    made = []
+    for name in ("c-hold-pot-for-stir", L):
+        d = root / name
+        d.mkdir(parents=True)
+        for f in ("detections.json", "video.mp4"):
+            shutil.copy(CLIPS / name / f, d / f)
+        det = pipeline.load_detections(d / "detections.json")
+        kept = pipeline.run(det, Params(k1=k1)).pairing.kept_object
+        hands = {}
+        for j, hand in enumerate(det.hands):
+            held = np.concatenate([[False], kept[:, j] != NONE, [False]])
+            edges = np.flatnonzero(np.diff(held.astype(int)))
+            hands[hand.token] = {"annotated": [[0, det.num_frames - 1]],
+                                 "contact": [{"start": int(a), "end": int(b) - 1} for a, b in zip(edges[::2], edges[1::2])]}
+        (d / "contact.json").write_text(json.dumps({"format": "collabviz.contact", "version": 1, "hands": hands}))
+        made.append(d)
+    return made
+
+
+def test_clips_with_only_contact_truth_are_swept_on_contact(tmp_path, capsys):
+    """No clip has sentence truth: the sweep scores contact as eval's contact block does
+    (not "expects no sentences", which any value suppressing everything would win)."""
+    from collabviz.evaluate import evaluate
+    contact_only_clips(tmp_path / "set", k1=3)
+    code, out, _ = run_cli(capsys, "sweep", str(tmp_path / "set"), "--param", "k1", "--values", "3,60", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert all("correct" not in p for p in doc["points"])   # no clip expects "no sentences"
+    assert doc["objective"] == "contact" and doc["not_scored"] == []
+    by_k1 = {p["values"]["k1"]: p for p in doc["points"]}
+    assert set(by_k1[3]) == {"values", "contact", "clips"} and len(by_k1[3]["clips"]) == 2
+    assert by_k1[3]["contact"]["balanced_accuracy"] == 1.0 > by_k1[60]["contact"]["balanced_accuracy"]
+    eval_block = evaluate(tmp_path / "set", Params(k1=3))["contact"]
+    assert by_k1[3]["contact"] == {k: v for k, v in eval_block.items() if k != "clips"}  # the same objective
+    code, out, _ = run_cli(capsys, "sweep", str(tmp_path / "set"), "--param", "k1", "--values", "3,60")
+    assert "objective: contact (contact.json)" in out and "no clip has sentence truth" in out
+    assert "best: k1 = 3: balanced accuracy 1.000" in out
+    code, out, _ = run_cli(capsys, "eval", str(tmp_path / "set"))
+    assert code == 0 and "0/0" not in out and "clips correct" not in out
+    assert "sentences: not scored, no clip has sentence truth (truth.json)" in out and "contact: recall" in out
+
+
+def test_a_clip_without_sentence_truth_is_not_scored_on_sentences(tmp_path, capsys):
+    import shutil
+    shutil.copytree(CLIPS / "c-hold-pot-for-stir", tmp_path / "set" / "c-hold-pot-for-stir")
+    contact_only = contact_only_clips(tmp_path / "contact", k1=3)[1]
+    shutil.move(contact_only, tmp_path / "set" / L)
+    code, out, _ = run_cli(capsys, "sweep", str(tmp_path / "set"), "--param", "k1", "--values", "3,60", "--json")
+    doc = json.loads(out)
+    assert all(p["total"] == 1 and set(p["clips"]) == {"c-hold-pot-for-stir"} for p in doc["points"])
+    assert doc["objective"] == "sentences" and doc["not_scored"] == [L]
+    code, out, _ = run_cli(capsys, "sweep", str(tmp_path / "set"), "--param", "k1", "--values", "3",
+                           "--objective", "contact", "--json")
+    doc = json.loads(out)
+    assert doc["objective"] == "contact" and doc["not_scored"] == ["c-hold-pot-for-stir"]
+    assert doc["points"][0]["contact"]["balanced_accuracy"] == 1.0
+
+
+def test_imported_something_else_clips_are_swept_on_contact(tmp_path):
+    """The issue's case: `sweep se --param k1` said "k1 = 37–66: 32/32 correct"."""
+    import subprocess
+    import sys
+    data = shared("data", "something-else")
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "collabviz", *map(str, args)], capture_output=True,
+                              text=True, cwd=tmp_path, timeout=240)
+    assert cli("import", "something-else", data / "annots_dev.json", data / "phases_dev.csv",
+               "--out", "se").returncode == 0
+    r = cli("sweep", "se", "--param", "k1")
+    assert r.returncode == 0 and "32/32 correct" not in r.stdout and "objective: contact" in r.stdout, r.stdout
+    r = cli("sweep", "se", "--param", "k1", "--json")
+    doc = json.loads(r.stdout)
+    assert doc["objective"] == "contact" and all("correct" not in p for p in doc["points"])
+    best = max(doc["points"], key=lambda p: p["contact"]["balanced_accuracy"])
+    assert best["contact"]["recall"] > 0.5 and best["values"]["k1"] < 37   # not "suppress everything"
+    r = cli("eval", "se")
+    assert r.returncode == 0 and "0/0 clips correct" not in r.stdout and "contact: recall" in r.stdout
