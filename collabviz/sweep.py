@@ -6,13 +6,13 @@ the pipeline over every clip with truth for every value (one parameter, or the
 grid of two) and reports, per value, how many clips are correct and which,
 sentence precision and recall, the best values, and what fixes and breaks
 what; ``--out`` writes a PNG plot (drawn with OpenCV), JSON and Markdown.
+The tuning panel's bands (``bands.py``) use ``clip_bands``/``set_bands``.
 
 What it scores (the *objective*, ``choose_objective``): the clips' sentence truth
 (``truth.json``) when any clip has it, and only the clips that have it (a clip
 without sentence truth does not "expect no sentences"); else their contact truth
 (``contact.json``, e.g. imported Something-Else clips), scored as ``eval``'s
 contact block does, the best values being those of the highest balanced accuracy.
-The tuning panel's bands (``bands.py``) use ``clip_bands``/``set_bands``.
 
 Names, types and valid ranges all come from ``pipeline.Params`` metadata: a
 value is checked by building the Params it makes.
@@ -455,8 +455,9 @@ def workers() -> int:
 
 def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
                jobs: int | None = None, objective: str = SENTENCES) -> list[list]:
-    """``scores[clip][point]``: ClipScores, or contact score dicts. Forks one worker per core when it pays and is
-    safe (fork with other threads running is not: then it runs here). By
+    """``scores[clip][point]``: ClipScores, or contact score dicts (``objective``).
+    Forks one worker per core when it pays and is safe (fork with other threads
+    running is not: then it runs here). By
     default it pays from ``FORK_WORK`` frame-points (about half a second of
     work): below that, starting the workers costs what the second core saves."""
     global _FORKED

@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 
@@ -35,6 +37,7 @@ def test_params_prints_loadable_toml(tmp_path):
     assert Params.load_toml(path).q2 == 4
 
 
+@pytest.mark.slow
 def test_bench_quick_json():
     d = json.loads(cli("bench", "--quick", "--json").stdout)
     case = d["cases"][0]

@@ -50,6 +50,7 @@ def test_movenet_finds_the_man_and_hands_near_his_wrists():
         assert bx1 - size / 2 <= wrist[0] <= bx2 + size / 2 and by1 - size / 2 <= wrist[1] <= by2 + size / 2
 
 
+@pytest.mark.slow
 def test_street_video_tracks_people_with_stable_ids(tmp_path):
     video = tmp_path / "street.mp4"
     video.symlink_to(shared("videos", "street-people.mp4"))     # the cache goes beside the link, not into ../shared

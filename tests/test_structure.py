@@ -52,3 +52,15 @@ def test_grammar_choices_come_from_the_registry():
     (field,) = [f for f in params_mod.fields() if f.name == "grammar"]
     assert field.metadata["choices"] == ("auto", *REGISTRY) and set(REGISTRY) == {"collab", "yang"}
     assert Params(grammar="yang").grammar == "yang"
+
+
+def test_the_quick_start_skips_the_slow_tests_and_ci_runs_them_all():
+    """README's test line leaves out the tests marked slow (registered in pyproject.toml);
+    .ci/run runs the whole suite, that line without the -m."""
+    import tomllib
+    readme = (ROOT / "README.md").read_text()
+    assert '\npython -m pytest -q -m "not slow"\n' in readme
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == "python -m pytest -q"
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert any(m.startswith("slow:") for m in config["markers"]) and "--strict-markers" in config["addopts"]

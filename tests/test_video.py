@@ -114,6 +114,7 @@ def scene_pixels(png: bytes) -> tuple[float, float]:
     return float(region.std()), float((region > 245).mean())
 
 
+@pytest.mark.slow
 def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     """End to end: detect, run --rrd, the viewer serving that file, a screenshot.
     It lands on the last frame, where the viewer flushes its decoder, so the
@@ -177,6 +178,7 @@ def _chunks(path: Path, n: int):
         return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks]
 
 
+@pytest.mark.slow
 def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path):
     import http.server
     import threading

@@ -85,6 +85,7 @@ def test_focus_requests_step_through_sentences_and_link_changes(running):
         post(running.url, {"sentence": 99})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", [(1280, 800), (1920, 1080)])
 def test_layout_viewer_fills_most_of_the_window_beside_the_controls(page, size):
     width, height = size
@@ -134,6 +135,7 @@ def wait_for_frame(page, frame, timeout=20.0):
     raise AssertionError(f"the viewer's time did not move to frame {frame}: {seen}")
 
 
+@pytest.mark.slow
 def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
     page.set_viewport_size({"width": 1600, "height": 1000})
     page.get_by_role("button", name="RH_P1 spoon Stir pot").click()
