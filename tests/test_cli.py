@@ -56,23 +56,19 @@ def test_parse_a_huge_person_number_without_listing_every_hand():
     assert d["commands"] == ["Grasp(RH_P99999999999, spoon)", "Action Stir(spoon, pot)"]
 
 
-def test_every_command_taking_a_clip_resolves_bundled_names(tmp_path):
+def test_every_command_taking_a_clip_resolves_bundled_names(tmp_path, monkeypatch, capsys):
     """From a folder without ./sample_clips (as from a wheel), the README's own examples:
     every command that takes a clip or a folder of clips resolves the bundled names."""
-    import os
+    from collabviz.cli import main
+    monkeypatch.chdir(tmp_path)
     assert not (tmp_path / "sample_clips").exists()
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-
-    def here(*args):
-        return subprocess.run([sys.executable, "-m", "collabviz", *args], capture_output=True, text=True,
-                              cwd=tmp_path, env=env, timeout=240)
     (tmp_path / "list.txt").write_text("l-not-touching-the-bowl\n")
     for args in (["sweep", "sample_clips", "--param", "k1", "--values", "7"],
                  ["sweep", "sample_clips/c-hold-pot-for-stir", "--param", "k1", "--values", "7"],
                  ["batch", "c-hold-pot-for-stir", "@list.txt", "--out", "b", "--workers", "1", "--quiet"],
                  ["eval", "sample_clips"], ["run", "c-hold-pot-for-stir"], ["explain", "c-hold-pot-for-stir"]):
-        r = here(*args)
-        assert r.returncode == 0, (args, r.stderr)
+        code = main(args)
+        assert code == 0, (args, capsys.readouterr().err)
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert [(i["name"], i["status"]) for i in summary["inputs"]] == [
         ("c-hold-pot-for-stir", "ok"), ("l-not-touching-the-bowl", "ok")], summary["inputs"]
