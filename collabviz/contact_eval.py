@@ -98,9 +98,14 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
 
 
-def score_clip(name: str, truth: dict[str, HandContact], det, pairing, source: str = "") -> dict:
-    """Counts and span timing of one clip: ``pairing`` (round 1, Alg. 1) on ``det``
-    is all it reads, so a sweep scores contact without running Alg. 2."""
+def score_clip(name: str, truth: dict[str, HandContact], result, source: str = "") -> dict:
+    """Counts and span timing of one clip (``result``: a pipeline Result)."""
+    return score_pairing(name, truth, result.detections, result.pairing, source)
+
+
+def score_pairing(name: str, truth: dict[str, HandContact], det, pairing, source: str = "") -> dict:
+    """``score_clip`` from round 1 alone (Alg. 1's ``pairing`` on ``det``): all it
+    reads, so a sweep scores contact without running Alg. 2."""
     kept = pairing.kept_object
     F = det.num_frames
     tokens = [h.token for h in det.hands]
@@ -208,4 +213,4 @@ def score_dir(d: Path, result) -> dict | None:
     path = d / FILE
     if not path.exists():
         return None
-    return score_clip(d.name, load_contact(path), result.detections, result.pairing, str(path))
+    return score_clip(d.name, load_contact(path), result, str(path))

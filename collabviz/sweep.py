@@ -259,12 +259,12 @@ class ClipEvaluator:
         return self._scores.get(params, pairing, self._finish)
 
     def contact_score(self, params: Params) -> dict:
-        """The clip's contact counts and timing (``contact_eval.score_clip``): Alg. 1 only."""
+        """The clip's contact counts and timing (``contact_eval.score_pairing``): Alg. 1 only."""
         pairing = self._pairings.get(params, None, self._pair)
         return self._contact_scores.get(params, pairing, self._contact)
 
     def _contact(self, _params, pairing) -> dict:
-        return contact_eval.score_clip(self.name, self.contact, self.detections, pairing)
+        return contact_eval.score_pairing(self.name, self.contact, self.detections, pairing)
 
     def _pair(self, params, _none) -> _Upstream:
         self.runs += 1
@@ -353,7 +353,7 @@ class ContactPoint:
     scores, the block ``eval`` reports (totals over all annotated frames, per clip)."""
 
     values: dict[str, Any]
-    scores: tuple[dict, ...]     # contact_eval.score_clip per clip
+    scores: tuple[dict, ...]     # contact_eval.score_pairing per clip
 
     @functools.cached_property
     def block(self) -> dict:
