@@ -100,7 +100,13 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 def score_clip(name: str, truth: dict[str, HandContact], result, source: str = "") -> dict:
     """Counts and span timing of one clip (``result``: a pipeline Result)."""
-    det, kept = result.detections, result.pairing.kept_object
+    return score_pairing(name, truth, result.detections, result.pairing, source)
+
+
+def score_pairing(name: str, truth: dict[str, HandContact], det, pairing, source: str = "") -> dict:
+    """``score_clip`` from round 1 alone (Alg. 1's ``pairing`` on ``det``): all it
+    reads, so a sweep scores contact without running Alg. 2."""
+    kept = pairing.kept_object
     F = det.num_frames
     tokens = [h.token for h in det.hands]
     tp = fp = tn = fn = 0

@@ -42,8 +42,8 @@ from pipeline import params as params_mod
 from pipeline.atomic import write_bytes_atomic, write_text_atomic
 
 from .errors import UserError
+from .evaluate import OBJECTIVES
 
-OBJECTIVES = ("sentences", "contact")
 #: trials asked of the sampler at once (fixed, so the result does not depend on --workers)
 BATCH = 4
 

@@ -7,13 +7,14 @@ from pathlib import Path
 from pipeline import params as params_mod
 
 from .errors import UserError
+from .evaluate import OBJECTIVES
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("fit", help="fit the parameters to labelled clips, with a cross-validated estimate")
     p.add_argument("targets", metavar="DIR", nargs="+",
                    help="clip folders, or folders of them (with truth.json and/or contact.json)")
-    p.add_argument("--objective", choices=("sentences", "contact"), default="sentences",
+    p.add_argument("--objective", choices=OBJECTIVES, default="sentences",
                    help="clips whose sentences match truth.json, or the balanced accuracy of hand-frame "
                         "contact against contact.json (default sentences)")
     p.add_argument("--min-recall", type=float, metavar="R",

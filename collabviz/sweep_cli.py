@@ -10,17 +10,22 @@ from pathlib import Path
 from pipeline import params as params_mod
 
 from .errors import UserError
+from .evaluate import OBJECTIVES
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("sweep", help="sweep one parameter (or the grid of two) over every clip with truth")
-    p.add_argument("target", metavar="DIR|CLIP", help="a clip directory with truth.json, or a directory of them")
+    p.add_argument("target", metavar="DIR|CLIP",
+                   help="a clip directory with truth.json or contact.json, or a directory of them")
     p.add_argument("--param", dest="axes", action=_NewAxis, metavar="NAME", default=[],
                    help="a parameter to sweep (pipeline.Params; twice for a grid)")
     p.add_argument("--values", action=_AxisOption, metavar="V1,V2,...",
                    help="the values of the preceding --param")
     p.add_argument("--range", action=_AxisOption, metavar="LO:HI:N",
                    help="N evenly spaced values of the preceding --param (default: its slider's range)")
+    p.add_argument("--objective", choices=OBJECTIVES,
+                   help="what to score: the clips' sentence truth (truth.json) or contact truth (contact.json), "
+                        "as eval's contact block (default: sentences when any clip has them, else contact)")
     p.add_argument("--params", metavar="P.toml", help="the fixed parameters (default: the defaults)")
     p.add_argument("--json", action="store_true", help="print the sweep as JSON")
     p.add_argument("--out", metavar="DIR", help="write sweep.json, sweep.md and sweep.png here")
@@ -48,13 +53,14 @@ class _AxisOption(argparse.Action):
 
 def cmd_sweep(args) -> int:
     from pipeline.atomic import write_text_atomic
+    from .samples import resolve
     from .sweep import axis, field, load_clips, markdown, plot_png, report_lines, sweep
     if not args.axes:
         raise UserError("sweep: give at least one --param NAME")
     if len(args.axes) > 2:
         raise UserError("sweep: at most two --param (one parameter, or the grid of two)")
     base = params_mod.from_arguments(args)
-    target = Path(args.target)
+    target = resolve(args.target)
     if not target.exists():
         raise UserError(f"{target}: no such file or directory")
     for spec in args.axes:  # names first: a typo fails before any clip loads
@@ -62,7 +68,7 @@ def cmd_sweep(args) -> int:
     evaluators = load_clips(target)
     frames = max(ev.frames for ev in evaluators)
     axes = [axis(spec["name"], spec.get("values"), spec.get("range"), frames) for spec in args.axes]
-    result = sweep(evaluators, axes, base)
+    result = sweep(evaluators, axes, base, objective=args.objective)
     if args.json:
         print(json.dumps(result.to_json()))
     else:

@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 
@@ -35,6 +37,7 @@ def test_params_prints_loadable_toml(tmp_path):
     assert Params.load_toml(path).q2 == 4
 
 
+@pytest.mark.slow
 def test_bench_quick_json():
     d = json.loads(cli("bench", "--quick", "--json").stdout)
     case = d["cases"][0]
@@ -51,3 +54,21 @@ def test_parse_a_huge_person_number_without_listing_every_hand():
     r = cli("parse", "RH_P99999999999", "spoon", "Stir", "pot", "--json")
     d = json.loads(r.stdout)
     assert d["commands"] == ["Grasp(RH_P99999999999, spoon)", "Action Stir(spoon, pot)"]
+
+
+def test_every_command_taking_a_clip_resolves_bundled_names(tmp_path, monkeypatch, capsys):
+    """From a folder without ./sample_clips (as from a wheel), the README's own examples:
+    every command that takes a clip or a folder of clips resolves the bundled names."""
+    from collabviz.cli import main
+    monkeypatch.chdir(tmp_path)
+    assert not (tmp_path / "sample_clips").exists()
+    (tmp_path / "list.txt").write_text("l-not-touching-the-bowl\n")
+    for args in (["sweep", "sample_clips", "--param", "k1", "--values", "7"],
+                 ["sweep", "sample_clips/c-hold-pot-for-stir", "--param", "k1", "--values", "7"],
+                 ["batch", "c-hold-pot-for-stir", "@list.txt", "--out", "b", "--workers", "1", "--quiet"],
+                 ["eval", "sample_clips"], ["run", "c-hold-pot-for-stir"], ["explain", "c-hold-pot-for-stir"]):
+        code = main(args)
+        assert code == 0, (args, capsys.readouterr().err)
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert [(i["name"], i["status"]) for i in summary["inputs"]] == [
+        ("c-hold-pot-for-stir", "ok"), ("l-not-touching-the-bowl", "ok")], summary["inputs"]

@@ -62,16 +62,17 @@ MAX_NAME = 100              # DIR/<name>/ stays well inside the file system's 25
 
 def expand_inputs(items: list[str]) -> list[str]:
     """Paths in the order given; ``@list.txt`` expands to its lines (relative to the
-    list's folder; blank lines and ``#`` comments skipped); repeats dropped. A list
-    or an input that is no regular file or folder (a FIFO, ``/dev/zero``) is refused
-    before anything reads it: it would hang or never end."""
+    list's folder; blank lines and ``#`` comments skipped); repeats dropped; a bundled
+    sample clip's name (``c-hold-pot-for-stir``) means that clip. A list or an input
+    that is no regular file or folder (a FIFO, ``/dev/zero``) is refused before
+    anything reads it: it would hang or never end."""
     out: list[str] = []
     for item in items:
         if item.startswith("@"):
             listing = Path(item[1:])
-            out += [str(listing.parent / ln) if not Path(ln).is_absolute() else ln for ln in read_list(listing)]
+            out += [locate(ln, listing.parent) for ln in read_list(listing)]
         else:
-            out.append(item)
+            out.append(locate(item))
     seen, unique = set(), []
     for item in out:
         key = os.path.abspath(item)  # symlinks stay apart: each has its own detection cache
@@ -118,6 +119,17 @@ def read_list(listing: Path) -> list[str]:
         if line and not line.startswith("#"):
             lines.append(line)
     return lines
+
+
+def locate(item: str, folder: Path | None = None) -> str:
+    """An input as given (relative to ``folder``, its list's folder), or else the bundled
+    sample clip it names (``samples.resolve``, as every command taking a clip does)."""
+    from ..samples import resolve
+    path = Path(item) if folder is None or Path(item).is_absolute() else folder / item
+    if path.exists():
+        return str(path)
+    bundled = resolve(item)
+    return str(bundled) if bundled != Path(item) else str(path)
 
 
 def input_names(inputs: list[str]) -> list[str]:
