@@ -10,12 +10,19 @@ place, all clips or none:
 * a folder an earlier import wrote (it holds ``MARKER``) is replaced whole, so
   no old truth or video is left beside the new boxes;
 * any other existing folder of that name is refused, before anything is written.
+
+``write_clip`` is the one-clip case (``--out CLIP_DIR`` is the clip folder
+itself, often a folder that already holds the user's video): the same
+staging and checks, but only the importer's own files are put in place, so a
+video or notes beside them stay; a ``detections.json`` an import did not
+write is another clip, refused unless ``force``.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import shutil
 import tempfile
@@ -23,6 +30,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import UserError
+from .base import Imported  # noqa: F401 (named in annotations)
 
 #: names this file in every clip folder an import wrote (its content: the importer's name)
 MARKER = ".collabviz-import"
@@ -43,6 +51,27 @@ def folder_name(clip_id: str) -> str:
 #: a clip's files: file name → text; and a check per file name (raises ValueError naming the problem)
 Files = dict[str, str]
 Checks = dict[str, Callable[[Path], object]]
+
+
+def checks() -> Checks:
+    """Every file an importer may write, checked by the reader that will read it."""
+    from pipeline.detections import load_detections
+    from ..contact_eval import load_contact
+    return {"detections.json": load_detections, "contact.json": load_contact}
+
+
+def write_imported(clips: "list[Imported]", out: Path, importer: str, one_clip: bool,
+                   force: bool = False) -> dict[str, Path]:
+    """An importer's clips as v1 files (``detections.document``: the one header), written by
+    ``write_clip`` (``out`` is the clip folder) or ``write_clips`` (a folder per clip)."""
+    from pipeline.detections import document
+    files = {c.clip["name"]: {"detections.json": json.dumps(
+                 document(c.clip, c.labels, c.frames, source=c.source), separators=(",", ":")) + "\n",
+                 **c.extra} for c in clips}
+    if one_clip:
+        (name, clip_files), = files.items()
+        return {name: write_clip(out, clip_files, checks(), importer, force=force)}
+    return write_clips(out, files, checks(), importer)
 
 
 def write_clips(out: Path, clips: dict[str, Files], checks: Checks, importer: str) -> dict[str, Path]:
@@ -74,11 +103,13 @@ def write_clips(out: Path, clips: dict[str, Files], checks: Checks, importer: st
     return places
 
 
-def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str) -> Path:
+def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str,
+           listed: list[str] | None = None) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{name[:40]}.", suffix=".tmp", dir=out))
     for file_name, text in files.items():
         (tmp / file_name).write_text(text, encoding="utf-8")
-    (tmp / MARKER).write_text(json.dumps({"importer": importer}) + "\n")
+    marker = {"importer": importer, **({"files": listed} if listed is not None else {})}
+    (tmp / MARKER).write_text(json.dumps(marker) + "\n")
     for file_name, check in checks.items():
         if file_name in files:
             try:
@@ -87,6 +118,72 @@ def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str) ->
                 raise UserError(f"{importer}: the clip {name} it would write does not load: "
                                 f"{str(exc).splitlines()[0]}") from None
     return tmp
+
+
+def write_clip(clip_dir: Path, files: Files, checks: Checks, importer: str, force: bool = False) -> Path:
+    """Write ``files`` into the clip folder ``clip_dir`` (created if absent); returns it.
+
+    Every file is staged in a hidden folder inside ``clip_dir`` and checked
+    before any is moved into place; files an earlier import wrote there and
+    this one does not are removed (the marker lists them), anything else stays.
+    """
+    clip_dir = Path(clip_dir)
+    if clip_dir.exists() and not clip_dir.is_dir():
+        raise UserError(f"--out {clip_dir}: not a folder")
+    earlier = _imported_files(clip_dir)
+    if not force and earlier is None and any((clip_dir / name).exists() for name in files):
+        clash = next(name for name in files if (clip_dir / name).exists())
+        raise UserError(f"--out {clip_dir}: holds another clip ({clash} not written by collabviz import); "
+                        f"--force replaces its files, or choose another --out")
+    created = _first_missing(clip_dir)
+    clip_dir.mkdir(parents=True, exist_ok=True)
+    tmp = None
+    try:
+        tmp = _stage(clip_dir, clip_dir.name or "clip", files, checks, importer, listed=sorted(files))
+        for name in files:
+            os.replace(tmp / name, clip_dir / name)
+        for name in set(earlier or ()) - set(files):
+            if _is_plain_name(name) and (clip_dir / name).is_file():
+                (clip_dir / name).unlink()
+        os.replace(tmp / MARKER, clip_dir / MARKER)  # last: it names what is now in place
+    except BaseException:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp = None
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
+        raise
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return clip_dir
+
+
+def _imported_files(clip_dir: Path) -> list[str] | None:
+    """The files an earlier import lists in ``clip_dir``'s marker; None: no import wrote there."""
+    marker = clip_dir / MARKER
+    if not marker.is_file():
+        return None
+    try:
+        listed = json.loads(marker.read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return [n for n in listed if isinstance(n, str)] if isinstance(listed, list) else []
+
+
+def _is_plain_name(name: str) -> bool:
+    """A file name of the folder itself (a marker is data: it must not name ``../x``)."""
+    return bool(name) and name not in (".", "..") and "/" not in name and "\\" not in name and "\x00" not in name
+
+
+def _first_missing(path: Path) -> Path | None:
+    """The outermost folder of ``path`` that does not exist yet (removed again on failure)."""
+    missing = None
+    for p in (path, *path.parents):
+        if p.exists():
+            break
+        missing = p
+    return missing
 
 
 def _swap(tmp: Path, place: Path) -> None:
@@ -100,4 +197,4 @@ def _swap(tmp: Path, place: Path) -> None:
         tmp.rename(place)
 
 
-__all__ = ["MARKER", "folder_name", "write_clips"]
+__all__ = ["MARKER", "checks", "folder_name", "write_clip", "write_clips", "write_imported"]

@@ -33,10 +33,10 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.detections import MAX_SIDE, load_detections
+from pipeline.detections import MAX_SIDE
 
-from ..contact_eval import load_contact
-from .output import write_clips
+from .base import BadInput, Imported, Importer
+from .output import write_imported
 
 FPS = 12.0
 #: the largest frame number a name may carry (the v1 loader's limits hold the rest)
@@ -46,8 +46,8 @@ SIDES = ("right", "left")
 DUPLICATE_STRIDE = 100
 
 
-class ImportError_(ValueError):
-    """Bad input: one line naming file, video/frame and field."""
+#: bad input: one line naming file, video/frame and field (the name older callers know)
+ImportError_ = BadInput
 
 
 @dataclass(frozen=True)
@@ -124,8 +124,8 @@ def _box(label, where: str) -> list[float]:
     return [min(x1, x2), min(y1, y2), max(x1, x2), max(y1, y2)]
 
 
-def convert_video(video: str, frames: list, phases: Phases, source: str) -> tuple[dict, dict]:
-    """One video's frames → (detections document, contact document)."""
+def convert_video(video: str, frames: list, phases: Phases, source: str) -> Imported:
+    """One video's frames → its clip (v1 frames, and the contact truth as ``contact.json``)."""
     per_frame: dict[int, dict] = {}
     labels: list[str] = []
     extent = [1.0, 1.0]
@@ -172,14 +172,14 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> tupl
                    for o in entry["objects"]]
         hands = [{**h, "box": [round(v, 3) for v in h["box"]]} for h in entry["hands"]]
         out_frames.append({"index": index, "hands": hands, "objects": objects})
-    detections = {
-        "format": "collabviz.detections", "version": 1,
-        "clip": {"name": video, "fps": FPS, "width": math.ceil(extent[0]),
-                 "height": math.ceil(extent[1]), "num_frames": num_frames},
-        "labels": labels, "frames": out_frames,
-        "source": "Something-Else annotations (Materzynska et al., CVPR 2020) via Real2Sim"}
+    clip = {"name": video, "fps": FPS, "width": math.ceil(extent[0]), "height": math.ceil(extent[1]),
+            "num_frames": num_frames}
     contact = contact_truth(video, per_frame, phases)
-    return detections, contact
+    return Imported(clip, labels, out_frames, SOURCE,
+                    extra={"contact.json": json.dumps(contact, indent=1) + "\n"})
+
+
+SOURCE = "Something-Else annotations (Materzynska et al., CVPR 2020) via Real2Sim"
 
 
 def _tracks(objects: list[tuple[int, list[float], str]], last: dict[int, list[float]]) -> list[dict]:
@@ -240,9 +240,8 @@ def to_spans(frames: list[int]) -> list[list[int]]:
     return spans
 
 
-def import_something_else(annots: Path, phases_csv: Path, out: Path) -> dict[str, Path]:
-    """Write ``out/FOLDER/{detections,contact}.json`` for every video in both files (FOLDER:
-    the video id, or ``output.folder_name`` of it); returns video id → folder. All or nothing."""
+def read(annots: Path, phases_csv: Path) -> list[Imported]:
+    """Every video in both files, converted (nothing is written before all are)."""
     phases = read_phases(phases_csv)
     text = _read_text(annots, "the Something-Else annotations JSON")
     try:
@@ -256,14 +255,27 @@ def import_something_else(annots: Path, phases_csv: Path, out: Path) -> dict[str
     videos = [v for v in doc if v in phases]
     if not videos:
         raise ImportError_(f"{annots}: no video also listed in {phases_csv}")
-    clips = {}
-    for v in videos:  # all converted before anything is written
+    clips = []
+    for v in videos:
         if not isinstance(doc[v], list):
             raise ImportError_(f"{annots}: video {v}: expected a list of frames")
-        det, contact = convert_video(v, doc[v], phases[v], str(annots))
-        clips[v] = {"detections.json": json.dumps(det) + "\n", "contact.json": json.dumps(contact, indent=1) + "\n"}
-    return write_clips(out, clips, CHECKS, "import something-else")
+        clips.append(convert_video(v, doc[v], phases[v], str(annots)))
+    return clips
 
 
-#: every file the importer writes, checked by the reader that will read it
-CHECKS = {"detections.json": load_detections, "contact.json": load_contact}
+def import_something_else(annots: Path, phases_csv: Path, out: Path) -> dict[str, Path]:
+    """Write ``out/FOLDER/{detections,contact}.json`` for every video in both files (FOLDER:
+    the video id, or ``output.folder_name`` of it); returns video id → folder. All or nothing."""
+    return write_imported(read(Path(annots), Path(phases_csv)), Path(out), f"import {IMPORTER.name}", one_clip=False)
+
+
+def _add_arguments(p) -> None:
+    p.add_argument("annots", metavar="ANNOTS", help="Something-Else annotations JSON")
+    p.add_argument("phases", metavar="PHASES", help="phase CSV (video_id, approach, action, leave)")
+
+
+IMPORTER = Importer(
+    "something-else", "Something-Else boxes + Real2Sim contact phases → one clip folder per video "
+    "(detections.json, contact.json)",
+    _add_arguments, lambda args, progress, out: read(Path(args.annots), Path(args.phases)),
+    one_clip=False, description=__doc__.split("\n\n")[0])

@@ -1,0 +1,195 @@
+"""What an importer is: a format's name, its options and a reader of v1 frames.
+
+Each module of ``collabviz/importers/`` that ``MODULES`` names declares
+``IMPORTER``: an ``Importer``. Its ``read`` turns the user's files into
+``Imported`` clips (a v1 clip header, labels and frames, plus any other file
+the clip folder holds, such as a contact truth); the registry (``__init__``)
+writes each through ``pipeline.detections.document`` and ``output.py``, where
+the v1 loader checks it before anything lands. An importer never writes.
+
+Shared here, because every format that carries no frame size or rate needs
+them: ``--video`` / ``--size`` / ``--fps`` resolved once (``clip_header``),
+the relative link to the video, and progress on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from pipeline.detections import MAX_SIDE
+
+#: the most input files one import reads (a folder of a million files is a mistake, said in one line)
+MAX_FILES = 1_000_000
+#: the largest frame number a file name may carry (the v1 loader bounds the rest)
+MAX_FRAME = 10_000_000
+
+
+class BadInput(ValueError):
+    """Bad input: one line naming the file, frame and field (exit 2)."""
+
+
+@dataclass(frozen=True)
+class Imported:
+    """One clip an importer read: everything its folder will hold."""
+
+    clip: dict[str, Any]          # the v1 ``clip`` header (name, fps, width, height, num_frames[, video])
+    labels: list[str]
+    frames: list[dict[str, Any]]  # v1 frames (``index``, ``hands``, ``objects``[, ``persons``])
+    source: str                   # what it was read from, kept in the file (``source``)
+    #: other files of the clip folder: name → text (checked by ``CHECKS`` of the registry)
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+#: ``progress(done, total)``: files or frames read so far
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class Importer:
+    name: str                                   # the FORMAT word of ``collabviz import FORMAT``
+    summary: str                                # one line for ``collabviz import --help``
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    read: Callable[[argparse.Namespace, Progress, Path], list[Imported]]  # args, progress, out folder
+    #: True: ``--out`` is the clip folder itself; False: a folder of clip folders (one per video)
+    one_clip: bool = True
+    description: str = ""
+
+
+# ---- clip size and rate: --video, --size, --fps, or what the data says ----
+
+def add_clip_arguments(p: argparse.ArgumentParser, size_hint: str = "") -> None:
+    """``--video``, ``--fps``, ``--size`` for a format that does not carry them."""
+    p.add_argument("--video", metavar="V", help="the video the detections belong to: linked from the clip "
+                   "(so `run` and `tune` show it), and its size and frame rate are the clip's")
+    p.add_argument("--fps", metavar="F", type=_positive_float, help="frame rate (overrides the video's)")
+    p.add_argument("--size", metavar="WxH", type=_size, help=f"frame size in pixels{size_hint}")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d{1,7})\s*[xX×]\s*(\d{1,7})\s*", text)
+    if not m or not all(0 < int(v) <= MAX_SIDE for v in m.groups()):
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels (e.g. 1280x720), got {text!r}")
+    return int(m[1]), int(m[2])
+
+
+@dataclass(frozen=True)
+class Geometry:
+    width: int
+    height: int
+    fps: float
+    video: Path | None
+
+
+def geometry(args: argparse.Namespace, data_size: tuple[int, int] | None = None,
+             data_says: str = "") -> Geometry:
+    """Frame size and rate: flags over the video over what the data says; a clear
+    error naming every way to give them when none does."""
+    video = Path(args.video) if getattr(args, "video", None) else None
+    v_size, v_fps = None, None
+    if video is not None:
+        from pipeline.perception.detect import InputError, open_source
+        try:
+            src = open_source(video)
+        except InputError as exc:
+            raise BadInput(f"--video {exc}") from None
+        if src.kind != "video":
+            raise BadInput(f"--video {video}: not a video file")
+        v_size, v_fps = (src.width, src.height), src.fps
+    size = getattr(args, "size", None) or v_size or data_size
+    fps = getattr(args, "fps", None) or v_fps
+    missing = [what for what, value in (("frame size", size), ("frame rate", fps)) if value is None]
+    if missing:
+        sources = ["--video V", "--fps F" if "frame rate" in missing else "--size WxH"]
+        if data_says and "frame size" in missing:
+            sources.append(data_says)
+        raise BadInput(f"the {' and '.join(missing)} of the clip: not in the input; give {' or '.join(sources)}")
+    return Geometry(int(size[0]), int(size[1]), float(fps), video)
+
+
+def clip_header(name: str, g: Geometry, num_frames: int, out: Path) -> dict[str, Any]:
+    """The v1 clip header; the video linked by its path relative to the clip folder ``out``."""
+    clip = {"name": name, "fps": g.fps, "width": g.width, "height": g.height, "num_frames": max(1, num_frames)}
+    if g.video is not None:
+        clip["video"] = Path(os.path.relpath(g.video.resolve(), Path(out).resolve())).as_posix()
+    return clip
+
+
+# ---- reading many small files ----
+
+def listed(folder: Path, pattern: str, what: str) -> list[Path]:
+    """The files of ``folder`` whose names match ``pattern`` (sorted), bounded, or one line."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise BadInput(f"{folder}: not a folder (expected {what})")
+    names = []
+    try:
+        with os.scandir(folder) as it:
+            for entry in it:
+                if entry.name.endswith(pattern):
+                    names.append(entry.name)
+                    if len(names) > MAX_FILES:
+                        raise BadInput(f"{folder}: more than {MAX_FILES:,} files of {what}; import a clip at a time")
+    except OSError as exc:
+        raise BadInput(f"{folder}: cannot list: {exc.strerror or exc}") from None
+    if not names:
+        raise BadInput(f"{folder}: no *{pattern} files in this folder (expected {what})")
+    return [folder / n for n in sorted(names)]
+
+
+def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: float = 1e9) -> float:
+    """``value`` as a finite float within [low, high], or one line naming where."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise BadInput(f"{where}: {field_name}: expected a number, got {show(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v) or not low <= v <= high:
+        raise BadInput(f"{where}: {field_name}: expected a finite number in [{low:g}, {high:g}], got {show(value)}")
+    return v
+
+
+def show(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 4] + " ..."
+
+
+class StderrProgress:
+    """``read N/M files`` on stderr, redrawn in place on a terminal (nothing when
+    stderr is not one: a log or a test then holds only what went wrong)."""
+
+    def __init__(self, what: str, stream=sys.stderr):
+        self.what, self.stream = what, stream
+        self.tty = stream.isatty()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        if not self.tty or (now - self.last < 0.1 and done != total):
+            return
+        self.last, self.shown = now, True
+        print(f"\rimport {self.what}: {done}/{total}", end="", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=self.stream, flush=True)
+            self.shown = False
