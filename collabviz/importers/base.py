@@ -115,12 +115,13 @@ def geometry(args: argparse.Namespace, data_size: tuple[int, int] | None = None,
         v_size, v_fps = (src.width, src.height), src.fps
     size = getattr(args, "size", None) or v_size or data_size
     fps = getattr(args, "fps", None) or v_fps
+    ways = {"frame size": ["--video V", "--size WxH", *([data_says] if data_says else [])],
+            "frame rate": ["--video V", "--fps F"]}
     missing = [what for what, value in (("frame size", size), ("frame rate", fps)) if value is None]
     if missing:
-        sources = ["--video V", "--fps F" if "frame rate" in missing else "--size WxH"]
-        if data_says and "frame size" in missing:
-            sources.append(data_says)
-        raise BadInput(f"the {' and '.join(missing)} of the clip: not in the input; give {' or '.join(sources)}")
+        raise BadInput(f"the {' and '.join(missing)} of the clip: not in the input; give "
+                       + "; ".join(f"{', '.join(ways[w][:-1])} or {ways[w][-1]}" if len(missing) == 1 else
+                                   f"{w}: {' or '.join(ways[w])}" for w in missing))
     return Geometry(int(size[0]), int(size[1]), float(fps), video)
 
 

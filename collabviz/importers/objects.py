@@ -130,7 +130,7 @@ def _int(value, where: str, field: str) -> int:
 
 
 def _frame_of_name(name: str) -> int | None:
-    m = re.search(r"(\d+)\D*$", Path(name).stem)
+    m = re.search(r"(\d+)$", Path(name).stem)
     return int(m[1]) if m else None
 
 
