@@ -349,3 +349,114 @@ def test_import_help_lists_the_registry():
     for imp in IMPORTERS:
         assert imp.name in r.stdout
     assert {"something-else", "openpose"} <= {i.name for i in IMPORTERS}
+
+
+# ---- epic-hoa: protobuf wire bytes written by hand from types.proto, pickled as the library does ----
+
+def varint(n: int) -> bytes:
+    out = b""
+    while True:
+        byte, n = n & 0x7F, n >> 7
+        out += bytes([byte | (0x80 if n else 0)])
+        if not n:
+            return out
+
+
+def field(number: int, wire: int, payload: bytes) -> bytes:
+    return varint(number << 3 | wire) + payload
+
+
+def f32(number: int, value: float) -> bytes:
+    import struct
+    return field(number, 5, struct.pack("<f", value))
+
+
+def sub(number: int, payload: bytes) -> bytes:
+    return field(number, 2, varint(len(payload)) + payload)
+
+
+def bbox(left, top, right, bottom) -> bytes:       # message BBox {float left = 1; top = 2; right = 3; bottom = 4}
+    return f32(1, left) + f32(2, top) + f32(3, right) + f32(4, bottom)
+
+
+def hand(box, score, state, side, offset=(0.05, -0.02)) -> bytes:
+    # message HandDetection {BBox bbox = 1; float score = 2; HandState state = 3; FloatVector object_offset = 4;
+    #                        HandSide side = 5}   (HandState PORTABLE_OBJECT = 3, NO_CONTACT = 0; LEFT = 0, RIGHT = 1)
+    return (sub(1, bbox(*box)) + f32(2, score) + field(3, 0, varint(state))
+            + sub(4, f32(1, offset[0]) + f32(2, offset[1])) + field(5, 0, varint(side)))
+
+
+def detections(video: str, frame: int, hands=(), objects=()) -> bytes:
+    # message Detections {string video_id = 1; int32 frame_number = 2; repeated HandDetection hands = 3;
+    #                     repeated ObjectDetection objects = 4}   (ObjectDetection {BBox bbox = 1; float score = 2})
+    return (sub(1, video.encode()) + field(2, 0, varint(frame)) + b"".join(sub(3, h) for h in hands)
+            + b"".join(sub(4, sub(1, bbox(*box)) + f32(2, score)) for box, score in objects))
+
+
+def epic_pickle(tmp_path, protocol=4) -> Path:
+    import pickle
+    frames = [detections("P01_101", 1, [hand((0.5, 0.5, 0.6, 0.7), 0.98, 3, 1), hand((0.1, 0.5, 0.2, 0.7), 0.9, 0, 0)],
+                         [((0.55, 0.6, 0.75, 0.8), 0.92), ((0.0, 0.0, 0.1, 0.1), 0.005)]),
+              detections("P01_101", 2, [hand((0.51, 0.5, 0.61, 0.7), 0.97, 3, 1), hand((0.5, 0.5, 0.6, 0.7), 0.4, 0, 1)],
+                         [((0.56, 0.6, 0.76, 0.8), 0.9)]),
+              detections("P01_101", 4, [], [])]
+    path = tmp_path / "P01_101.pkl"
+    path.write_bytes(pickle.dumps(frames, protocol=protocol))   # as epic_kitchens.hoa.io.save_detections
+    return path
+
+
+@pytest.mark.parametrize("protocol", [2, 4])
+def test_epic_hand_object_detections_import(tmp_path, protocol):
+    r = cli("import", "epic-hoa", epic_pickle(tmp_path, protocol), "--labels", "cup", "--size", "1920x1080",
+            "--fps", 50, "--out", tmp_path / "clip")
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "clip" / "detections.json").read_text())
+    assert doc["clip"] == {"name": "P01_101", "fps": 50.0, "width": 1920, "height": 1080, "num_frames": 4}
+    assert doc["labels"] == ["cup"]
+    f0, f1 = doc["frames"]
+    assert (f0["index"], f1["index"]) == (0, 1)              # frame_number counts from 1
+    right = next(h for h in f0["hands"] if h["side"] == "right")
+    assert right["box"] == pytest.approx([960, 540, 1152, 756], abs=0.01) and right["contact"] == "P"
+    assert next(h for h in f0["hands"] if h["side"] == "left")["contact"] == "N"
+    assert [h["score"] for h in f1["hands"]] == [0.97]        # of two right hands the likelier
+    assert len(f0["objects"]) == 1 and f0["objects"][0]["track"] == f1["objects"][0]["track"]   # 0.005: dropped
+    det = pipeline.load_detections(tmp_path / "clip" / "detections.json")
+    assert [h.token for h in det.hands] == ["LH_P1", "RH_P1"]
+
+
+class RunsCode:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+        return os.system, (f"touch {self.marker}",)
+
+
+def test_a_pickle_that_would_run_code_is_refused_in_one_line(tmp_path):
+    import pickle
+    marker = tmp_path / "ran"
+    for protocol in (0, 2, 4):
+        evil = tmp_path / f"evil{protocol}.pkl"
+        evil.write_bytes(pickle.dumps([RunsCode(marker)], protocol=protocol))   # dumping runs nothing
+        r = cli("import", "epic-hoa", evil, "--labels", "cup", "--size", "640x360", "--fps", 50, "--out", tmp_path / "clip")
+        one_line(r, str(evil), "system", "refused, nothing was run")
+        assert not marker.exists() and not (tmp_path / "clip").exists()
+
+
+@pytest.mark.parametrize("data, needle", [
+    (b"not a pickle", "not an EPIC-KITCHENS hand-object detections pickle"),
+    (__import__("pickle").dumps({"a": 1}), "expected a pickled list of serialised Detections"),
+    (__import__("pickle").dumps([]), "the list of frames is empty"),
+    (__import__("pickle").dumps([b"\xff\xff\xff"]), "frames[0]: not a serialised Detections message"),
+    (__import__("pickle").dumps([detections("v", 0)]), "frame_number: expected 1 to"),
+    (__import__("pickle").dumps([detections("v", 1), detections("w", 2)]), "video_id"),
+    (__import__("pickle").dumps([detections("v", 1, [hand((0.1, 0.1, 0.2, 0.2), 0.9, 7, 0)])]), "hands[0]: state"),
+    (__import__("pickle").dumps([detections("v", 1, [hand((0.1, float("nan"), 0.2, 0.2), 0.9, 3, 0)])]), "bbox"),
+], ids=["garbage", "dict", "empty", "protobuf", "frame-0", "two-videos", "state", "nan"])
+def test_bad_epic_files_are_one_line(tmp_path, data, needle):
+    path = tmp_path / "x.pkl"
+    path.write_bytes(data)
+    r = cli("import", "epic-hoa", path, "--labels", "cup", "--size", "640x360", "--fps", 50, "--out", tmp_path / "clip")
+    one_line(r, needle)
+    assert not (tmp_path / "clip").exists()

@@ -17,7 +17,7 @@ from pathlib import Path
 from .base import BadInput, Imported, Importer, StderrProgress
 from .output import write_imported
 
-MODULES = ("something_else", "openpose")
+MODULES = ("something_else", "openpose", "epic_hoa")
 
 IMPORTERS: tuple[Importer, ...] = tuple(importlib.import_module(f"{__name__}.{m}").IMPORTER for m in MODULES)
 BY_NAME: dict[str, Importer] = {i.name: i for i in IMPORTERS}
