@@ -152,11 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extensions():
     """Subcommands that live in their own modules."""
-    from . import batch, detect_cli, evaluate, explain_cli, importers, language_cli, sweep_cli, tune
+    from . import batch, detect_cli, evaluate, explain_cli, importers, language_cli, schema_cli, sweep_cli, tune
     from .scenes import generate
     return [language_cli.add_commands, generate.add_commands, evaluate.add_commands, tune.add_commands,
             detect_cli.add_commands, batch.add_commands, sweep_cli.add_commands, importers.add_commands,
-            explain_cli.add_commands]
+            explain_cli.add_commands, schema_cli.add_commands]
 
 
 def cmd_run(args) -> int:

@@ -460,3 +460,21 @@ def test_bad_epic_files_are_one_line(tmp_path, data, needle):
     r = cli("import", "epic-hoa", path, "--labels", "cup", "--size", "640x360", "--fps", 50, "--out", tmp_path / "clip")
     one_line(r, needle)
     assert not (tmp_path / "clip").exists()
+
+
+def test_collabviz_schema_accepts_every_sample_clip_and_an_import_and_refuses_broken_ones(tmp_path):
+    jsonschema = pytest.importorskip("jsonschema")
+    r = cli("schema")
+    assert r.returncode == 0, r.stderr
+    schema = json.loads(r.stdout)
+    validator = jsonschema.Draft202012Validator(schema)
+    for sample in SAMPLES:
+        validator.validate(json.loads((sample / "detections.json").read_text()))
+    assert cli("import", "epic-hoa", epic_pickle(tmp_path), "--labels", "cup", "--size", "640x360", "--fps", 50,
+               "--out", tmp_path / "clip").returncode == 0
+    validator.validate(json.loads((tmp_path / "clip" / "detections.json").read_text()))
+    doc = json.loads((SAMPLES[0] / "detections.json").read_text())
+    for broken in ({**doc, "version": 2}, {**doc, "clip": {**doc["clip"], "width": 0}},
+                   {**doc, "frames": [{"index": 0, "hands": [{"person": 0, "side": "up", "box": [0, 0, 1, 1], "score": 1}]}]},
+                   {**doc, "frames": [{"index": 0, "objects": [{"track": 1, "box": [0, 0, 1], "score": 1, "probs": []}]}]}):
+        assert not validator.is_valid(broken)

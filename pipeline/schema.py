@@ -1,0 +1,71 @@
+"""The ``collabviz.detections`` v1 format as a JSON Schema (draft 2020-12).
+
+For people writing their own converters: ``collabviz schema`` prints it, any
+JSON Schema validator checks a file against it. It is built from the
+loader's own constants (format, version, limits, grasp types), so it cannot
+drift from them. What a schema cannot say — ``probs`` has one entry per
+label and sums to 1, ``index`` is below ``num_frames``, a hand or track
+appears once per frame — the loader checks (``pipeline/detections.py``) and
+the descriptions say.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .detections import FORMAT, MAX_COORDINATE, MAX_SIDE, PROB_SUM_TOLERANCE, VERSION
+from .types import GRASP_TYPES
+
+#: the 100DOH contact states an imported hand may carry (``collabviz import epic-hoa``)
+CONTACT_STATES = ("N", "S", "O", "P", "F")
+
+
+def detections_schema() -> dict[str, Any]:
+    number = {"type": "number", "minimum": -MAX_COORDINATE, "maximum": MAX_COORDINATE}
+    box = {"type": "array", "items": number, "minItems": 4, "maxItems": 4,
+           "description": "[x1, y1, x2, y2] in pixels, x1 <= x2 and y1 <= y2"}
+    score = {"type": "number", "minimum": 0}
+    probability = {"type": "number", "minimum": 0}
+    hand = {"type": "object", "required": ["person", "side", "box", "score"], "properties": {
+        "person": {"type": "integer", "minimum": 0, "description": "person number (P1 is person 0)"},
+        "side": {"enum": ["left", "right"], "description": "the person's own left or right"},
+        "box": box, "score": score,
+        "grasp": {"type": "object", "additionalProperties": False,
+                  "properties": {g: probability for g in GRASP_TYPES},
+                  "description": f"grasp type distribution (sums to 1 ± {PROB_SUM_TOLERANCE})"},
+        "contact": {"enum": list(CONTACT_STATES), "description": "a hand-object detector's contact state "
+                    "(100DOH: N none, S self, O other person, P portable object, F stationary object); "
+                    "written by `collabviz import epic-hoa`, not read by the pipeline yet"}}}
+    obj = {"type": "object", "required": ["track", "box", "score", "probs"], "properties": {
+        "track": {"type": "integer", "description": "track id: the same object over frames"},
+        "box": box, "score": score,
+        "probs": {"type": "array", "items": probability,
+                  "description": f"belief over `labels`: one entry per label, sums to 1 ± {PROB_SUM_TOLERANCE}"}}}
+    person = {"type": "object", "required": ["id", "box", "score"], "properties": {
+        "id": {"type": "integer", "minimum": 0}, "box": box, "score": score}}
+    frame = {"type": "object", "required": ["index"], "properties": {
+        "index": {"type": "integer", "minimum": 0, "description": "0-based, below clip.num_frames; each frame "
+                  "listed at most once (an unlisted frame has no detections)"},
+        "hands": {"type": "array", "items": hand, "description": "each (person, side) at most once per frame"},
+        "objects": {"type": "array", "items": obj, "description": "each track at most once per frame"},
+        "persons": {"type": "array", "items": person}}}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://collabviz.invalid/schemas/detections-v1.json",
+        "title": "collabviz.detections v1",
+        "description": "Per-frame hands and tracked objects of one clip (docs/format.md).",
+        "type": "object", "required": ["format", "version", "clip", "labels", "frames"],
+        "properties": {
+            "format": {"const": FORMAT}, "version": {"const": VERSION},
+            "clip": {"type": "object", "required": ["name", "fps", "width", "height", "num_frames"], "properties": {
+                "name": {"type": "string"},
+                "fps": {"type": "number", "exclusiveMinimum": 0},
+                "width": {"type": "integer", "minimum": 1, "maximum": MAX_SIDE},
+                "height": {"type": "integer", "minimum": 1, "maximum": MAX_SIDE},
+                "num_frames": {"type": "integer", "minimum": 1},
+                "video": {"type": "string", "minLength": 1, "description": "the video, relative to this file's folder"}}},
+            "labels": {"type": "array", "minItems": 1, "uniqueItems": True,
+                       "items": {"type": "string", "minLength": 1}},
+            "frames": {"type": "array", "items": frame},
+        },
+    }
