@@ -65,12 +65,24 @@ class Importer:
 
 # ---- clip size and rate: --video, --size, --fps, or what the data says ----
 
-def add_clip_arguments(p: argparse.ArgumentParser, size_hint: str = "") -> None:
-    """``--video``, ``--fps``, ``--size`` for a format that does not carry them."""
+def add_clip_arguments(p: argparse.ArgumentParser, size_hint: str = "", name_default: str = "") -> None:
+    """``--video``, ``--fps``, ``--size`` for a format that does not carry them, and ``--name``."""
     p.add_argument("--video", metavar="V", help="the video the detections belong to: linked from the clip "
                    "(so `run` and `tune` show it), and its size and frame rate are the clip's")
     p.add_argument("--fps", metavar="F", type=_positive_float, help="frame rate (overrides the video's)")
     p.add_argument("--size", metavar="WxH", type=_size, help=f"frame size in pixels{size_hint}")
+    p.add_argument("--name", help=f"the clip's name (default: {name_default})")
+
+
+def unit_interval(text: str) -> float:
+    """An argparse type: a number from 0 to 1 (a score, a confidence)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:

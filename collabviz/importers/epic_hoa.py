@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, show
+from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, show,
+                   unit_interval)
 from .tracks import NearestTracker
 
 #: HandDetection.HandState by value, as the published letters
@@ -231,26 +232,15 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
                      f"EPIC-KITCHENS-100 hand-object detections {path}")]
 
 
-def _unit(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text!r}")
-    return value
-
-
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("detections", metavar="DETECTIONS", help="one video's detections pickle (e.g. P01_101.pkl)")
     p.add_argument("--labels", required=True, metavar="LABEL|MAP.json",
                    help="the objects' label (100DOH objects are class-agnostic): one for all, or a JSON map "
                         "of track id → label (\"*\": the rest)")
-    add_clip_arguments(p, " (boxes are fractions of it)")
-    p.add_argument("--hand-score", type=_unit, default=0.1, metavar="S", help="drop hands below this (default 0.1)")
-    p.add_argument("--object-score", type=_unit, default=0.1, metavar="S",
+    add_clip_arguments(p, " (boxes are fractions of it)", "the file's video_id")
+    p.add_argument("--hand-score", type=unit_interval, default=0.1, metavar="S", help="drop hands below this (default 0.1)")
+    p.add_argument("--object-score", type=unit_interval, default=0.1, metavar="S",
                    help="drop objects below this (default 0.1; the files go down to 0.01)")
-    p.add_argument("--name", help="the clip's name (default: the file's video_id)")
 
 
 IMPORTER = Importer(

@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         f"detect`); '{AS_IS}': the detector's class names are the labels")
 
 
-def read(args: argparse.Namespace, keypoint_frames: list[int]) -> Objects:
+def read(args: argparse.Namespace) -> Objects:
     path = Path(args.objects)
     head = _head(path)
     if head.lstrip().startswith(b"["):

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (BadInput, Imported, Importer, add_clip_arguments, clip_header, finite, geometry, listed,
-                   MAX_FRAME)
+from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed,
+                   unit_interval)
 from . import objects as object_sources
 from .tracks import NearestTracker
 
@@ -165,8 +165,8 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
         if n in by_frame:
             raise BadInput(f"{path}: file name: frame {n} is also {by_frame[n].name}")
         by_frame[n] = path
-    objects = object_sources.read(args, sorted(by_frame))
-    g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "coco" else "")
+    objects = object_sources.read(args)
+    g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "COCO results" else "")
     num_frames = max(max(by_frame), objects.last) + 1
     tracker = NearestTracker()
     frames = []
@@ -195,10 +195,10 @@ def _r(box) -> list[float]:
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("keypoints", metavar="KEYPOINTS_DIR", help="OpenPose --write_json folder (*_keypoints.json)")
     object_sources.add_arguments(p)
-    add_clip_arguments(p, " (default: the video's, else the image sizes of --categories)")
-    p.add_argument("--keypoint-score", type=float, default=0.2, metavar="C",
+    add_clip_arguments(p, " (default: the video's, else the image sizes of --categories)",
+                       "the keypoints folder's")
+    p.add_argument("--keypoint-score", type=unit_interval, default=0.2, metavar="C",
                    help="keypoints below this confidence are not seen (default 0.2, as `collabviz detect`)")
-    p.add_argument("--name", help="the clip's name (default: the keypoints folder's)")
 
 
 IMPORTER = Importer(
