@@ -63,6 +63,8 @@ from .truth import Truth
 SENTENCES, CONTACT = OBJECTIVES
 
 MAX_GRID_POINTS = 20_000
+#: grid points × clips: pipeline runs of one sweep (a 141×141 grid over 12 clips ran 416 s and 5.7 GB)
+MAX_RUNS = 100_000
 FORK_WORK = 100_000  # frames × points from which a sweep is split over both cores
 
 
@@ -116,6 +118,8 @@ def axis(name: str, values: str | None = None, range_: str | None = None,
         raw = [v.strip() for v in values.split(",") if v.strip()]
         if not raw:
             raise ParamsError(f"--param {name}: --values is empty")
+        if len(raw) > MAX_GRID_POINTS:
+            raise ParamsError(f"--param {name}: {len(raw)} values (at most {MAX_GRID_POINTS})")
         out = [_checked(f, v, "--values") for v in raw]
     elif range_ is not None:
         out = _range(f, range_)
@@ -146,6 +150,8 @@ def _range(f: dataclasses.Field, text: str) -> list:
         raise ParamsError(f"--range for {f.name}: expected LO:HI:N (e.g. 0:0.1:30), got {text!r}") from None
     if n < 1 or (n == 1 and lo != hi):
         raise ParamsError(f"--range for {f.name}: N must be >= 2 (or 1 with LO = HI), got {n}")
+    if n > MAX_GRID_POINTS:  # refused before a value is made (1e9 values are 8 GB)
+        raise ParamsError(f"--range for {f.name}: {n} values (at most {MAX_GRID_POINTS})")
     raw = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
     if isinstance(f.default, int):
         raw = np.round(raw)
@@ -498,6 +504,9 @@ def sweep(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Param
     if size > MAX_GRID_POINTS:
         raise ParamsError(f"the grid has {size} points (at most {MAX_GRID_POINTS}); "
                           f"narrow it with --values or --range")
+    if size * len(evaluators) > MAX_RUNS:
+        raise ParamsError(f"the grid has {size} points over {len(evaluators)} clips: {size * len(evaluators)} "
+                          f"runs (at most {MAX_RUNS}); narrow it with --values or --range")
     started = time.perf_counter()
     grid = points(axes, base)
     scores = score_grid(evaluators, grid, jobs, objective)

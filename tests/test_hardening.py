@@ -950,3 +950,18 @@ def test_a_long_input_name_works_and_a_long_output_name_is_refused_before_detect
     assert status == 2
     one_line(err, too_long.name, "too long")
     assert not (tmp_path / "in" / ".collabviz-cache").exists()          # refused before the work
+
+
+# --- sweep: the size of a sweep is checked before it is built (issue 24, item 9) ----------------
+
+@pytest.mark.parametrize("args, needle", [
+    (("--param", "tool_object_threshold", "--range", "0:0.1:1000000000"), "1000000000 values (at most 20000)"),
+    (("--param", "tool_object_threshold", "--values", ",".join(["0.01"] * 20001)), "20001 values"),
+    (("--param", "tool_object_threshold", "--range", "0:0.5:141", "--param", "hand_object_threshold",
+      "--range", "0:0.5:141"), "19881 points over 12 clips"),
+])
+def test_a_sweep_too_large_is_refused_before_it_is_built(args, needle):
+    r = cli("sweep", "sample_clips", *args,
+            preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (1536 << 20,) * 2))
+    assert r.returncode == 2, r.stderr
+    one_line(r.stderr.splitlines(), needle)
