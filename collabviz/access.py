@@ -9,8 +9,12 @@ WebSocket) ask ``Access.refusal`` before they answer:
 * ``Host`` must name this machine's loopback (or the ``--host`` given): a
   rebound name (``evil.example:8080``) is refused, which stops DNS rebinding.
   With ``--allow-remote`` any Host is accepted — the secret still guards.
-* The secret: ``?token=`` in the URL, or the cookie the page sets from it
-  (``HttpOnly``, ``SameSite=Strict``: never sent by another site's request).
+* The secret: ``?token=`` in the URL, or the ``X-Collabviz-Token`` header the
+  page's script sends with every request. No cookie: cookies ignore ports, so
+  one would reach every other server on 127.0.0.1 the user browses to. The page
+  keeps the secret in its tab's ``sessionStorage`` (per origin, per tab). Only
+  the page's static shell (its HTML and script, the same for every run) is
+  served without it.
 * Anything that changes state — a POST, a WebSocket (viser's panel changes
   parameters and writes files) — must come from the page's own origin: the
   ``Origin`` header must be present and equal ``http://`` + ``Host``.
@@ -24,12 +28,12 @@ import hmac
 import ipaddress
 import secrets
 from dataclasses import dataclass
-from http.cookies import CookieError, SimpleCookie
+from pathlib import Path
 from urllib.parse import parse_qs, quote, urlsplit
 
-#: the query parameter and the cookie's name prefix that carry the secret
+#: the query parameter and the request header that carry the secret
 TOKEN_PARAM = "token"
-COOKIE_PREFIX = "collabviz-token-"
+TOKEN_HEADER = "X-Collabviz-Token"
 
 
 def is_loopback(host: str) -> bool:
@@ -86,28 +90,22 @@ class Access:
     def same_origin(origin: str | None, host_header: str | None) -> bool:
         return bool(origin and host_header) and origin.strip().lower() == f"http://{host_header.strip().lower()}"
 
-    def refusal(self, *, host: str | None, origin: str | None, target: str, cookie: str | None = None,
-                port: int | None = None, needs_token: bool = True, changes_state: bool = False) -> Refusal | None:
+    def refusal(self, *, host: str | None, origin: str | None, target: str, header: str | None = None,
+                needs_token: bool = True, changes_state: bool = False) -> Refusal | None:
         """None when the request may go on; else why not. ``target`` is the request's path
-        and query; ``cookie`` its Cookie header; ``port`` the server's own (the cookie's name)."""
+        and query; ``header`` its ``X-Collabviz-Token``."""
         if not self.host_ok(host):
             return Refusal(403, f"Host {host!r} is not this machine's loopback address: "
                                 "open the address collabviz printed")
         if changes_state and not self.same_origin(origin, host):
             return Refusal(403, f"refused a request from origin {origin!r}: only collabviz's own page may "
                                 "change the panel")
-        if needs_token and not (self.token_ok(token_in(target)) or self.token_ok(cookie_token(cookie, port))):
+        if needs_token and not (self.token_ok(token_in(target)) or self.token_ok(header)):
             return Refusal(403, "this needs the secret in the address collabviz printed "
                                 "(…/?token=…); open that address")
         return None
 
     # --- addresses ---------------------------------------------------------------
-    def cookie_name(self, port: int) -> str:
-        return f"{COOKIE_PREFIX}{port}"
-
-    def set_cookie(self, port: int) -> str:
-        return f"{self.cookie_name(port)}={self.token}; HttpOnly; SameSite=Strict; Path=/"
-
     def page_url(self, host: str, port: int) -> str:
         return f"http://{_bracketed(host)}:{port}/?{TOKEN_PARAM}={self.token}"
 
@@ -117,24 +115,37 @@ class Access:
         return f"http://{base}/?websocket={quote(f'ws://{base}/?{TOKEN_PARAM}={self.token}', safe='')}"
 
 
+def open_in_browser(url: str) -> Path:
+    """Open ``url`` in the user's browser without putting it on a command line: the
+    browser is started with ``xdg-open URL`` or ``firefox URL``, which any user of the
+    machine can read in ``/proc/*/cmdline`` — and ``url`` carries the secret. As Jupyter
+    does, the browser opens a file only this user can read (mode 0600) that redirects to
+    ``url``; it is removed when this process ends. Returns the file."""
+    import atexit
+    import html
+    import os
+    import shutil
+    import tempfile
+    import webbrowser
+    folder = tempfile.mkdtemp(prefix="collabviz-open-")   # mode 0700
+    page = Path(folder) / "open.html"
+    fd = os.open(page, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as out:
+        target = html.escape(url, quote=True)
+        out.write(f'<!doctype html><meta charset="utf-8"><meta http-equiv="refresh" content="0;url={target}">'
+                  f'<a href="{target}">collabviz</a>\n')
+    atexit.register(shutil.rmtree, folder, True)
+    webbrowser.open(page.as_uri())
+    return page
+
+
 def token_in(target: str) -> str | None:
     values = parse_qs(urlsplit(target).query).get(TOKEN_PARAM)
     return values[0] if values else None
-
-
-def cookie_token(cookie: str | None, port: int | None) -> str | None:
-    if not cookie or port is None:
-        return None
-    try:
-        jar = SimpleCookie(cookie)
-    except CookieError:
-        return None
-    morsel = jar.get(f"{COOKIE_PREFIX}{port}")
-    return morsel.value if morsel else None
 
 
 def _bracketed(host: str) -> str:
     return f"[{host}]" if ":" in host and not host.startswith("[") else host
 
 
-__all__ = ["Access", "Refusal", "cookie_token", "host_name", "is_loopback", "token_in"]
+__all__ = ["Access", "Refusal", "host_name", "is_loopback", "open_in_browser", "token_in"]

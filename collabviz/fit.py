@@ -239,8 +239,11 @@ class RayPool:
         except ImportError:
             raise UserError("fit --engine ray needs Ray: pip install 'collabviz[ray]'") from None
         self.ray = ray
-        if not ray.is_initialized():
+        self.started = not ray.is_initialized()   # then it is ours to shut down
+        if self.started:
+            from .batch.engines import code_root   # the nodes import this collabviz, not another
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"PYTHONPATH": code_root()}},
                      **({} if address else {"num_cpus": workers}))
         actor = ray.remote(num_cpus=1)(_RayWorker)
         self.actors = [actor.remote(roots) for _ in range(workers)]
@@ -255,6 +258,8 @@ class RayPool:
     def close(self) -> None:
         for a in self.actors:
             self.ray.kill(a)
+        if self.started:
+            self.ray.shutdown()
 
 
 class _RayWorker:
@@ -483,7 +488,9 @@ def markdown(report: dict) -> str:
                   f"{max(n // max(len((report.get('cv') or {}).get('folds', [])) or 1, 1), 1)} clip(s), and the "
                   "spread above shows how far one fold is from another.", ""]
     lines += ["The held-out figure is what to expect on clips like these that nobody fitted on; the "
-              "in-sample one is optimistic by construction.", "", "## What changed", ""]
+              "in-sample one is optimistic by construction. Each search also tries the named presets first: "
+              "a preset tuned by hand on these very clips (as `contact` was on the 32 Something-Else videos) "
+              "makes the held-out figure optimistic too.", "", "## What changed", ""]
     lines += [f"- `{c['name']}`: {c['from']} → {c['to']}" for c in report.get("changed", [])] or ["- nothing"]
     if report.get("importance"):
         lines += ["", "## Knobs that mattered (PED-ANOVA importance over the final search's trials)", ""]

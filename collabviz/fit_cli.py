@@ -34,6 +34,24 @@ def add_commands(sub) -> None:
     p.set_defaults(handler=cmd_fit)
 
 
+#: what a fit writes in FIT_DIR: an existing folder holding anything else is not a fit's
+FIT_FILES = frozenset({"params.toml", "fit.json", "fit.md", "fit.png"})
+
+
+def refuse_foreign_out(out: Path) -> None:
+    """FIT_DIR is new, empty, or an earlier fit's (its files and a fit.json): a fit never
+    overwrites a params.toml it did not write (``--out .`` in a project)."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise UserError(f"--out {out}: not a folder")
+    names = {p.name for p in out.iterdir()}
+    others = sorted(names - FIT_FILES)
+    if others or (names and "fit.json" not in names):
+        what = ", ".join(others[:3]) if others else ", ".join(sorted(names))
+        raise UserError(f"--out {out}: holds files a fit did not write ({what}); choose an empty or new folder")
+
+
 def cmd_fit(args) -> int:
     import os
 
@@ -56,8 +74,7 @@ def cmd_fit(args) -> int:
         from pipeline import Params
         base = Params.load_toml(args.params)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: not a folder")
+    refuse_foreign_out(out)
     try:
         report = fit([Path(t) for t in targets], args.objective, out, names=args.names, preset=args.preset, base=base,
                      trials=args.trials, folds=args.folds, seed=args.seed, min_recall=args.min_recall,

@@ -121,8 +121,8 @@ class Panel:
             handle.on_update(lambda _event: self.changed())
         from .bands import add_bands  # per-slider bands, computed in their own process
         self.bands = add_bands(gui, self.controls, self.clip, session)
-        export.on_click(lambda _e: self._report(lambda: f"exported {markup.code(session.export())}"))
-        save.on_click(lambda _e: self._report(lambda: f"saved {markup.code(session.save_params())}"))
+        export.on_click(lambda _e: self._report(self.export))
+        save.on_click(lambda _e: self._report(self.save))
         reset.on_click(lambda _e: self.reset())
         self.fitter = FitRunner(self._fit_progress, self._fitted, self._fit_failed)
         fit.on_click(lambda _e: self._report(self.fit))
@@ -165,6 +165,12 @@ class Panel:
             self.status.content = action()
         except Exception as exc:  # noqa: BLE001
             self.status.content = f"**refused:** {markup.text(exc)}"
+
+    def export(self) -> str:
+        return f"exported {markup.code(self.session.export())}"
+
+    def save(self) -> str:
+        return f"saved {markup.code(self.session.save_params())}"
 
     # --- the fit button: collabviz fit in a child process (panel_fit.py) ---------------------
     def fit(self) -> str:

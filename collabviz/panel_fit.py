@@ -70,11 +70,16 @@ class FitRunner:
         if proc.wait() != 0:
             self.on_error(last.removeprefix("collabviz: ") or f"fit exited with status {proc.returncode}")
             return
-        report = json.loads((out / "fit.json").read_text())
-        summary = (f"{report['in_sample']['correct']}/{report['in_sample']['clips']} clips correct in sample "
-                   f"({report['preset']}: {report['baseline']['in_sample']['correct']}); held out "
-                   f"{report['cv']['mean']:.2f} ± {report['cv']['std']:.2f}")
-        self.on_done(Fitted(out, Params.from_dict(report["params"], source=str(out / "fit.json")), summary))
+        try:
+            report = json.loads((out / "fit.json").read_text())
+            summary = (f"{report['in_sample']['correct']}/{report['in_sample']['clips']} clips correct in sample "
+                       f"({report['preset']}: {report['baseline']['in_sample']['correct']}); held out "
+                       f"{report['cv']['mean']:.2f} ± {report['cv']['std']:.2f}")
+            params = Params.from_dict(report["params"], source=str(out / "fit.json"))
+        except (OSError, ValueError, KeyError, TypeError) as exc:   # the status line must not hang on "fit: …"
+            self.on_error(f"{out / 'fit.json'}: not a fit's report ({exc})")
+            return
+        self.on_done(Fitted(out, params, summary))
 
     def stop(self) -> None:
         with self._lock:

@@ -598,7 +598,7 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
              f"{s.kind.value.replace('_', ' ')}, frames {s.start}–{s.end}", ""]
     if s.action_probs is not None:
         order = np.argsort(-s.action_probs, kind="stable")[:5]
-        lines += ["| action | P |", "|---|---|"] + [f"| {actions[i]} | {s.action_probs[i]:.3f} |" for i in order]
+        lines += ["| action | P |", "|---|---|"] + [f"| {markup.text(actions[i])} | {s.action_probs[i]:.3f} |" for i in order]
         lines.append("")
     if s.parse is not None:
         lines += [f"**tree** ({s.parse.grammar}, log p = {s.parse.log_prob:.3f})", "",
@@ -628,7 +628,7 @@ def log_run(rec: rr.RecordingStream, result: Result, truth: Verdict | None, root
     for f in params_mod.fields():
         rows.append(f"| {f.name} | {getattr(result.params, f.name)} | {f.metadata['unit']} |")
     det = result.detections
-    head = f"**{det.clip.name}** — {det.num_frames} frames, {len(result.sentences)} sentences\n\n"
+    head = f"**{markup.text(det.clip.name)}** — {det.num_frames} frames, {len(result.sentences)} sentences\n\n"
     rec.log(f"{root}run/params", rr.TextDocument(head + "\n".join(rows), media_type="text/markdown"), static=True)
     if truth is None:
         return

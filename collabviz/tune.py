@@ -12,10 +12,9 @@ detections and sends a *new* recording to the viewer.
 from __future__ import annotations
 
 import time
-import webbrowser
 from pathlib import Path
 
-from .access import Access, is_loopback
+from .access import Access, is_loopback, open_in_browser
 from .clip import open_clip
 
 from .samples import DEMO_CLIP, bundled_clips, resolve, sample_clips_dir
@@ -73,7 +72,7 @@ def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_bro
             viewer.stop()
         raise
     if open_browser and access is not None:
-        webbrowser.open(access.panel_url(host, server.get_port()))
+        open_in_browser(access.panel_url(host, server.get_port()))
     return server, panel, session, viewer
 
 
@@ -154,7 +153,7 @@ def cmd_tune(args) -> int:
     print(f"collabviz: open {running.url}", flush=True)
     print("(the address carries this run's secret; Ctrl-C stops the panel and the viewer)", flush=True)
     if not args.no_browser:
-        webbrowser.open(running.url)
+        open_in_browser(running.url)
     try:
         while True:
             time.sleep(3600)

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 from pipeline import markup
 from pipeline.explain import Explanation, explain, link_changes, markdown, miss_markdown
 
-from .access import Access, token_in
+from .access import TOKEN_HEADER, Access
 
 if TYPE_CHECKING:
     from .session import Outcome
@@ -282,6 +282,8 @@ def miss_html(m) -> str:
 
 # --- the HTTP server -------------------------------------------------------------
 
+#: served without the secret: the page's static shell, the same for every run (no state in it)
+PUBLIC = frozenset({"/", "/index.html", "/window.js"})
 #: the largest request body accepted (a focus or highlight request is ~100 bytes)
 MAX_BODY = 64 * 1024
 #: requests served at once; one over it is answered 503 and closed, so idle
@@ -341,10 +343,12 @@ class _Handler(BaseHTTPRequestHandler):
         self.wfile.write(body)
 
     def _refused(self, changes_state: bool) -> bool:
-        """Answer a request ``access`` refuses (403 and the reason); True when refused."""
+        """Answer a request ``access`` refuses (403 and the reason); True when refused. The
+        page's static shell needs no secret (its script reads it from the address)."""
         refusal = self.access.refusal(host=self.headers.get("Host"), origin=self.headers.get("Origin"),
-                                      target=self.path, cookie=self.headers.get("Cookie"),
-                                      port=self.server.server_address[1], changes_state=changes_state)
+                                      target=self.path, header=self.headers.get(TOKEN_HEADER),
+                                      needs_token=self.path.split("?", 1)[0] not in PUBLIC,
+                                      changes_state=changes_state)
         if refusal is None:
             return False
         self.close_connection = True
@@ -358,10 +362,6 @@ class _Handler(BaseHTTPRequestHandler):
         path = self.path.split("?", 1)[0]
         w = self.window
         if path in ("/", "/index.html"):
-            if token_in(self.path) is not None:  # the printed address: keep the secret as a cookie, drop it from the bar
-                self._send(303, b"", "text/plain", {"Location": "/", "Set-Cookie": self.access.set_cookie(
-                    self.server.server_address[1])})
-                return
             self._send(200, (STATIC / "window.html").read_bytes(), "text/html; charset=utf-8")
         elif path == "/window.js":
             self._send(200, (STATIC / "window.js").read_bytes(), "text/javascript; charset=utf-8")

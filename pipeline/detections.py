@@ -221,7 +221,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
             continue
         index = frame.get("index")
         if not _is_int(index):
-            v.fail(f"{where}.index", f"expected an integer, got {_show(index)}")
+            v.fail(f"{where}.index", f"expected an integer, got {show_value(index)}")
             continue
         where = f"frame {index}"
         if not 0 <= index < clip.num_frames:
@@ -247,9 +247,9 @@ def _parse_header(v: _Validator, doc: dict) -> tuple[Clip, tuple[str, ...]]:
     """Format, version, clip and labels (a broken clip raises at once: the rest is
     measured against it)."""
     if doc.get("format") != FORMAT:
-        v.fail("format", f"expected {FORMAT!r}, got {_show(doc.get('format'))}")
+        v.fail("format", f"expected {FORMAT!r}, got {show_value(doc.get('format'))}")
     if doc.get("version") != VERSION:
-        v.fail("version", f"expected {VERSION}, got {_show(doc.get('version'))}")
+        v.fail("version", f"expected {VERSION}, got {show_value(doc.get('version'))}")
     clip = _parse_clip(v, doc.get("clip"))
     labels = _parse_labels(v, doc.get("labels"))
     return clip, labels
@@ -309,7 +309,7 @@ def _is_number(x: Any) -> bool:
         return False
 
 
-def _show(x: Any, limit: int = 60) -> str:
+def show_value(x: Any, limit: int = 60) -> str:
     """``repr(x)`` cut to one short line: a message names a value, it does not dump it."""
     try:
         text = repr(x)
@@ -356,20 +356,20 @@ def _parse_clip(v: _Validator, clip: Any) -> Clip:
         v.raise_if_any()
     name = clip.get("name")
     if not isinstance(name, str):
-        v.fail("clip.name", f"expected a string, got {_show(name)}")
+        v.fail("clip.name", f"expected a string, got {show_value(name)}")
     fps = clip.get("fps")
     if not _is_number(fps) or fps <= 0:
-        v.fail("clip.fps", f"expected a positive number, got {_show(fps)}")
+        v.fail("clip.fps", f"expected a positive number, got {show_value(fps)}")
     for key in ("width", "height"):
         value = clip.get(key)
         if not _is_int(value) or not 0 < value <= MAX_SIDE:
-            v.fail(f"clip.{key}", f"expected a positive integer up to {MAX_SIDE}, got {_show(value)}")
+            v.fail(f"clip.{key}", f"expected a positive integer up to {MAX_SIDE}, got {show_value(value)}")
     num_frames = clip.get("num_frames")
     if not _is_int(num_frames) or num_frames <= 0:
-        v.fail("clip.num_frames", f"expected a positive integer, got {_show(num_frames)}")
+        v.fail("clip.num_frames", f"expected a positive integer, got {show_value(num_frames)}")
     video = clip.get("video")
     if video is not None and (not isinstance(video, str) or not video or "\x00" in video):
-        v.fail("clip.video", f"expected a relative path string, got {_show(video)}")
+        v.fail("clip.video", f"expected a relative path string, got {show_value(video)}")
     v.raise_if_any()
     return Clip(name, float(fps), clip["width"], clip["height"], clip["num_frames"], video)
 
@@ -380,32 +380,32 @@ def _parse_labels(v: _Validator, labels: Any) -> tuple[str, ...]:
         return ()
     for i, label in enumerate(labels):
         if not label.strip() or not label.isprintable():
-            v.fail(f"labels[{i}]", f"expected a printable, non-empty label, got {_show(label)}")
+            v.fail(f"labels[{i}]", f"expected a printable, non-empty label, got {show_value(label)}")
     dupes = sorted(x for x, n in Counter(labels).items() if n > 1)
     if dupes:
-        v.fail("labels", f"duplicate labels {_show(dupes)}")
+        v.fail("labels", f"duplicate labels {show_value(dupes)}")
     return tuple(labels)
 
 
 def _check_box(v: _Validator, field: str, box: Any) -> bool:
     if not isinstance(box, list) or len(box) != 4:
-        v.fail(field, f"expected [x1, y1, x2, y2], got {_show(box)}")
+        v.fail(field, f"expected [x1, y1, x2, y2], got {show_value(box)}")
         return False
     if not all(_is_number(c) for c in box):
-        v.fail(field, f"coordinates must be finite numbers, got {_show(box)}")
+        v.fail(field, f"coordinates must be finite numbers, got {show_value(box)}")
         return False
     if not all(abs(c) <= MAX_COORDINATE for c in box):
-        v.fail(field, f"coordinates must lie within ±{MAX_COORDINATE:.0e} px, got {_show(box)}")
+        v.fail(field, f"coordinates must lie within ±{MAX_COORDINATE:.0e} px, got {show_value(box)}")
         return False
     if box[2] < box[0] or box[3] < box[1]:
-        v.fail(field, f"inverted box {_show(box)} (needs x1 <= x2 and y1 <= y2)")
+        v.fail(field, f"inverted box {show_value(box)} (needs x1 <= x2 and y1 <= y2)")
         return False
     return True
 
 
 def _check_score(v: _Validator, field: str, score: Any) -> bool:
     if not _is_number(score) or score < 0:
-        v.fail(field, f"expected a non-negative number, got {_show(score)}")
+        v.fail(field, f"expected a non-negative number, got {show_value(score)}")
         return False
     return True
 
@@ -444,10 +444,10 @@ def _parse_hands(v, where, index, hands, rows) -> None:
         person, side = hand.get("person"), hand.get("side")
         ok = True
         if not _is_int(person) or person < 0:
-            v.fail(f"{field}.person", f"expected a non-negative integer, got {_show(person)}")
+            v.fail(f"{field}.person", f"expected a non-negative integer, got {show_value(person)}")
             ok = False
         if side not in ("left", "right"):
-            v.fail(f"{field}.side", f"unknown side {_show(side)} (expected 'left' or 'right')")
+            v.fail(f"{field}.side", f"unknown side {show_value(side)} (expected 'left' or 'right')")
             ok = False
         ok &= _check_box(v, f"{field}.box", hand.get("box"))
         ok &= _check_score(v, f"{field}.score", hand.get("score"))
@@ -476,7 +476,7 @@ def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
         track = obj.get("track")
         ok = True
         if not _is_int(track):
-            v.fail(f"{field}.track", f"expected an integer track id, got {_show(track)}")
+            v.fail(f"{field}.track", f"expected an integer track id, got {show_value(track)}")
             ok = False
         ok &= _check_box(v, f"{field}.box", obj.get("box"))
         ok &= _check_score(v, f"{field}.score", obj.get("score"))
@@ -496,7 +496,7 @@ def _parse_persons(v, where, index, persons, rows) -> None:
         pid = person.get("id")
         ok = _is_int(pid) and pid >= 0
         if not ok:
-            v.fail(f"{field}.id", f"expected a non-negative integer, got {_show(pid)}")
+            v.fail(f"{field}.id", f"expected a non-negative integer, got {show_value(pid)}")
         ok &= _check_box(v, f"{field}.box", person.get("box"))
         ok &= _check_score(v, f"{field}.score", person.get("score"))
         if ok and pid in seen:

@@ -12,9 +12,10 @@ markdown goes through one of these functions:
   result is safe as HTML text, inside an HTML attribute, in a markdown
   paragraph and in a markdown table cell. Line breaks become spaces (a blank
   line would end an HTML block inside markdown).
-* ``code(s)`` — a markdown code span for renderers that show no HTML
-  (Rerun's text documents): a fence longer than any run of backticks in
-  ``s``, so nothing inside can close it; the renderer escapes its content.
+* ``code(s)`` — a markdown code span: a fence longer than any run of
+  backticks in ``s``, so nothing inside can close it; the renderer escapes
+  its content (viser's too: a code span binds before raw HTML). Never inside
+  a table cell, where a ``|`` would split the cell first.
 * ``html_code(s)`` — ``<code>`` around ``text(s)``: code for HTML and for
   markdown that passes HTML through (viser).
 """
@@ -25,13 +26,17 @@ import re
 
 #: characters kept as they are: letters, digits, space and punctuation that can
 #: neither open a tag, an attribute, an entity, a code span, a link nor a table
-#: cell (``_`` can at most emphasise, kept so that ``LH_P1`` stays readable)
-_SAFE = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 ,.:;?=/@%+$^_-()!")
+#: cell (``_`` can at most emphasise, kept so that ``LH_P1`` stays readable; ``:``
+#: and ``@`` go, or GitHub-flavoured markdown turns ``https://x`` and ``a@b`` into links)
+_SAFE = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 ,.;?=/%+$^_-()!")
+_WWW = re.compile(r"(?i)\b(www)\.")
 _BREAKS = re.compile(r"[\x00-\x1f\x7f\u2028\u2029]+")
+#: format characters (bidi overrides such as U+202E) make a name display as another: shown as U+FFFD
+_FORMAT = re.compile(r"[\u00ad\u061c\u180e\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u206f\ufeff]")
 
 
 def _one_line(s: object) -> str:
-    return _BREAKS.sub(" ", str(s))
+    return _FORMAT.sub("\ufffd", _BREAKS.sub(" ", str(s)))
 
 
 def text(s: object, keep_lines: bool = False) -> str:
@@ -40,7 +45,8 @@ def text(s: object, keep_lines: bool = False) -> str:
     if keep_lines:
         s = "\n".join(_one_line(line) for line in str(s).split("\n"))
     line = str(s) if keep_lines else _one_line(s)
-    return "".join(c if c in _SAFE or (ord(c) > 127 and c.isprintable()) else f"&#{ord(c)};" for c in line)
+    out = "".join(c if c in _SAFE or (ord(c) > 127 and c.isprintable()) else f"&#{ord(c)};" for c in line)
+    return _WWW.sub(r"\1&#46;", out)   # GitHub-flavoured markdown links a bare www.x too
 
 
 def code(s: object) -> str:

@@ -111,10 +111,8 @@ def window_running(clip: Path, with_viewer: bool = True):
 def page_request(running, path: str, body: dict | None = None, timeout: float = 30):
     """``path`` of a running window (``window.Running``) as its own page asks for it: with
     the run's secret, and for a POST the page's own Origin. Returns the response's bytes."""
-    import http.cookiejar
     import json
     import urllib.request
-    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(http.cookiejar.CookieJar()))
     base = f"http://127.0.0.1:{running.page.port}"
     sep = "&" if "?" in path else "?"
     url = f"{base}/{path}{sep}token={running.page.access.token}"
@@ -123,5 +121,5 @@ def page_request(running, path: str, body: dict | None = None, timeout: float = 
     else:
         req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
                                      headers={"Content-Type": "application/json", "Origin": base})
-    with opener.open(req, timeout=timeout) as r:
+    with urllib.request.urlopen(req, timeout=timeout) as r:
         return r.read()

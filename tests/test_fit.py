@@ -72,6 +72,14 @@ def test_the_same_seed_gives_the_same_fit_on_one_worker_or_two(tmp_path):
     assert "too few for the held-out figure" in (tmp_path / "one" / "fit.md").read_text()
 
 
+def test_ray_workers_give_the_same_fit_as_this_process(tmp_path):
+    pytest.importorskip("ray")
+    here = small_fit(tmp_path / "here", trials=4)
+    on_ray = small_fit(tmp_path / "ray", trials=4, workers=2, engine="ray")
+    assert [t["params"] for t in here["trials"]] == [t["params"] for t in on_ray["trials"]]
+    assert here["cv"] == on_ray["cv"]
+
+
 def test_a_fold_never_sees_its_test_clips_while_fitting(tmp_path, monkeypatch):
     seen = []
     real = fit_mod.search
@@ -135,6 +143,12 @@ def test_bad_requests_are_one_line(tmp_path):
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert not (tmp_path / "o").exists()
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / "params.toml").write_text("# a user's own settings\n")
+    r = cli(SAMPLES, "--trials", "2", "--out", project)
+    assert r.returncode == 2 and "holds files a fit did not write" in r.stderr
+    assert (project / "params.toml").read_text() == "# a user's own settings\n"
 
 
 def test_ctrl_c_keeps_the_best_trial_so_far(tmp_path):

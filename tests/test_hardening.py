@@ -633,9 +633,15 @@ def test_an_import_replaces_its_own_folder_whole_and_refuses_a_strangers(tmp_pat
     annots, csv = se_inputs(tmp_path, {"v": se_frames("v")})
     out = tmp_path / "out"
     assert import_se(annots, csv, out).returncode == 0
-    (out / "v" / "truth.json").write_text("{}")          # something from before, beside the boxes
+    (out / "v" / "truth.json").write_text("{}")          # a user's file, beside the boxes
+    r = import_se(annots, csv, out)
+    one_line(r.stderr.splitlines(), "v/ holds files import did not write (truth.json)")
+    assert r.returncode == 2 and (out / "v" / "truth.json").read_text() == "{}"
+    (out / "v" / "truth.json").unlink()
+    (out / "v" / "contact.json").write_text("stale")     # one of its own files, changed: replaced
     assert import_se(annots, csv, out).returncode == 0
     assert sorted(p.name for p in (out / "v").iterdir()) == [".collabviz-import", "contact.json", "detections.json"]
+    assert (out / "v" / "contact.json").read_text() != "stale"
     (out / "w").mkdir()
     (out / "w" / "mine.txt").write_text("a user's file")
     annots, csv = se_inputs(tmp_path, {"v": se_frames("v"), "w": se_frames("w")})
@@ -965,3 +971,33 @@ def test_a_sweep_too_large_is_refused_before_it_is_built(args, needle):
             preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (1536 << 20,) * 2))
     assert r.returncode == 2, r.stderr
     one_line(r.stderr.splitlines(), needle)
+
+
+def test_a_forged_marker_never_deletes_a_users_file(tmp_path):
+    """A marker travels with a copied folder: it is trusted only for the names an importer writes."""
+    from collabviz.importers.output import MARKER, checks, write_clip
+    clip = tmp_path / "clip"
+    clip.mkdir()
+    for name in ("video.mp4", "truth.json", "notes.txt"):
+        (clip / name).write_text(name)
+    (clip / MARKER).write_text(json.dumps({"importer": "x", "files": ["video.mp4", "truth.json", "notes.txt",
+                                                                      "../escaped"]}))
+    det = json.loads((CLIP_C / "detections.json").read_text())
+    write_clip(clip, {"detections.json": json.dumps(det)}, checks(), "import test")
+    assert sorted(p.name for p in clip.iterdir()) == [MARKER, "detections.json", "notes.txt", "truth.json",
+                                                        "video.mp4"]
+    (clip / MARKER).write_text("not json")        # unreadable: no import wrote here, so --force is needed
+    from collabviz.errors import UserError
+    with pytest.raises(UserError, match="--force"):
+        write_clip(clip, {"detections.json": json.dumps(det)}, checks(), "import test")
+
+
+def test_an_import_is_all_clips_or_none(tmp_path):
+    annots, csv = se_inputs(tmp_path, {"v1": se_frames("v1"), "v2": se_frames("v2")})
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "v2").symlink_to(tmp_path / "nowhere")   # a dangling symlink where v2 would go
+    r = import_se(annots, csv, out)
+    assert r.returncode == 2
+    one_line(r.stderr.splitlines(), "v2 exists and is not a folder import wrote")
+    assert sorted(p.name for p in out.iterdir()) == ["v2"] and not (tmp_path / "nowhere").exists()

@@ -43,24 +43,33 @@ def page_headers(run, **extra):
 
 # --- the page server ---------------------------------------------------------------
 
-def test_the_printed_address_carries_a_secret_and_sets_a_same_site_cookie(running):
+def test_the_printed_address_carries_a_secret_the_page_sends_back_never_a_cookie(running):
     port, token = running.page.port, running.page.access.token
     assert running.url == f"http://127.0.0.1:{port}/?token={token}" and len(token) >= 32
-    status, _, headers = raw(port, "GET", f"/?token={token}", page_headers(running))
-    assert status == 303 and headers["Location"] == "/"
-    cookie = headers["Set-Cookie"]
-    assert f"collabviz-token-{port}={token}" in cookie and "HttpOnly" in cookie and "SameSite=Strict" in cookie
-    status, body, _ = raw(port, "GET", "/state.json", page_headers(running, Cookie=f"collabviz-token-{port}={token}"))
-    assert status == 200 and json.loads(body)["generation"] >= 1
+    status, body, headers = raw(port, "GET", f"/?token={token}", page_headers(running))
+    assert status == 200 and "Set-Cookie" not in headers and token.encode() not in body
+    assert headers["Referrer-Policy"] == "no-referrer"
+    for how in ({"X-Collabviz-Token": token}, None):
+        path = "/state.json" if how else f"/state.json?token={token}"
+        status, body, _ = raw(port, "GET", path, page_headers(running, **(how or {})))
+        assert status == 200 and json.loads(body)["generation"] >= 1
+    js = raw(port, "GET", "/window.js", page_headers(running))[1].decode()
+    assert "sessionStorage" in js and "X-Collabviz-Token" in js and "document.cookie" not in js
 
 
-@pytest.mark.parametrize("path", ["/", "/state.json", "/config.json", "/window.js", "/events",
-                                  "/rerun/re_viewer.js"])
+@pytest.mark.parametrize("path", ["/", "/window.js"])
+def test_only_the_pages_static_shell_is_served_without_the_secret(running, path):
+    from collabviz.window import STATIC
+    status, body, _ = raw(running.page.port, "GET", path, page_headers(running))
+    shipped = (STATIC / ("window.js" if path.endswith(".js") else "window.html")).read_bytes()
+    assert status == 200 and body == shipped          # the files as shipped: no state, no secret in them
+
+
+@pytest.mark.parametrize("path", ["/state.json", "/config.json", "/events", "/rerun/re_viewer.js", "/nothing"])
 def test_without_the_secret_nothing_is_served(running, path):
     port = running.page.port
-    for headers in (page_headers(running),
-                    page_headers(running, Cookie=f"collabviz-token-{port}=guess"),
-                    page_headers(running, Cookie=f"collabviz-token-{port + 1}={running.page.access.token}")):
+    for headers in (page_headers(running), page_headers(running, **{"X-Collabviz-Token": "guess"}),
+                    page_headers(running, Cookie=f"collabviz-token-{port}={running.page.access.token}")):
         status, body, _ = raw(port, "GET", path, headers)
         assert status == 403 and b"secret" in body
     status, _, _ = raw(port, "GET", path + "?token=wrong", page_headers(running))
@@ -93,7 +102,7 @@ def test_posts_from_another_origin_are_refused(running):
 
 
 @pytest.mark.parametrize("body", [b"[1]", b"1", b'"x"', b'{"sentence": Infinity}', b'{"sentence": NaN}',
-                                  b"[" * 100_000 + b"]" * 100_000, b"\xff\xfe", b'{"sentence": 1e999}',
+                                  b"[" * 30_000 + b"]" * 30_000, b"\xff\xfe", b'{"sentence": 1e999}',
                                   b'{"sentence": "1"', b'{"step": [1]}', b'{"sentence": true}'])
 def test_bad_bodies_get_400_and_the_server_lives(running, body):
     port, token = running.page.port, running.page.access.token
@@ -270,7 +279,7 @@ def test_script_in_every_text_field_does_not_run_in_the_real_browser(tmp_path):
                 button.click()
                 page.wait_for_timeout(300)
             run.panel.clip.value = PAYLOADS["clip"] + "<b>"                # an error that names the clip
-            run.panel._report(lambda: f"exported {run.session.export()}")  # a status naming the file
+            run.panel._report(run.panel.export)                           # a status naming the file
             page.wait_for_timeout(1500)
             frames = page.frames
             fired = [f.evaluate("() => document.title") for f in frames]
@@ -289,3 +298,18 @@ def _artifacts():
     path = ROOT / "test-artifacts"
     path.mkdir(exist_ok=True)
     return path
+
+
+def test_the_browser_is_opened_without_the_secret_on_a_command_line(monkeypatch):
+    """``xdg-open URL`` shows URL to every user in /proc/*/cmdline: open a private file instead."""
+    import os
+    import stat
+    import webbrowser
+    from collabviz.access import open_in_browser
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url: opened.append(url))
+    url = "http://127.0.0.1:8080/?token=s3cret"
+    page = open_in_browser(url)
+    assert opened == [page.as_uri()] and "s3cret" not in opened[0]
+    assert stat.S_IMODE(os.stat(page).st_mode) == 0o600 and stat.S_IMODE(os.stat(page.parent).st_mode) == 0o700
+    assert f'content="0;url={url}"' in page.read_text()

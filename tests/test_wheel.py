@@ -153,11 +153,13 @@ def test_demo_serves_the_bundled_clip(venv):
     try:
         deadline = time.monotonic() + 120
         line = ""
-        while "collabviz panel:" not in line and time.monotonic() < deadline:
+        while not line.startswith("collabviz: open ") and time.monotonic() < deadline:
             line = p.stdout.readline()
             assert line or p.poll() is None, p.stderr.read()
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}", timeout=10) as response:
-            assert response.status == 200
+        url = line.split()[-1]                      # the one address, with this run's secret
+        assert url.startswith(f"http://127.0.0.1:{port}/?token=")
+        with urllib.request.urlopen(url.replace("/?", "/state.json?"), timeout=10) as response:
+            assert response.status == 200 and json.loads(response.read())["generation"] >= 0
     finally:
         p.send_signal(signal.SIGTERM)
         try:

@@ -87,14 +87,15 @@ def expand_inputs(items: list[str]) -> list[str]:
 
 
 def refuse_special(path: Path, what: str) -> None:
-    """One line for a path that exists but is neither a regular file nor a folder."""
-    import stat
+    """One line for a path that exists but is neither a regular file nor a folder
+    (``inputfile.not_a_regular_file``: the one rule for what a read would hang on)."""
+    from pipeline.inputfile import not_a_regular_file
     try:
-        mode = os.stat(path).st_mode
+        problem = not_a_regular_file(path)
     except OSError:
         return  # missing: the input fails with the loader's words
-    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-        raise UserError(f"{path}: not a regular file or folder (a pipe or device?); a batch {what} must be one")
+    if problem is not None:
+        raise UserError(f"{path}: {problem.split(';')[0]} or folder; a batch {what} must be one")
 
 
 def read_list(listing: Path) -> list[str]:

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from pipeline.detections import MAX_SIDE
+from pipeline.detections import show_value
 
 #: the most input files one import reads (a folder of a million files is a mistake, said in one line)
 MAX_FILES = 1_000_000
@@ -180,9 +181,7 @@ def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: flo
     return v
 
 
-def show(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 4] + " ..."
+show = show_value   # a value in a message: the v1 loader's rule (one short line, never a dump)
 
 
 class StderrProgress:

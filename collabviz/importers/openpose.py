@@ -25,14 +25,13 @@ Decisions the format leaves open:
 from __future__ import annotations
 
 import argparse
-import json
 import re
 from pathlib import Path
 
 import numpy as np
 
 from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed,
-                   unit_interval)
+                   show, unit_interval)
 from . import objects as object_sources
 from .tracks import NearestTracker
 
@@ -73,16 +72,11 @@ def _points(values, where: str, field: str, count: int | None) -> np.ndarray:
         arr = np.array(values, dtype=float).reshape(-1, 3)
     except (TypeError, ValueError):
         bad = next(v for v in values if isinstance(v, bool) or not isinstance(v, (int, float)))
-        raise BadInput(f"{where}: {field}: expected numbers, got {_show(bad)}") from None
+        raise BadInput(f"{where}: {field}: expected numbers, got {show(bad)}") from None
     if not np.isfinite(arr).all() or (np.abs(arr) > 1e9).any():
         k = int(np.flatnonzero(~(np.isfinite(arr) & (np.abs(arr) <= 1e9)).any(axis=1))[0])
         raise BadInput(f"{where}: {field}: keypoint {k}: expected finite numbers, got {arr[k].tolist()}")
     return arr
-
-
-def _show(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:56] + " ..."
 
 
 def hand_from_keypoints(points: np.ndarray, threshold: float) -> tuple[list[float], float] | None:

@@ -7,9 +7,12 @@ folder beside its place, checks each file with the loader that will read it
 (the v1 detections loader, the contact loader), and only then renames it into
 place, all clips or none:
 
-* a folder an earlier import wrote (it holds ``MARKER``) is replaced whole, so
-  no old truth or video is left beside the new boxes;
-* any other existing folder of that name is refused, before anything is written.
+* a folder an earlier import wrote (its ``MARKER`` lists the files it wrote)
+  is replaced whole, so no old boxes or contact truth are left beside the new;
+* a folder that holds anything else (a ``truth.json`` or video a user added, a
+  symlink) is refused, before anything is written: a re-import never deletes
+  a file the tool did not write, and never leaves it beside boxes it no
+  longer describes.
 
 ``write_clip`` is the one-clip case (``--out CLIP_DIR`` is the clip folder
 itself, often a folder that already holds the user's video): the same
@@ -80,27 +83,44 @@ def write_clips(out: Path, clips: dict[str, Files], checks: Checks, importer: st
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: not a folder")
     places: dict[str, Path] = {}
+    by_name: dict[str, str] = {}
     for clip_id in clips:
         name = folder_name(clip_id)
-        clash = next((other for other, p in places.items() if p.name.lower() == name.lower()), None)
+        clash = by_name.get(name.lower())
         if clash is not None:  # only ids differing in case alone (a case-blind file system)
             raise UserError(f"{importer}: videos {clash!r} and {clip_id!r} would share the folder {name!r}")
-        place = out / name
-        if place.exists() and not (place / MARKER).is_file():
-            raise UserError(f"--out {out}: {name}/ exists and was not written by collabviz import; "
-                            f"remove it or choose another --out")
-        places[clip_id] = place
+        by_name[name.lower()] = clip_id
+        places[clip_id] = out / name
+        _refuse_foreign(out, out / name, checks)
     out.mkdir(parents=True, exist_ok=True)
     staged: dict[str, Path] = {}
     try:
         for clip_id, files in clips.items():
-            staged[clip_id] = _stage(out, places[clip_id].name, files, checks, importer)
-        for clip_id, tmp in staged.items():
-            _swap(tmp, places[clip_id])
+            staged[clip_id] = _stage(out, places[clip_id].name, files, checks, importer, listed=sorted(files))
+        _swap_all([(staged[c], places[c]) for c in clips])
     finally:
         for tmp in staged.values():
             shutil.rmtree(tmp, ignore_errors=True)
     return places
+
+
+def _refuse_foreign(out: Path, place: Path, checks: Checks) -> None:
+    """``place`` may be replaced only if it is absent, or an import's folder holding only what it wrote."""
+    if not os.path.lexists(place):
+        return
+    if place.is_symlink() or not place.is_dir():
+        raise UserError(f"--out {out}: {place.name} exists and is not a folder import wrote; "
+                        f"remove it or choose another --out")
+    earlier = _imported_files(place)
+    if earlier is None:
+        raise UserError(f"--out {out}: {place.name}/ exists and was not written by collabviz import; "
+                        f"remove it or choose another --out")
+    ours = (set(earlier) & set(checks)) | {MARKER}
+    others = sorted(p.name for p in place.iterdir() if p.name not in ours)
+    if others:
+        raise UserError(f"--out {out}: {place.name}/ holds files import did not write ({', '.join(others[:3])}"
+                        f"{', ...' if len(others) > 3 else ''}); re-importing would leave them beside new "
+                        f"boxes: move them out first, or choose another --out")
 
 
 def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str,
@@ -131,9 +151,9 @@ def write_clip(clip_dir: Path, files: Files, checks: Checks, importer: str, forc
     if clip_dir.exists() and not clip_dir.is_dir():
         raise UserError(f"--out {clip_dir}: not a folder")
     earlier = _imported_files(clip_dir)
-    if not force and earlier is None and any((clip_dir / name).exists() for name in files):
-        clash = next(name for name in files if (clip_dir / name).exists())
-        raise UserError(f"--out {clip_dir}: holds another clip ({clash} not written by collabviz import); "
+    theirs = [name for name in files if os.path.lexists(clip_dir / name) and name not in (earlier or ())]
+    if not force and theirs:
+        raise UserError(f"--out {clip_dir}: holds another clip ({theirs[0]} not written by collabviz import); "
                         f"--force replaces its files, or choose another --out")
     created = _first_missing(clip_dir)
     clip_dir.mkdir(parents=True, exist_ok=True)
@@ -142,8 +162,8 @@ def write_clip(clip_dir: Path, files: Files, checks: Checks, importer: str, forc
         tmp = _stage(clip_dir, clip_dir.name or "clip", files, checks, importer, listed=sorted(files))
         for name in files:
             os.replace(tmp / name, clip_dir / name)
-        for name in set(earlier or ()) - set(files):
-            if _is_plain_name(name) and (clip_dir / name).is_file():
+        for name in (set(earlier or ()) & set(checks)) - set(files):  # only what an importer writes
+            if (clip_dir / name).is_file() and not (clip_dir / name).is_symlink():
                 (clip_dir / name).unlink()
         os.replace(tmp / MARKER, clip_dir / MARKER)  # last: it names what is now in place
     except BaseException:
@@ -160,20 +180,17 @@ def write_clip(clip_dir: Path, files: Files, checks: Checks, importer: str, forc
 
 
 def _imported_files(clip_dir: Path) -> list[str] | None:
-    """The files an earlier import lists in ``clip_dir``'s marker; None: no import wrote there."""
+    """The files an earlier import lists in ``clip_dir``'s marker; None when no import wrote
+    there, or the marker cannot be read (a marker is data: it travels with a copied folder,
+    so it is only ever trusted for names an importer writes)."""
     marker = clip_dir / MARKER
-    if not marker.is_file():
+    if not marker.is_file() or marker.is_symlink():
         return None
     try:
-        listed = json.loads(marker.read_text(encoding="utf-8")).get("files", [])
+        listed = json.loads(marker.read_text(encoding="utf-8")).get("files")
     except (OSError, ValueError, AttributeError):
-        return []
-    return [n for n in listed if isinstance(n, str)] if isinstance(listed, list) else []
-
-
-def _is_plain_name(name: str) -> bool:
-    """A file name of the folder itself (a marker is data: it must not name ``../x``)."""
-    return bool(name) and name not in (".", "..") and "/" not in name and "\\" not in name and "\x00" not in name
+        return None
+    return [n for n in listed if isinstance(n, str)] if isinstance(listed, list) else None
 
 
 def _first_missing(path: Path) -> Path | None:
@@ -186,15 +203,29 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
-def _swap(tmp: Path, place: Path) -> None:
-    """``tmp`` becomes ``place``; an earlier import's folder there goes, whole."""
-    if place.exists():
-        old = place.with_name(f".{place.name[:40]}.{tmp.name[-12:]}.old")
-        place.rename(old)
-        tmp.rename(place)
+def _swap_all(moves: list[tuple[Path, Path]]) -> None:
+    """Each staged ``tmp`` becomes its ``place``, all or none: earlier imports' folders are
+    moved aside first and put back if any rename fails; deleted only once every clip is in."""
+    aside: list[tuple[Path, Path]] = []
+    done: list[Path] = []
+    try:
+        for tmp, place in moves:
+            if os.path.lexists(place):
+                old = place.with_name(f".{place.name[:40]}.{tmp.name[-12:]}.old")
+                place.rename(old)
+                aside.append((old, place))
+        for tmp, place in moves:
+            tmp.rename(place)
+            done.append(place)
+    except OSError as exc:
+        for place in done:
+            shutil.rmtree(place, ignore_errors=True)
+        for old, place in aside:
+            old.rename(place)
+        raise UserError(f"--out {moves[0][1].parent}: cannot put the clip folders in place: "
+                        f"{exc.strerror or exc}") from None
+    for old, _ in aside:
         shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(place)
 
 
 __all__ = ["MARKER", "checks", "folder_name", "write_clip", "write_clips", "write_imported"]

@@ -35,7 +35,7 @@ from pathlib import Path
 
 from pipeline.detections import MAX_SIDE
 
-from .base import BadInput, Imported, Importer
+from .base import BadInput, Imported, Importer, show
 from .output import write_imported
 
 FPS = 12.0
@@ -102,15 +102,13 @@ def read_phases(path: Path) -> dict[str, Phases]:
 def _frame_index(name: str, where: str) -> tuple[str, int]:
     m = re.fullmatch(r"(.+)/(\d{1,9})\.jpg", str(name))
     if not m:
-        raise ImportError_(f"{where}: name: expected 'VIDEO/NNNN.jpg' (frames 1 to {MAX_FRAME}), got {_show(name)}")
+        raise ImportError_(f"{where}: name: expected 'VIDEO/NNNN.jpg' (frames 1 to {MAX_FRAME}), got {show(name)}")
     if not 1 <= int(m[2]) <= MAX_FRAME:
-        raise ImportError_(f"{where}: name: frame numbers run from 1 to {MAX_FRAME}, got {_show(name)}")
+        raise ImportError_(f"{where}: name: frame numbers run from 1 to {MAX_FRAME}, got {show(name)}")
     return m[1], int(m[2]) - 1
 
 
-def _show(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+
 
 
 def _box(label, where: str) -> list[float]:
@@ -146,7 +144,7 @@ def convert_video(video: str, frames: list, phases: Phases, source: str) -> Impo
             extent = [max(extent[0], box[2]), max(extent[1], box[3])]
             category = str(label.get("category", "")).strip()
             if not category.isprintable():
-                raise ImportError_(f"{lwhere}: category: expected a printable class name, got {_show(category)}")
+                raise ImportError_(f"{lwhere}: category: expected a printable class name, got {show(category)}")
             if category == "hand":
                 if len(hands) == len(SIDES):
                     raise ImportError_(f"{lwhere}: more than {len(SIDES)} hands in one frame")

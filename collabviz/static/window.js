@@ -4,6 +4,19 @@
 // (WebHandle.viewer_control, protobuf-encoded requests; viewer_state to read back).
 "use strict";
 
+// --- this run's secret (collabviz/access.py) -------------------------------------------
+// It comes in the printed address (?token=...), is kept for this tab only (sessionStorage:
+// per origin and tab; a reload finds it, no other server on 127.0.0.1 ever sees it, as a
+// cookie would), leaves the address bar, and goes with every request this page makes.
+const SECRET = (() => {
+  const given = new URLSearchParams(location.search).get("token");
+  if (given) sessionStorage.setItem("collabviz-token", given);
+  if (location.search) history.replaceState(null, "", location.pathname);
+  return given || sessionStorage.getItem("collabviz-token") || "";
+})();
+const withSecret = (path) => path + (path.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(SECRET);
+const request = (path, init = {}) => fetch(path, { ...init, headers: { ...(init.headers || {}), "X-Collabviz-Token": SECRET } });
+
 // --- a minimal protobuf wire encoder/decoder (only what the Viewer Control API needs) ---
 const pb = {
   varint(n) {
@@ -134,8 +147,8 @@ async function startViewer(cfg) {
     return;
   }
   try {
-    await loadScript("rerun/re_viewer.js");
-    await wasm_bindgen({ module_or_path: "rerun/re_viewer_bg.wasm" });
+    await loadScript(withSecret("rerun/re_viewer.js"));
+    await wasm_bindgen({ module_or_path: withSecret("rerun/re_viewer_bg.wasm") });
     const handle = new wasm_bindgen.WebHandle({
       url: [cfg.grpc_url], manifest_url: null, render_backend: null, video_decoder: null,
       hide_welcome_screen: true, enable_history: false, notebook: false, persist: false,
@@ -270,7 +283,7 @@ async function post(body) {
     const t = cv.viewerTime();
     if (t && t.time !== null) body.frame = t.time;
   }
-  await fetch("focus", { method: "POST", body: JSON.stringify(body), headers: { "Content-Type": "application/json" } });
+  await request("focus", { method: "POST", body: JSON.stringify(body), headers: { "Content-Type": "application/json" } });
 }
 
 async function onFocus(focus) {
@@ -285,14 +298,14 @@ async function onFocus(focus) {
     const seen = ok ? cv.viewerTime() : null;
     if (seen && seen.store_id && focus.sentence !== null) {   // outline its hands and objects in that recording
       const body = { store_id: seen.store_id, generation: focus.generation, sentence: focus.sentence };
-      cv.highlighted = await (await fetch("highlight", { method: "POST", body: JSON.stringify(body),
+      cv.highlighted = await (await request("highlight", { method: "POST", body: JSON.stringify(body),
                                                          headers: { "Content-Type": "application/json" } })).json();
     }
   }
 }
 
 async function refresh() {
-  state = await (await fetch("state.json")).json();
+  state = await (await request("state.json")).json();
   renderResults();
 }
 
@@ -324,12 +337,17 @@ window.addEventListener("keydown", (ev) => {
 });
 
 async function main() {
-  const cfg = await (await fetch("config.json")).json();
+  const answer = await request("config.json");
+  if (answer.status === 403) {   // opened without the printed address (or in a new tab)
+    document.body.textContent = "Open the address collabviz printed (…/?token=…): it carries this run's secret.";
+    return;
+  }
+  const cfg = await answer.json();
   document.getElementById("panel").src = cfg.panel_url;
   divider("split-x", "x", document.getElementById("viewer"), 0.3, 0.85, 463);
   divider("split-y", "y", document.getElementById("results"), 0.15, 0.85);
   for (const b of document.querySelectorAll("[data-step]")) b.addEventListener("click", () => post({ step: b.dataset.step }));
-  const events = new EventSource("events");
+  const events = new EventSource(withSecret("events"));
   events.addEventListener("results", () => { cv.shownSentence = null; refresh(); });   // a new layout
   events.addEventListener("focus", (ev) => onFocus(JSON.parse(ev.data)));
   await refresh();
