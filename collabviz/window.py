@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import queue
+import socket
 import threading
 import urllib.request
 from dataclasses import dataclass
@@ -293,6 +294,9 @@ MAX_CONNECTIONS = 64
 MAX_EVENT_STREAMS = 16
 #: seconds a connection may stay silent (a request line, headers, a body, keep-alive)
 REQUEST_TIMEOUT = 15.0
+#: seconds from a request's first byte to its answer starting: a client that drips its
+#: headers a byte at a time, each within the timeout, is cut off here
+REQUEST_DEADLINE = 30.0
 
 
 class BadRequest(ValueError):
@@ -326,9 +330,32 @@ class _Handler(BaseHTTPRequestHandler):
     access: Access  # likewise
     protocol_version = "HTTP/1.1"
     timeout = REQUEST_TIMEOUT
+    deadline = REQUEST_DEADLINE
+    _timer: threading.Timer | None = None
 
     def log_message(self, *_args) -> None:  # quiet
         pass
+
+    def handle_one_request(self) -> None:
+        """One request, cut off if it is not read (line, headers, body) within ``deadline``."""
+        self._timer = threading.Timer(self.deadline, self._cut_off)
+        self._timer.daemon = True
+        self._timer.start()
+        try:
+            super().handle_one_request()
+        finally:
+            self._timer.cancel()
+
+    def _cut_off(self) -> None:
+        try:
+            self.connection.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+
+    def send_response(self, code: int, message: str | None = None) -> None:
+        if self._timer is not None:   # the request is read: answering (an event stream) may take long
+            self._timer.cancel()
+        super().send_response(code, message)
 
     def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
         self.send_response(status)
@@ -486,9 +513,11 @@ class WindowServer:
     """``Window`` over HTTP on loopback, in a daemon thread; only ``access``'s holder is answered."""
 
     def __init__(self, window: Window, host: str = "127.0.0.1", port: int = 0, access: Access | None = None,
-                 max_connections: int = MAX_CONNECTIONS, timeout: float = REQUEST_TIMEOUT):
+                 max_connections: int = MAX_CONNECTIONS, timeout: float = REQUEST_TIMEOUT,
+                 deadline: float = REQUEST_DEADLINE):
         self.access = access or Access.new(host)
-        handler = type("Handler", (_Handler,), {"window": window, "access": self.access, "timeout": timeout})
+        handler = type("Handler", (_Handler,), {"window": window, "access": self.access, "timeout": timeout,
+                                                 "deadline": deadline})
         self.window = window
         self.httpd = _BoundedServer((host, port), handler, max_connections)
         self.host = host

@@ -313,3 +313,29 @@ def test_the_browser_is_opened_without_the_secret_on_a_command_line(monkeypatch)
     assert opened == [page.as_uri()] and "s3cret" not in opened[0]
     assert stat.S_IMODE(os.stat(page).st_mode) == 0o600 and stat.S_IMODE(os.stat(page.parent).st_mode) == 0o700
     assert f'content="0;url={url}"' in page.read_text()
+
+
+def test_a_request_dripped_a_byte_at_a_time_is_cut_off():
+    """Each byte within the silence timeout, the whole never done: the deadline ends it."""
+    from collabviz.window import Window, WindowServer
+    page = WindowServer(Window("http://127.0.0.1:9/"), timeout=5.0, deadline=1.5).start()
+    try:
+        with socket.create_connection(("127.0.0.1", page.port), timeout=10) as s:
+            start = __import__("time").monotonic()
+            closed = False
+            for byte in b"GET /state.json HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: " + b"x" * 100:
+                try:
+                    s.sendall(bytes([byte]))
+                except OSError:
+                    closed = True
+                    break
+                s.settimeout(0.3)
+                try:
+                    if s.recv(1) == b"":
+                        closed = True
+                        break
+                except TimeoutError:
+                    pass
+            assert closed and __import__("time").monotonic() - start < 6
+    finally:
+        page.stop()
