@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .inputfile import text_problem
-from .types import Hand, Side
+from .types import CONTACT_STATES, Hand, Side
 
 _EMPTY: list = []
 _OBJECT_FIRST = re.compile(rb"[ \t\r\n]*\{")
@@ -52,6 +52,7 @@ class Bulk:
     person_id: np.ndarray
     person_box: np.ndarray
     person_score: np.ndarray
+    hand_contact: np.ndarray   # index into CONTACT_STATES, NaN: no state (absent or null)
 
     @cached_property  # the size check and ``place`` both read it
     def hands(self) -> tuple[Hand, ...]:
@@ -80,8 +81,12 @@ class Bulk:
         object_probs = np.full((F, len(tracks), L), np.nan)
         object_box[self.object_frame, ts], object_score[self.object_frame, ts] = self.object_box, self.object_score
         object_probs[self.object_frame, ts] = self.object_probs
+        hand_contact = None
+        if not np.isnan(self.hand_contact).all():  # as the careful path: None unless some hand has a state
+            hand_contact = np.full((F, len(hands)), np.nan)
+            hand_contact[self.hand_frame, hs] = self.hand_contact
         det = det_cls(clip, labels, hands, tracks, hand_box, hand_score, object_box, object_score,
-                      object_probs, None, self.listed, source)
+                      object_probs, None, self.listed, source, hand_contact=hand_contact)
         if not persons:
             return det
         ps = np.searchsorted(np.array(persons, dtype=np.int64), self.person_id)
@@ -149,7 +154,8 @@ def _schema():
     entry = lambda *fields: pa.list_(pa.struct(list(fields)))  # noqa: E731
     frame = pa.struct([
         ("index", pa.int64()),
-        ("hands", entry(("person", pa.int64()), ("side", pa.string()), ("box", boxes), ("score", number))),
+        ("hands", entry(("person", pa.int64()), ("side", pa.string()), ("box", boxes), ("score", number),
+                        ("contact", pa.string()))),
         ("objects", entry(("track", pa.int64()), ("box", boxes), ("score", number), ("probs", pa.list_(number)))),
         ("persons", entry(("id", pa.int64()), ("box", boxes), ("score", number)))])
     clip = pa.struct([("name", pa.string()), ("fps", number), ("width", pa.int64()), ("height", pa.int64()),
@@ -186,6 +192,8 @@ def checked(c: Bulk, limits: Limits) -> Bulk:
         raise Doubt
     if np.any(np.abs(probs.sum(axis=1) - 1.0) > limits.sum_tolerance - 1e-9):  # too close to call without fsum
         raise Doubt
+    if len(c.hand_contact) != len(c.hand_frame):
+        raise Doubt
     _unique(c.hand_frame, c.hand_person, c.hand_right)
     _unique(c.object_frame, c.object_track)
     _unique(c.person_frame, c.person_id)
@@ -204,6 +212,9 @@ def _python_columns(frames: list, num_labels: int) -> Bulk:
     sides = [h.get("side") for h in hands]
     if not set(sides) <= {"left", "right"}:
         raise Doubt
+    contacts = [h.get("contact") for h in hands]
+    if not set(contacts) <= _CONTACT_CODES.keys():
+        raise Doubt
     o_frame, objects = _entries(frames, index, "objects")
     with_persons = [f for f in frames if "persons" in f]
     p_frame, persons = _entries(with_persons, _ints([f["index"] for f in with_persons]), "persons")
@@ -214,7 +225,12 @@ def _python_columns(frames: list, num_labels: int) -> Bulk:
                 _numbers([o.get("box") for o in objects], 4), _scores(objects),
                 _numbers([o.get("probs") for o in objects], num_labels),
                 p_frame, _ints([p.get("id") for p in persons]),
-                _numbers([p.get("box") for p in persons], 4), _scores(persons))
+                _numbers([p.get("box") for p in persons], 4), _scores(persons),
+                np.array([_CONTACT_CODES[c] for c in contacts], dtype=float))
+
+
+#: a hand's ``contact`` as its code: a state's index, NaN for none (absent or null)
+_CONTACT_CODES = {None: np.nan, **{state: float(i) for i, state in enumerate(CONTACT_STATES)}}
 
 
 def _entries(frames: list, index: np.ndarray, name: str) -> tuple[np.ndarray, list]:
@@ -276,13 +292,29 @@ def _arrow_columns(frames, num_labels: int) -> Bulk:
     if len(sides) and not pc.all(pc.or_(pc.equal(sides, "left"), pc.equal(sides, "right"))).as_py():
         raise Doubt
     right = np.asarray(pc.equal(sides, "right").to_numpy(zero_copy_only=False), dtype=bool)
+    contact = _arrow_contact(hands.get("contact"), len(sides))
     return Bulk(index, h_frame, _arrow_ints(_column(hands, "person")), right,
                 _arrow_numbers(_column(hands, "box"), 4), _arrow_numbers(_column(hands, "score")),
                 o_frame, _arrow_ints(_column(objects, "track")),
                 _arrow_numbers(_column(objects, "box"), 4), _arrow_numbers(_column(objects, "score")),
                 _arrow_numbers(_column(objects, "probs"), num_labels),
                 p_frame, _arrow_ints(_column(persons, "id")),
-                _arrow_numbers(_column(persons, "box"), 4), _arrow_numbers(_column(persons, "score")))
+                _arrow_numbers(_column(persons, "box"), 4), _arrow_numbers(_column(persons, "score")),
+                contact)
+
+
+def _arrow_contact(column, count: int) -> np.ndarray:
+    """The hands' ``contact`` field as codes (null: absent or null, no state)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    if column is None or column.null_count == len(column):
+        return np.full(count, np.nan)
+    if not pa.types.is_string(column.type):
+        raise Doubt
+    codes = pc.index_in(column, value_set=pa.array(CONTACT_STATES))
+    if codes.null_count != column.null_count:  # a string that is no state
+        raise Doubt
+    return codes.to_numpy(zero_copy_only=False).astype(float)  # nulls become NaN
 
 
 def _fields(struct) -> dict:

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import bulk
 from .inputfile import InputFileError, decode_json, read_bytes
-from .types import ACTIONS, GRASP_TYPES, Hand, Side
+from .types import ACTIONS, CONTACT_STATES, GRASP_TYPES, Hand, Side
 
 FORMAT = "collabviz.detections"
 VERSION = 1
@@ -69,7 +69,9 @@ class Detections:
     ``hand_box[f, h]`` is hand slot ``hands[h]`` in frame ``f``;
     ``object_box[f, t]`` is track ``tracks[t]``. ``object_probs[f, t]`` is the
     belief over ``labels``. ``hand_grasp`` is None unless some hand carries a
-    grasp distribution over ``GRASP_TYPES``.
+    grasp distribution over ``GRASP_TYPES``; ``hand_contact`` is None unless
+    some hand carries a detector's contact state (``hands[].contact``), else
+    ``[frame, hand]`` indices into ``CONTACT_STATES``, NaN where a hand has none.
     """
 
     clip: Clip
@@ -88,6 +90,8 @@ class Detections:
     person_ids: tuple[int, ...] = ()
     person_box: np.ndarray | None = None
     person_score: np.ndarray | None = None
+    #: a hand-object detector's contact state per hand (``frames[].hands[].contact``)
+    hand_contact: np.ndarray | None = None
 
     @property
     def num_frames(self) -> int:
@@ -138,6 +142,8 @@ class Detections:
                 if self.hand_grasp is not None and not np.isnan(self.hand_grasp[f, h, 0]):
                     entry["grasp"] = {g: round(float(p), 5)
                                       for g, p in zip(GRASP_TYPES, self.hand_grasp[f, h])}
+                if self.hand_contact is not None and not np.isnan(self.hand_contact[f, h]):
+                    entry["contact"] = CONTACT_STATES[int(self.hand_contact[f, h])]
                 hands.append(entry)
             objects = [{"track": int(self.tracks[t]),
                         "box": [round(float(v), 3) for v in self.object_box[f, t]],
@@ -210,7 +216,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
     if fast is not None:  # a valid document, checked in bulk; else the careful path names every problem
         return _placed(v, fast, clip, labels, source)
 
-    hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None]] = []
+    hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None, int | None]] = []
     object_rows: list[tuple[int, int, list[float], float, list[float]]] = []
     person_rows: list[tuple[int, int, list[float], float]] = []
     seen_frames: set[int] = set()
@@ -460,6 +466,11 @@ def _parse_hands(v, where, index, hands, rows) -> None:
             else:
                 grasp_vec = [grasp.get(g, 0.0) for g in GRASP_TYPES]
                 ok &= _check_distribution(v, f"{field}.grasp", grasp_vec, len(GRASP_TYPES))
+        contact = hand.get("contact")  # absent or null: the detector gave no state
+        if contact is not None and (not isinstance(contact, str) or contact not in CONTACT_STATES):
+            v.fail(f"{field}.contact", f"expected one of {', '.join(CONTACT_STATES)} (a detector's contact "
+                                       f"state), got {show_value(contact)}")
+            ok = False
         if not ok:
             continue
         key = Hand(person, Side(side))
@@ -467,7 +478,8 @@ def _parse_hands(v, where, index, hands, rows) -> None:
             v.fail(field, f"duplicate hand person={person} side={side!r} in one frame")
             continue
         seen.add(key)
-        rows.append((index, key, hand["box"], hand["score"], grasp_vec))
+        rows.append((index, key, hand["box"], hand["score"], grasp_vec,
+                     None if contact is None else CONTACT_STATES.index(contact)))
 
 
 def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
@@ -529,12 +541,16 @@ def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detectio
     hand_score = np.full((F, H), np.nan)
     any_grasp = any(r[4] is not None for r in hand_rows)
     hand_grasp = np.full((F, H, len(GRASP_TYPES)), np.nan) if any_grasp else None
-    for f, hand, box, score, grasp in hand_rows:
+    any_contact = any(r[5] is not None for r in hand_rows)
+    hand_contact = np.full((F, H), np.nan) if any_contact else None
+    for f, hand, box, score, grasp, contact in hand_rows:
         h = hand_slot[hand]
         hand_box[f, h] = box
         hand_score[f, h] = score
         if grasp is not None:
             hand_grasp[f, h] = grasp
+        if contact is not None:
+            hand_contact[f, h] = contact
     object_box = np.full((F, T, 4), np.nan)
     object_score = np.full((F, T), np.nan)
     object_probs = np.full((F, T, L), np.nan)
@@ -546,4 +562,4 @@ def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detectio
         object_probs[fs, ts] = np.array([r[4] for r in object_rows], dtype=float)
     return Detections(clip, labels, hands, tracks, hand_box, hand_score, object_box,
                       object_score, object_probs, hand_grasp,
-                      np.array(listed, dtype=int), source)
+                      np.array(listed, dtype=int), source, hand_contact=hand_contact)

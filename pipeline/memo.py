@@ -125,11 +125,12 @@ class PairingMemo:
 
     @_locked
     def pairs(self, anchor: np.ndarray, anchor_ok: np.ndarray, other: np.ndarray, other_ok: np.ndarray,
-              diagonal: float, fps: float) -> Pairs:
+              diagonal: float, fps: float, anchor_contact: np.ndarray | None = None) -> Pairs:
         """The same ``Pairs`` for the same boxes and masks, so its padded copies
         (what windowed cues index into) are built once, not once per run."""
-        return self._pairs.get_or_make((id(anchor), id(other), _digest(anchor_ok, other_ok)),
-                                       lambda: Pairs(anchor, anchor_ok, other, other_ok, diagonal, fps))
+        return self._pairs.get_or_make(
+            (id(anchor), id(other), id(anchor_contact), _digest(anchor_ok, other_ok)),
+            lambda: Pairs(anchor, anchor_ok, other, other_ok, diagonal, fps, anchor_contact))
 
     @_locked
     def tool_candidates(self, measure: str, object_ok: np.ndarray, kept_object: np.ndarray) -> Candidates:

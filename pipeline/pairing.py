@@ -14,7 +14,7 @@ would also drop the last K-1 frames of every run.
 Which objects a hand (round 1) or a held tool (round 2) may pair with is
 decided by the *cues* (``pipeline/cues/``): the papers' box distance within
 a threshold, and, when a preset or the user turns them on, further contact
-evidence (co-motion, tool motion, overlap). Among the admitted objects the
+evidence (co-motion, tool motion, overlap, a detector's own contact state). Among the admitted objects the
 nearest by box distance wins, so with only the distance cue this is the
 papers' rule exactly.
 """
@@ -135,7 +135,7 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     # Round 1: nearest admitted object to each hand (Alg. 1, lines 4-9).
     near = (memo.hand_candidates if memo else partial(hand_candidates, det))(params.distance, hand_ok, object_ok)
     make_pairs = memo.pairs if memo else Pairs
-    round1 = make_pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps)
+    round1 = make_pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps, det.hand_contact)
     raw_object, hand_distance = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
                                         values, memo)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from . import cues
-from .cues.base import box_distance_at
+from .cues.base import HandTrack, box_distance_at
 from .detections import Detections
 from .interactions import KIND_ORDER, Interaction, owner_change
 from .pairing import NONE, Pairing, normalise_beliefs
@@ -79,7 +79,11 @@ def pair(det: Detections, params: Params) -> Pairing:
     obj_ok = [[not math.isnan(det.object_score[f, t]) and det.object_score[f, t] >= params.min_object_score
                for t in range(T)] for f in range(F)]
     # each hand and object as a track over time, None where absent or filtered out
-    hands = [[_box(det.hand_box, f, h) if hand_ok[f][h] else None for f in range(F)] for h in range(H)]
+    contact = det.hand_contact
+    hands = [HandTrack([_box(det.hand_box, f, h) if hand_ok[f][h] else None for f in range(F)],
+                       [None if contact is None or math.isnan(contact[f, h]) else int(contact[f, h])
+                        for f in range(F)])
+             for h in range(H)]
     objs = [[_box(det.object_box, f, t) if obj_ok[f][t] else None for f in range(F)] for t in range(T)]
     round1, round2 = cues.of_round(1), cues.of_round(2)
     values = {c.name: np.full((F, H), np.nan) for c in cues.CUES}

@@ -14,10 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 from .detections import FORMAT, MAX_COORDINATE, MAX_SIDE, PROB_SUM_TOLERANCE, VERSION
-from .types import GRASP_TYPES
-
-#: the 100DOH contact states an imported hand may carry (``collabviz import epic-hoa``)
-CONTACT_STATES = ("N", "S", "O", "P", "F")
+from .types import CONTACT_STATES, GRASP_TYPES
 
 
 def detections_schema() -> dict[str, Any]:
@@ -34,8 +31,9 @@ def detections_schema() -> dict[str, Any]:
                   "properties": {g: probability for g in GRASP_TYPES},
                   "description": f"grasp type distribution (sums to 1 ± {PROB_SUM_TOLERANCE})"},
         "contact": {"enum": list(CONTACT_STATES), "description": "a hand-object detector's contact state "
-                    "(100DOH: N none, S self, O other person, P portable object, F stationary object); "
-                    "written by `collabviz import epic-hoa`, not read by the pipeline yet"}}}
+                    "(100DOH: N none, S self, O other person, P portable object, F stationary object), as "
+                    "`collabviz import epic-hoa` writes it; absent or null: no state. Read by the "
+                    "`detector_contact` cue (docs/pipeline.md)"}}}
     obj = {"type": "object", "required": ["track", "box", "score", "probs"], "properties": {
         "track": {"type": "integer", "description": "track id: the same object over frames"},
         "box": box, "score": score,

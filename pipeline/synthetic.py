@@ -14,7 +14,7 @@ from typing import Callable, Iterable, Sequence
 import numpy as np
 
 from .detections import Clip, Detections, document, parse_detections
-from .types import Hand, Side
+from .types import CONTACT_STATES, Hand, Side
 
 Box = Sequence[float]
 BoxAt = Box | Callable[[int], Box]
@@ -68,10 +68,17 @@ def _at(box: BoxAt, f: int) -> Box:
 
 def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Sequence[str] | None = None,
                 seed: int = 0, width: int = 1280, height: int = 720, dropout: float = 0.05,
-                hand_pixels: float = 60.0, dwell: tuple[int, int] = (15, 90)) -> Detections:
+                hand_pixels: float = 60.0, dwell: tuple[int, int] = (15, 90),
+                contact: bool = False) -> Detections:
     """A plausible random clip: each hand alternates between resting and
     dwelling on (and sometimes carrying) a random object; objects sit on a
-    table, jitter, and carried objects follow their hand."""
+    table, jitter, and carried objects follow their hand.
+
+    ``contact``: every hand also carries a detector's contact state
+    (``hand_contact``) that is mostly right — P (portable) while it dwells on
+    an object, N while it rests — with a fifth of the frames' states wrong or
+    missing in runs of a few frames, as a detector errs. The other arrays are
+    the same as without it."""
     rng = np.random.default_rng(seed)
     labels = tuple(labels or ("knife", "spoon", "pot", "bowl", "plate", "meat", "tomato", "oil",
                               "cabbage", "lasagne", "food", "spatula", "cup", "bottle", "fork",
@@ -85,6 +92,7 @@ def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Se
     centre = np.repeat(home[None], F, axis=0) + rng.normal(0, 1.5, size=(F, T, 2))
     rest = np.column_stack([np.linspace(150, width - 150, H), np.full(H, height * 0.25)])
     hand_c = np.repeat(rest[None], F, axis=0).astype(float)
+    dwelling = np.zeros((F, H), dtype=bool)
 
     for h in range(H):
         f = int(rng.integers(0, 30))
@@ -98,6 +106,7 @@ def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Se
                     path = np.linspace(centre[f, t], rest[h] + rng.normal(0, 80, 2), stop - f)
                     centre[f:stop, t] = path
                 hand_c[f:stop, h] = centre[f:stop, t] + offset
+                dwelling[f:stop, h] = True
             f = stop + int(rng.integers(5, 40))
 
     box = lambda c, s: np.concatenate([c - s / 2, c + s / 2], axis=-1)  # noqa: E731
@@ -117,6 +126,23 @@ def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Se
     hand_box[np.isnan(hand_score)] = np.nan
     object_box[np.isnan(object_score)] = np.nan
     probs[np.isnan(object_score)] = np.nan
+    hand_contact = _contact_states(rng, dwelling, hand_score) if contact else None  # drawn last: the rest alike
     clip = Clip(f"random-{F}", 30.0, width, height, F)
     return Detections(clip, labels, hands, tuple(range(T)), hand_box, hand_score, object_box,
-                      object_score, probs, None, np.arange(F), source=clip.name)
+                      object_score, probs, None, np.arange(F), source=clip.name, hand_contact=hand_contact)
+
+
+def _contact_states(rng: np.random.Generator, dwelling: np.ndarray, hand_score: np.ndarray) -> np.ndarray:
+    """A detector's contact state per ``[frame, hand]``: P while dwelling, N otherwise,
+    then runs of 1-8 frames (a fifth of all frames) made some other state or none."""
+    states = np.where(dwelling, float(CONTACT_STATES.index("P")), float(CONTACT_STATES.index("N")))
+    F, H = states.shape
+    for h in range(H):
+        f = 0
+        while f < F:
+            f += int(rng.integers(0, 20))
+            run = int(rng.integers(1, 9))
+            states[f:f + run, h] = np.nan if rng.random() < 0.3 else float(rng.integers(len(CONTACT_STATES)))
+            f += run
+    states[np.isnan(hand_score)] = np.nan
+    return states

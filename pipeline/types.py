@@ -18,6 +18,11 @@ ACTIONS: tuple[str, ...] = (
 #: Yang et al.'s six grasp types (Table 1 and Table 4 abbreviations).
 GRASP_TYPES: tuple[str, ...] = ("PoS", "PoL", "PoP", "PrS", "PrL", "Rest")
 
+#: A hand-object detector's contact state per hand (100DOH, Shan et al. 2020; the letters
+#: EPIC-KITCHENS publishes): no contact, self, other person, portable object, stationary
+#: (fixed) object. ``Detections.hand_contact`` holds an index into it.
+CONTACT_STATES: tuple[str, ...] = ("N", "S", "O", "P", "F")
+
 #: Collaboration terminals of the collaborative grammar (Fig. 3, rule 5).
 COLLABORATIONS: tuple[str, ...] = ("Holding", "Handover")
 

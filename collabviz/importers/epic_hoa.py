@@ -33,12 +33,15 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.types import CONTACT_STATES
+
 from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, show,
                    unit_interval)
 from .tracks import NearestTracker
 
-#: HandDetection.HandState by value, as the published letters
-STATES = ("N", "S", "O", "P", "F")
+#: HandDetection.HandState by value (NO_CONTACT = 0 .. STATIONARY_OBJECT = 4), as the published
+#: letters: the v1 format's own ``hands[].contact`` states, in the same order
+STATES = CONTACT_STATES
 SIDES = ("left", "right")            # HandDetection.HandSide: LEFT = 0, RIGHT = 1
 #: the largest file read (the published ones are a few MB per video)
 MAX_BYTES = 1 << 30

@@ -19,7 +19,7 @@ import numpy as np
 
 from .base import Cells, Cue, Knob, Pairs
 
-MODULES = ("distance", "overlap", "comotion", "tool_motion")
+MODULES = ("distance", "detector_contact", "overlap", "comotion", "tool_motion")
 
 CUES: tuple[Cue, ...] = tuple(
     cue for name in MODULES for cue in importlib.import_module(f"{__name__}.{name}").CUES)

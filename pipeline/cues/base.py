@@ -32,6 +32,16 @@ Box = Sequence[float]
 Track = Sequence["Box | None"]
 
 
+class HandTrack(list):
+    """A hand's track for the literal loops (round 1's anchor): its box per
+    frame, None where absent, and ``contact``: the contact state its detector
+    reported per frame (an index into ``types.CONTACT_STATES``, None where none)."""
+
+    def __init__(self, boxes: Sequence["Box | None"], contact: Sequence[int | None]):
+        super().__init__(boxes)
+        self.contact = list(contact)
+
+
 @dataclass(frozen=True)
 class Knob:
     """A parameter of a cue; becomes a ``pipeline.Params`` field."""
@@ -48,7 +58,9 @@ class Knob:
 
 @dataclass(frozen=True, eq=False)
 class Pairs:
-    """Anchors ``[frame, anchor, 4]`` and objects ``[frame, object, 4]`` over time."""
+    """Anchors ``[frame, anchor, 4]`` and objects ``[frame, object, 4]`` over time;
+    ``anchor_contact`` ``[frame, anchor]``: the contact state a detector gave each
+    anchor (round 1's hands: ``Detections.hand_contact``), None when it gave none."""
 
     anchor: np.ndarray
     anchor_ok: np.ndarray
@@ -56,6 +68,7 @@ class Pairs:
     other_ok: np.ndarray
     diagonal: float
     fps: float
+    anchor_contact: np.ndarray | None = None
     _padded: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -126,6 +139,8 @@ class Cue:
     #: measured over a window of frames: worth remembering per cell across runs
     #: (``pipeline.memo``); a per-frame cue is quicker measured than looked up
     windowed: bool = False
+    #: a categorical cue: its values are indices into these names (shown by name, not as numbers)
+    states: tuple[str, ...] | None = None
 
 
 # ---- admission rules: a knob's value as the bound (floats or arrays alike) ----
