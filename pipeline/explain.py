@@ -16,7 +16,9 @@ overlapping a bowl it never touches pairs with it; the bowl then never moves.
 
 Pure: a function of a ``Result`` (and the caller's verdict), numpy only.
 Per-frame contact cues (``Pairing.cues``: name → ``[frame, hand]`` values),
-when a pairing carries them, are summarised over each link's frames.
+when a pairing carries them, are summarised over each link's frames; a link
+the distance allowed but an active cue refused is reported as that cue's
+refusal, with what it saw (``cue_refusals``).
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import cues as cue_registry
 from . import markup
 from .geometry import box_distance
-from .pairing import NONE, run_lengths
+from .pairing import NONE, cue_pairs, run_lengths, usable
 from .result import Result
 from .types import COLLABORATIONS, SentenceKind, is_hand_token
 
@@ -211,8 +214,29 @@ class _Context:
             col = v[frames, h]
             col = col[np.isfinite(col)]
             if len(col):
-                parts.append(f"{name} {col.min():.3g}–{col.max():.3g}")
+                parts.append(f"{name} {_cue_range(name, col)}")
         return ("; cues: " + ", ".join(parts)) if parts else ""
+
+    def cue_refusals(self, round: int, anchor: int, t: int, frames: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """(cue, frames, values) for each active cue of ``round`` that refuses the
+        link from ``anchor`` (round 1 a hand, round 2 a tool's slot) to object
+        ``t`` in some of ``frames``: measured here, by the cue itself, since
+        ``Pairing.cues`` holds only the links reported (the chosen or nearest)."""
+        if not len(frames):
+            return []
+        hand_ok, object_ok = usable(self.det, self.params)
+        pairs = cue_pairs(self.det, round, hand_ok, object_ok)
+        frames = np.asarray(frames)
+        cells = cue_registry.Cells(pairs, frames, np.full(len(frames), anchor), np.full(len(frames), t))
+        out = []
+        for cue in cue_registry.of_round(round):
+            if not cue.active(self.params):
+                continue
+            values = np.asarray(cue.measure(cells, self.params), dtype=float)
+            refused = ~np.asarray(cue.admits(values, self.params), dtype=bool)
+            if refused.any():
+                out.append((cue.name, frames[refused], values[refused]))
+        return out
 
     # --- a generated sentence, stage by stage ---
     def sentence_evidence(self, s):
@@ -439,13 +463,15 @@ class _Context:
         for t in cands:
             if np.any(self.p.kept_object[:, h] == t):
                 return t
-            misses.append(self._link_miss(hand, self.obj(t), self.p.raw_object[:, h], t,
+            misses.append(self._link_miss(hand, self.obj(t), h, self.p.raw_object[:, h], t,
                                           self.hand_distance(h, t), self.params.hand_object_threshold,
                                           "hand_object", "K1", self.params.k1))
         return min(misses, key=lambda m: (-STAGES.index(m.stage), m.detail))
 
-    def _link_miss(self, who: str, name: str, raw: np.ndarray, value: int, dist: np.ndarray,
+    def _link_miss(self, who: str, name: str, anchor: int, raw: np.ndarray, value: int, dist: np.ndarray,
                    thr: float, distance_stage: str, k_stage: str, k: int) -> Miss:
+        """Why ``anchor`` (a hand, or a tool's slot in round 2) never kept its link to
+        object ``value``: too short a run, a cue's refusal, a nearer object, or too far."""
         runs_mask = raw == value
         if runs_mask.any():
             lengths = run_lengths(raw[:, None])[:, 0]
@@ -462,8 +488,20 @@ class _Context:
         within = finite & (dist <= thr)
         if within.any():
             f = int(np.flatnonzero(within)[0])
-            return Miss((), distance_stage, f"{who}–{name} within the threshold in {int(within.sum())} frames "
-                        f"(first {f}) but another object was always nearer", (f, f))
+            frames = np.flatnonzero(within)
+            refusals = self.cue_refusals(1 if distance_stage == "hand_object" else 2, anchor, value, frames)
+            refused = np.zeros(len(dist), dtype=bool)
+            for _, at, _ in refusals:
+                refused[at] = True
+            said = "; ".join(f"the {cue} cue refused it in {len(at)} of them (first {int(at[0])}, "
+                             f"{_cue_values(cue, values)})" for cue, at, values in refusals)
+            if refused[frames].all():
+                return Miss((), distance_stage, f"{who}–{name} within the threshold in {len(frames)} frames "
+                            f"(first {f}) but {said}", (int(frames[0]), int(frames[-1])))
+            rest = int(np.flatnonzero(within & ~refused)[0])
+            return Miss((), distance_stage, f"{who}–{name} within the threshold in {len(frames)} frames "
+                        f"(first {f}) but another object was always nearer"
+                        + (f" where no cue refused it (first {rest}); {said}" if refusals else ""), (f, f))
         f = int(np.nanargmin(dist))
         return Miss((), distance_stage, f"{who}–{name} never within the threshold: closest {dist[f]:.3f} > "
                     f"{thr:g} × diagonal (frame {f}, {dist[f] - thr:.3f} too far)", (f, f))
@@ -484,7 +522,7 @@ class _Context:
                 return None
             raw = np.where(holding, self.p.raw_target[:, hand], NONE)
             misses.append(self._link_miss(f"{self.obj(held)} (tool of {self.hand_tokens[hand]})", self.obj(t),
-                                          raw, t, np.where(holding, self.tool_distance(held, t), np.nan),
+                                          held, raw, t, np.where(holding, self.tool_distance(held, t), np.nan),
                                           self.params.tool_object_threshold, "tool_object", "K2", self.params.k2))
         return min(misses, key=lambda m: (-STAGES.index(m.stage), m.detail))
 
@@ -557,6 +595,24 @@ def _wanted(tokens: tuple[str, ...]) -> _Want | None:
         return _Want(SentenceKind.ONE_HAND, hands, [(hand, tool)], ((hand, tool), (None, obj)), None, act,
                      free_label=obj)
     return None
+
+
+def _cue_range(name: str, values: np.ndarray) -> str:
+    """A cue's finite values over some frames: the states seen for a categorical
+    cue (``detector_contact`` P, O), else the range."""
+    states = cue_registry.BY_NAME[name].states if name in cue_registry.BY_NAME else None
+    if states is not None:
+        return "/".join(states[int(v)] for v in np.unique(values))
+    return f"{values.min():.3g}–{values.max():.3g}"
+
+
+def _cue_values(name: str, values: np.ndarray) -> str:
+    """What a cue saw where it refused: its states, or its range; NaN is "no value"."""
+    finite = values[np.isfinite(values)]
+    seen = ("state " if cue_registry.BY_NAME[name].states is not None else "") + _cue_range(name, finite) \
+        if len(finite) else ""
+    none = f"{len(values) - len(finite)} without a value" if len(finite) < len(values) else ""
+    return ", ".join(x for x in (seen, none) if x)
 
 
 def _runs(mask: np.ndarray) -> list[int]:

@@ -72,6 +72,16 @@ def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
         return det.hand_score >= params.min_hand_score, det.object_score >= params.min_object_score
 
 
+def cue_pairs(det: Detections, round: int, hand_ok: np.ndarray, object_ok: np.ndarray, make=Pairs) -> Pairs:
+    """What a round's cues measure between: round 1 the hands (with their
+    detector's contact states) and the objects, round 2 the objects as held
+    tools and the objects they may act on. ``make``: ``Pairs`` or a memo's."""
+    if round == 1:
+        return make(det.hand_box, hand_ok, det.object_box, object_ok, det.clip.diagonal, det.clip.fps,
+                    det.hand_contact)
+    return make(det.object_box, object_ok, det.object_box, object_ok, det.clip.diagonal, det.clip.fps)
+
+
 def run_lengths(values: np.ndarray) -> np.ndarray:
     """For each cell of ``[frame, column]``, the length of its run of equal values."""
     F, N = values.shape
@@ -128,21 +138,20 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     """Alg. 1. ``memo`` (one per clip) remembers what thresholds and K do not
     change, for a panel that re-runs the same clip; the result is the same."""
     hand_ok, object_ok = usable(det, params)
-    diag, fps = det.clip.diagonal, det.clip.fps
     F, H, T = det.num_frames, len(det.hands), len(det.tracks)
     values = cue_registry.Values((F, H), memo.measure if memo else None)
 
     # Round 1: nearest admitted object to each hand (Alg. 1, lines 4-9).
     near = (memo.hand_candidates if memo else partial(hand_candidates, det))(params.distance, hand_ok, object_ok)
     make_pairs = memo.pairs if memo else Pairs
-    round1 = make_pairs(det.hand_box, hand_ok, det.object_box, object_ok, diag, fps, det.hand_contact)
+    round1 = cue_pairs(det, 1, hand_ok, object_ok, make_pairs)
     raw_object, hand_distance = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
                                         values, memo)
     kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
 
     # Round 2: nearest admitted other object to each held tool (lines 17-28).
     near = (memo.tool_candidates if memo else partial(tool_candidates, det))(params.distance, object_ok, kept_object)
-    round2 = make_pairs(det.object_box, object_ok, det.object_box, object_ok, diag, fps)
+    round2 = cue_pairs(det, 2, hand_ok, object_ok, make_pairs)
     raw_target, tool_distance = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
                                         values, memo)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)

@@ -32,11 +32,15 @@ class ClipBuilder:
         return self.frames.setdefault(f, {"index": f, "hands": [], "objects": []})
 
     def hand(self, person: int, side: str, frames: Iterable[int], box: BoxAt,
-             score: float = 0.9, grasp: dict[str, float] | None = None) -> "ClipBuilder":
+             score: float = 0.9, grasp: dict[str, float] | None = None,
+             contact: str | None = None) -> "ClipBuilder":
+        """``contact``: a detector's contact state (``types.CONTACT_STATES``) in every frame."""
         for f in frames:
             entry = {"person": person, "side": side, "box": list(_at(box, f)), "score": score}
             if grasp is not None:
                 entry["grasp"] = grasp
+            if contact is not None:
+                entry["contact"] = contact
             self._frame(f)["hands"].append(entry)
         return self
 

@@ -127,6 +127,56 @@ def test_overlap_cue_measures_the_covered_fraction_of_the_hand():
     assert (pair(det, Params(min_hand_overlap=0.3)).raw_object[:, 0] == 0).all()
 
 
+def hoa_scene(left_state, right_state="P", frames=30):
+    """As ``collabviz import epic-hoa`` writes one: a right hand on a cup the detector
+    sees it hold (P), the cup just beside a pot (it pours into it), and a left hand
+    whose box overlaps the pot as it passes in front, with what the detector says
+    about the left hand (N: no contact)."""
+    b = ClipBuilder(["cup", "pot"], frames, 640, 360, fps=30.0)
+    b.hand(0, "right", range(frames), box(400, 200), contact=right_state)
+    b.hand(0, "left", range(frames), box(480, 200), contact=left_state)
+    b.object(1, range(frames), box(410, 205, 60, 40), "cup")
+    b.object(2, range(frames), box(480, 210, 60, 60), "pot")
+    return b.build()
+
+
+def test_detector_contact_refuses_a_phantom_pair_the_boxes_make():
+    det = hoa_scene("N")
+    left, right = 0, 1
+    paper = pair(det, Params())
+    assert (paper.kept_object[:, left] == 1).all() and (paper.kept_object[:, right] == 0).all()
+    assert (pair(det, CONTACT).kept_object[:, left] == 1).all()        # off in the contact preset too
+    for setting in ("object", "portable"):
+        p = pair(det, Params(detector_contact=setting))
+        assert (p.raw_object[:, left] == -1).all(), setting               # the phantom pair goes
+        assert (p.kept_object[:, right] == 0).all(), setting              # the held cup stays
+    assert (paper.cues["detector_contact"][:, left] == cues.BY_NAME["detector_contact"].states.index("N")).all()
+    # the sentence: two hands (the left "holding" the pot) without the cue, the cup on a free pot with it
+    assert [s.hands for s in run(det, Params()).sentences] == [tuple(det.hands[::-1])]
+    assert [s.hands for s in run(det, Params(detector_contact="object")).sentences] == [(det.hands[right],)]
+    # which states admit: object (O, P, F), portable (P only); a hand with no state admits
+    for state, by_object, by_portable in (("S", False, False), ("O", True, False), ("F", True, False),
+                                          ("P", True, True), (None, True, True)):
+        det = hoa_scene(state)
+        for setting, admitted in (("object", by_object), ("portable", by_portable)):
+            linked = (pair(det, Params(detector_contact=setting)).kept_object[:, left] == 1).all()
+            assert linked == admitted, (state, setting)
+    assert hoa_scene(None, None).hand_contact is None                     # no state anywhere: none kept
+
+
+def test_explain_names_the_detector_contact_cue_where_it_refuses_a_link():
+    from pipeline.explain import explain
+    result = run(hoa_scene("N"), Params(detector_contact="object"))
+    two_hands = tuple(s.tokens for s in run(hoa_scene("N"), Params()).sentences)[0]
+    miss, = explain(result, missing=[two_hands]).missing
+    assert miss.stage == "hand_object", miss
+    assert "LH_P1–pot_2 within the threshold in 30 frames (first 0) but the detector_contact cue refused it " \
+           "in 30 of them (first 0, state N)" in miss.detail, miss.detail
+    hold = next(e for s in explain(result).sentences for e in s.evidence
+                if e.stage == "hand_object" and e.hand == "RH_P1")
+    assert "detector_contact P" in hold.detail, hold.detail     # a kept link: the states it saw, by name
+
+
 def test_cue_values_are_reported_per_frame_and_hand():
     b = ClipBuilder(["cup"], 20, fps=30.0)
     b.hand(0, "right", range(10), box(100, 100)).hand(0, "left", range(20), box(400, 100))
