@@ -15,7 +15,7 @@ from pipeline import detections as detections_mod
 from pipeline.synthetic import random_clip
 
 from conftest import ROOT
-from test_fuzz import mutated_detections
+from test_fuzz import VALID, mutated_detections
 
 SAMPLES = sorted((ROOT / "sample_clips").glob("*/detections.json"))
 
@@ -58,10 +58,27 @@ def with_persons(doc):
     return doc
 
 
+def with_contact(doc, states=("N", "S", "O", "P", "F", None)):
+    """Hands carrying a detector's contact state, as ``collabviz import epic-hoa``
+    writes them (a few left without one, one with an explicit null)."""
+    doc = json.loads(json.dumps(doc))
+    hands = [h for f in doc["frames"] for h in f["hands"]]
+    for i, hand in enumerate(hands):
+        if states[i % len(states)] is not None:
+            hand["contact"] = states[i % len(states)]
+    if len(hands) > 1:
+        hands[1]["contact"] = None
+    return doc
+
+
 @pytest.mark.parametrize("doc", [json.loads(p.read_text()) for p in SAMPLES]
                          + [random_clip(300, persons=3, seed=4).to_dict(),
-                            with_persons(random_clip(120, seed=5).to_dict())],
-                         ids=[p.parent.name for p in SAMPLES] + ["random", "persons"])
+                            with_persons(random_clip(120, seed=5).to_dict()),
+                            random_clip(200, seed=6, contact=True).to_dict(),
+                            with_contact(VALID), with_contact(VALID, ("P",)),
+                            with_contact(VALID, (None,))],
+                         ids=[p.parent.name for p in SAMPLES] + ["random", "persons", "contact", "contact mixed",
+                                                                  "contact one state", "contact null"])
 def test_valid_documents_take_the_bulk_paths_and_equal_the_careful_one(doc, tmp_path, monkeypatch):
     assert bulk.gather(doc["frames"], limits(doc)) is not None, "a valid document must not need the careful path"
     expected = careful(doc, monkeypatch)
@@ -69,11 +86,15 @@ def test_valid_documents_take_the_bulk_paths_and_equal_the_careful_one(doc, tmp_
     read, by_arrow = from_file(json.dumps(doc).encode(), tmp_path, monkeypatch)
     assert by_arrow, "a valid file must be read by Arrow's path"
     assert_same(read, expected)
+    stated = [h.get("contact") for f in doc["frames"] for h in f["hands"] if h.get("contact") is not None]
+    assert (expected.hand_contact is not None) == bool(stated)
+    written = [h["contact"] for f in expected.to_dict()["frames"] for h in f["hands"] if "contact" in h]
+    assert sorted(written) == sorted(stated)  # every state kept, none made up
 
 
 @settings(max_examples=150, deadline=None, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(data=mutated_detections())
+@given(data=mutated_detections() | mutated_detections(with_contact(VALID)))
 def test_a_broken_document_is_refused_by_all_or_read_alike(data, tmp_path_factory, monkeypatch):
     try:
         doc = json.loads(data)
@@ -119,6 +140,10 @@ BROKEN = {
     "track twice": lambda d: next(f for f in d["frames"] if f["objects"])["objects"].append(dict(_object(d))),
     "hand twice": lambda d: _hand_frame(d)["hands"].append(dict(_hand_frame(d)["hands"][0])),
     "bad side": lambda d: _hand_frame(d)["hands"][0].__setitem__("side", "up"),
+    "unknown contact state": lambda d: _hand_frame(d)["hands"][0].__setitem__("contact", "X"),
+    "lower-case contact state": lambda d: _hand_frame(d)["hands"][0].__setitem__("contact", "p"),
+    "contact as a number": lambda d: _hand_frame(d)["hands"][0].__setitem__("contact", 3),
+    "contact as a list": lambda d: _hand_frame(d)["hands"][0].__setitem__("contact", ["P"]),
     "frame twice": lambda d: d["frames"][1].__setitem__("index", d["frames"][0]["index"]),
     "frame out of range": lambda d: d["frames"][-1].__setitem__("index", 10**6),
     "persons null": lambda d: d["frames"][0].__setitem__("persons", None),

@@ -77,9 +77,10 @@ def deleted(doc, path):
 
 
 @st.composite
-def mutated_detections(draw) -> bytes:
-    """A valid file with one thing broken: a value replaced, a key or item removed or
-    duplicated, or the text itself cut or flipped."""
+def mutated_detections(draw, valid: dict = VALID) -> bytes:
+    """A valid file (``valid``, default the quickstart clip) with one thing broken: a
+    value replaced, a key or item removed or duplicated, or the text itself cut or flipped."""
+    VALID = valid
     all_paths = [p for p, _ in paths(VALID)]
     kind = draw(st.sampled_from(["replace", "replace", "replace", "delete", "duplicate", "bytes", "nest"]))
     path = draw(st.sampled_from(all_paths))

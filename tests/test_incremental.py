@@ -53,9 +53,11 @@ def assert_same(a: pipeline.Result, b: pipeline.Result) -> None:
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), frames=st.integers(30, 400), persons=st.integers(1, 3),
-       grasps=st.booleans(), steps=changes)
-def test_every_change_equals_a_fresh_run(seed, frames, persons, grasps, steps):
-    det = random_clip(frames, persons=persons, objects=6, seed=seed, dwell=(10, 60))
+       grasps=st.booleans(), contact=st.sampled_from([True, True, False]), steps=changes)
+def test_every_change_equals_a_fresh_run(seed, frames, persons, grasps, contact, steps):
+    """``contact``: hands carry a detector's contact states, so that ``detector_contact``
+    changes pairings (with no states it changes nothing and a memo could ignore it)."""
+    det = random_clip(frames, persons=persons, objects=6, seed=seed, dwell=(10, 60), contact=contact)
     if grasps:
         det = with_grasps(det, seed)
     inc = Incremental(det, MODEL, pairings=2, interactions=2)
