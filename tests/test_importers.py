@@ -18,6 +18,7 @@ import pytest
 
 import pipeline
 from pipeline import ActionModel, Params
+from pipeline.types import CONTACT_STATES
 
 from conftest import ROOT
 
@@ -403,6 +404,30 @@ def epic_pickle(tmp_path, protocol=4) -> Path:
     path = tmp_path / "P01_101.pkl"
     path.write_bytes(pickle.dumps(frames, protocol=protocol))   # as epic_kitchens.hoa.io.save_detections
     return path
+
+
+def test_an_imported_no_contact_state_refuses_the_phantom_pair_with_detector_contact(tmp_path):
+    """100DOH says the left hand touches nothing (N) while its box overlaps a pot:
+    ``--detector-contact object`` drops that pair, the default keeps it."""
+    import pickle
+    frames = [detections("P01_102", n, [hand((0.60, 0.5, 0.66, 0.6), 0.95, 3, 1),      # right: on the cup, P
+                                        hand((0.75, 0.5, 0.81, 0.6), 0.95, 0, 0)],     # left: over the pot, N
+                         [((0.62, 0.52, 0.70, 0.62), 0.9), ((0.74, 0.52, 0.84, 0.66), 0.9)])
+              for n in range(1, 31)]
+    path = tmp_path / "P01_102.pkl"
+    path.write_bytes(pickle.dumps(frames, protocol=4))
+    assert cli("import", "epic-hoa", path, "--labels", "cup", "--size", "640x360", "--fps", 30,
+               "--out", tmp_path / "clip").returncode == 0
+    det = pipeline.load_detections(tmp_path / "clip" / "detections.json")
+    left, right = (det.hands.index(h) for h in det.hands)
+    assert "".join(CONTACT_STATES[int(c)] for c in det.hand_contact[0]) == "NP"
+    on = pipeline.run(det, Params(detector_contact="object")).pairing
+    off = pipeline.run(det, Params()).pairing
+    assert (off.kept_object[:, left] != -1).all() and (on.raw_object[:, left] == -1).all()
+    assert (on.kept_object[:, right] == off.kept_object[:, right]).all() and (on.kept_object[:, right] != -1).all()
+    r = cli("run", tmp_path / "clip" / "detections.json", "--detector-contact", "object", "--json", tmp_path / "r.json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "r.json").read_text())["params"]["detector_contact"] == "object"
 
 
 @pytest.mark.parametrize("protocol", [2, 4])

@@ -33,16 +33,17 @@ def assert_same(det, params, model):
        overlap=st.sampled_from([0.0, 0.0, 0.1, 0.3]),
        co_window=st.sampled_from([0.0, 0.1, 0.25, 0.5]), co_motion=st.sampled_from([0.0, 0.05, 0.2]),
        co_follow=st.sampled_from([0.2, 0.4, 1.0]),
-       tool_window=st.sampled_from([0.05, 0.5, 1.0]), tool_motion=st.sampled_from([0.0, 0.1, 0.5]))
+       tool_window=st.sampled_from([0.05, 0.5, 1.0]), tool_motion=st.sampled_from([0.0, 0.1, 0.5]),
+       contact=st.booleans(), detector_contact=st.sampled_from(["off", "object", "portable"]))
 def test_fast_equals_reference_on_random_clips(seed, frames, persons, objects, k1, k2, q1, q2,
                                                distance, threshold, dropout, preset, overlap,
                                                co_window, co_motion, co_follow, tool_window,
-                                               tool_motion):
+                                               tool_motion, contact, detector_contact):
     det = random_clip(frames, persons=persons, objects=objects, seed=seed, width=640, height=360,
-                      dropout=dropout, hand_pixels=40, dwell=(5, 40))
+                      dropout=dropout, hand_pixels=40, dwell=(5, 40), contact=contact)
     params = Params.preset(preset).replace(
         k1=k1, k2=k2, q1=q1, q2=q2, distance=distance,
-        hand_object_threshold=threshold, tool_object_threshold=threshold)
+        hand_object_threshold=threshold, tool_object_threshold=threshold, detector_contact=detector_contact)
     if preset == "paper":  # the cues' own knobs at random (paper: all off but those drawn)
         params = params.replace(min_hand_overlap=overlap, comotion_window=co_window,
                                 comotion_min_motion=co_motion, comotion_min_follow=co_follow,
@@ -61,15 +62,17 @@ def test_a_long_clip_has_sentences_of_every_pairing_round(tiny_model):
 def test_every_cue_changes_some_pairing_of_a_long_clip(tiny_model):
     """Each cue, switched on alone, refuses links the distance alone makes — so
     the equivalence above exercises its admission rule, not just its value."""
-    det = random_clip(1500, seed=5)
+    det = random_clip(1500, seed=5, contact=True)
     base = run(det, Params(), tiny_model).pairing
     contact = Params.preset("contact")
-    alone = {"overlap": Params(min_hand_overlap=0.3),
+    alone = {"detector_contact": Params(detector_contact="object"),
+             "overlap": Params(min_hand_overlap=0.3),
              "comotion": Params(comotion_window=contact.comotion_window,
                                 comotion_min_motion=contact.comotion_min_motion,
                                 comotion_min_follow=contact.comotion_min_follow),
              "tool_motion": Params(tool_motion_window=contact.tool_motion_window,
                                    tool_min_motion=contact.tool_min_motion)}
+    assert set(alone) == {c.name for c in cues.CUES} - {"distance", "tool_distance"}
     for name, params in alone.items():
         got = run(det, params, tiny_model).pairing
         field = "raw_target" if cues.BY_NAME[name].round == 2 else "raw_object"
