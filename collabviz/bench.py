@@ -479,18 +479,61 @@ def fit_cases() -> list[dict]:
              "load_average": round(os.getloadavg()[0], 1), "meets_target": speedup >= FIT_SPEEDUP_TARGET}]
 
 
+IMPORT_FRAMES = 18_000
+IMPORT_RATIO_TARGET = 2.0
+
+
+def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
+    """``collabviz import openpose`` of the 18,000-frame bench clip re-expressed as OpenPose
+    keypoint files (people shuffled, no person ids) and COCO results (no track ids, a
+    detector's top two classes per box), against opening the same clip's v1 file in the
+    same run (``pipeline.load_detections``: the yardstick)."""
+    import json as json_mod
+    import tempfile
+    from pathlib import Path
+    import pipeline
+    from pipeline.synthetic import random_clip
+    from .cli import main
+    from .importers.roundtrip import to_openpose_and_coco
+    doc = random_clip(frames, persons=2, objects=12, seed=frames).to_dict()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        v1 = tmp / "v1" / "detections.json"
+        v1.parent.mkdir()
+        v1.write_text(json_mod.dumps(doc))
+        keypoints, results, dataset = to_openpose_and_coco(doc, tmp / "openpose", top=2)
+        open_s = best_of(lambda: pipeline.load_detections(v1), 2)
+        t = time.perf_counter()
+        status = main(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
+                       str(dataset), "--class-map", "as-is", "--fps", str(doc["clip"]["fps"]),
+                       "--out", str(tmp / "imported")])
+        import_s = time.perf_counter() - t
+        if status != 0:
+            raise RuntimeError(f"import bench: collabviz import exited {status}")
+    ratio = import_s / open_s
+    return [{"name": "import", "frames": frames, "import_s": import_s, "yardstick": "pipeline.load_detections "
+             "of the same clip's v1 file", "yardstick_s": open_s, "vs_yardstick": ratio,
+             "target_vs_yardstick": IMPORT_RATIO_TARGET, "meets_target": ratio <= IMPORT_RATIO_TARGET}]
+
+
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
-              fit: bool = False) -> int:
+              fit: bool = False, imports: bool = False) -> int:
     cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
              + sweep_cases(quick)
              + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
-             + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else []))
+             + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else []) + (import_cases() if imports else []))
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
         if "skipped" in c:
             print(f"{c['name']:<12} skipped: {c['skipped']}")
+            continue
+        if c["name"] == "import":
+            ok = "  ok" if c["meets_target"] else "  MISSED"
+            print(f"{'import':<12} {c['frames']:>6} frames  openpose + COCO {c['import_s']:.2f} s, opening the v1 "
+                  f"file {c['yardstick_s']:.2f} s: {c['vs_yardstick']:.2f}x  target <= "
+                  f"{c['target_vs_yardstick']}x{ok}")
             continue
         if c["name"] == "fit":
             ok = "  ok" if c["meets_target"] else "  MISSED"
