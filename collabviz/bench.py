@@ -493,8 +493,11 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
     from pathlib import Path
     import pipeline
     from pipeline.synthetic import random_clip
-    from .cli import main
+    import argparse
+    from . import importers
     from .importers.roundtrip import to_openpose_and_coco
+    parser = argparse.ArgumentParser(prog="collabviz")
+    importers.add_commands(parser.add_subparsers(dest="command"))   # the command's own arguments
     doc = random_clip(frames, persons=2, objects=12, seed=frames).to_dict()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -504,9 +507,10 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
         keypoints, results, dataset = to_openpose_and_coco(doc, tmp / "openpose", top=2)
         open_s = best_of(lambda: pipeline.load_detections(v1), 2)
         t = time.perf_counter()
-        status = main(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
-                       str(dataset), "--class-map", "as-is", "--fps", str(doc["clip"]["fps"]),
-                       "--out", str(tmp / "imported")])
+        args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
+                                  str(dataset), "--class-map", "as-is", "--fps", str(doc["clip"]["fps"]),
+                                  "--out", str(tmp / "imported")])
+        status = args.handler(args)
         import_s = time.perf_counter() - t
         if status != 0:
             raise RuntimeError(f"import bench: collabviz import exited {status}")
