@@ -34,6 +34,8 @@ def add_commands(sub) -> None:
     p.set_defaults(handler=cmd_fit)
 
 
+#: trials per search at most (five folds and the final search: six times this)
+MAX_TRIALS = 100_000
 #: what a fit writes in FIT_DIR: an existing folder holding anything else is not a fit's
 FIT_FILES = frozenset({"params.toml", "fit.json", "fit.md", "fit.png"})
 
@@ -61,8 +63,8 @@ def cmd_fit(args) -> int:
     for given, target in zip(args.targets, targets):
         if not Path(target).is_dir():
             raise UserError(f"{given}: not a clip folder or a folder of them")
-    if args.trials < 1:
-        raise UserError(f"--trials {args.trials}: expected at least 1")
+    if not 1 <= args.trials <= MAX_TRIALS:
+        raise UserError(f"--trials {args.trials}: expected 1 to {MAX_TRIALS}")
     if not 1 <= args.workers <= max(os.cpu_count() or 1, 1) * 4:
         raise UserError(f"--workers {args.workers}: expected 1 to {(os.cpu_count() or 1) * 4}")
     if args.min_recall is not None and not 0 <= args.min_recall <= 1:

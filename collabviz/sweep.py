@@ -152,11 +152,11 @@ def _range(f: dataclasses.Field, text: str) -> list:
         raise ParamsError(f"--range for {f.name}: N must be >= 2 (or 1 with LO = HI), got {n}")
     if n > MAX_GRID_POINTS:  # refused before a value is made (1e9 values are 8 GB)
         raise ParamsError(f"--range for {f.name}: {n} values (at most {MAX_GRID_POINTS})")
-    raw = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
-    if isinstance(f.default, int):
-        raw = np.round(raw)
-    else:
-        raw = np.round(raw, 10)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ParamsError(f"--range for {f.name}: LO and HI must be finite numbers, got {text!r}")
+    with np.errstate(over="ignore", invalid="ignore"):   # ±1e308: the field's range check refuses them
+        raw = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+        raw = np.round(raw) if isinstance(f.default, int) else np.round(raw, 10)
     return [_checked(f, v.item(), "--range") for v in raw]
 
 

@@ -1001,3 +1001,55 @@ def test_an_import_is_all_clips_or_none(tmp_path):
     assert r.returncode == 2
     one_line(r.stderr.splitlines(), "v2 exists and is not a folder import wrote")
     assert sorted(p.name for p in out.iterdir()) == ["v2"] and not (tmp_path / "nowhere").exists()
+
+
+# --- found by the second hostile pass -------------------------------------------------------
+
+@pytest.mark.parametrize("args", [
+    ("import", "something-else", "{fifo}", "{csv}", "--out", "{out}"),
+    ("import", "something-else", "{annots}", "{fifo}", "--out", "{out}"),
+    ("import", "openpose", "{kp}", "--objects", "{mot}", "--label", "cup", "--out", "{out}", "--size", "640x360",
+     "--fps", "30"),
+    ("import", "openpose", "{kp_ok}", "--objects", "{fifo}", "--label", "cup", "--out", "{out}", "--size",
+     "640x360", "--fps", "30"),
+    ("import", "epic-hoa", "{fifo}", "--out", "{out}", "--size", "640x360", "--labels", "cup"),
+    ("import", "epic-hoa", "/dev/zero", "--out", "{out}", "--size", "640x360", "--labels", "cup"),
+], ids=["annots", "phases", "openpose-frame", "openpose-objects", "epic", "epic-dev-zero"])
+def test_importers_refuse_pipes_and_devices(tmp_path, args):
+    fifo = tmp_path / "in.json"
+    os.mkfifo(fifo)
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    os.mkfifo(kp / "clip_000000000000_keypoints.json")
+    kp_ok = tmp_path / "kp_ok"
+    kp_ok.mkdir()
+    (kp_ok / "clip_000000000000_keypoints.json").write_text('{"version": 1.3, "people": []}')
+    mot = tmp_path / "det.txt"
+    mot.write_text("1,-1,655.0,440.0,120.5,48.25,0.83,-1,-1,-1\n")
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v")})
+    values = {"fifo": fifo, "csv": csv, "annots": annots, "kp": kp, "kp_ok": kp_ok, "mot": mot,
+              "out": tmp_path / "out"}
+    r = cli(*[a.format(**values) for a in args], timeout=60)
+    assert r.returncode == 2, r.stderr
+    one_line(r.stderr.splitlines(), "not a regular file")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_phase_span_of_thousands_of_digits_is_one_line(tmp_path):
+    annots, csv = se_inputs(tmp_path, {"v": se_frames("v")}, {"v": f"-,1-{'9' * 5000},-"})
+    r = import_se(annots, csv, tmp_path / "out")
+    assert r.returncode == 2
+    one_line(r.stderr.splitlines(), "expected 'first-last'")
+
+
+@pytest.mark.parametrize("spec", ["0:inf:5", "0:nan:5", "-1e308:1e308:5", "0:1e308:3"])
+def test_a_sweep_range_of_huge_or_infinite_ends_is_one_line_and_no_warning(spec):
+    r = cli("sweep", "sample_clips/c-hold-pot-for-stir", "--param", "hand_object_threshold", f"--range={spec}")
+    assert r.returncode == 2 and "Warning" not in r.stderr, r.stderr
+    one_line(r.stderr.splitlines(), "--range for hand_object_threshold")
+
+
+def test_fit_trials_are_bounded():
+    r = cli("fit", "sample_clips", "--trials", "99999999999", "--out", "/tmp/never-written-fit")
+    assert r.returncode == 2 and not Path("/tmp/never-written-fit").exists()
+    one_line(r.stderr.splitlines(), "--trials 99999999999: expected 1 to 100000")

@@ -184,6 +184,27 @@ def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: flo
 show = show_value   # a value in a message: the v1 loader's rule (one short line, never a dump)
 
 
+def read_input(path: Path) -> bytes:
+    """An input file's bytes, or BadInput in one line: a FIFO or a device (``/dev/zero``)
+    is refused before a read that would hang or never end (``inputfile.read_bytes``)."""
+    from pipeline.inputfile import InputFileError, read_bytes
+    try:
+        return read_bytes(path)
+    except InputFileError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def refuse_special(path: Path) -> None:
+    """BadInput for a FIFO or device, before anything opens it."""
+    from pipeline.inputfile import not_a_regular_file
+    try:
+        problem = not_a_regular_file(Path(path))
+    except OSError:
+        return   # missing: the reader says so
+    if problem:
+        raise BadInput(f"{path}: {problem}")
+
+
 class StderrProgress:
     """``read N/M files`` on stderr, redrawn in place on a terminal (nothing when
     stderr is not one: a log or a test then holds only what went wrong)."""

@@ -35,7 +35,7 @@ import numpy as np
 
 from pipeline.types import CONTACT_STATES
 
-from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, show,
+from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, read_input, show,
                    unit_interval)
 from .tracks import NearestTracker
 
@@ -73,9 +73,9 @@ def load_frames(path: Path) -> list[bytes]:
         size = path.stat().st_size
         if size > MAX_BYTES:
             raise BadInput(f"{path}: {size:,} bytes, more than {MAX_BYTES:,}: not one video's detections")
-        data = path.read_bytes()
     except OSError as exc:
         raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+    data = read_input(path)
     try:
         frames = SafeUnpickler(io.BytesIO(data)).load()
     except (pickle.UnpicklingError, EOFError, ValueError, TypeError, IndexError, KeyError,

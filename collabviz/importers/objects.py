@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import BadInput, MAX_FRAME, finite, show
+from .base import BadInput, MAX_FRAME, finite, refuse_special, show
 from .tracks import NearestTracker
 
 AS_IS = "as-is"
@@ -73,6 +73,7 @@ def read(args: argparse.Namespace) -> Objects:
 
 
 def _head(path: Path) -> bytes:
+    refuse_special(path)
     try:
         with open(path, "rb") as f:
             return f.read(64)

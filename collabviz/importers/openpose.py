@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed,
+from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed, read_input,
                    show, unit_interval)
 from . import objects as object_sources
 from .tracks import NearestTracker
@@ -136,10 +136,7 @@ def read_person(person, where: str, threshold: float):
 
 
 def read_keypoints(path: Path, threshold: float):
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+    data = read_input(path)
     from pipeline.inputfile import InputFileError, decode_json
     try:
         doc = decode_json(data, path)

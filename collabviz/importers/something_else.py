@@ -35,7 +35,7 @@ from pathlib import Path
 
 from pipeline.detections import MAX_SIDE
 
-from .base import BadInput, Imported, Importer, show
+from .base import BadInput, Imported, Importer, read_input, show
 from .output import write_imported
 
 FPS = 12.0
@@ -65,7 +65,7 @@ def _span(text: str, where: str) -> tuple[int, int] | None:
     text = text.strip()
     if text == "-":
         return None
-    m = re.fullmatch(r"(\d+)-(\d+)", text)
+    m = re.fullmatch(r"(\d{1,9})-(\d{1,9})", text)  # a frame number, not 5,000 digits
     if not m or int(m[1]) < 1 or int(m[2]) < int(m[1]):
         raise ImportError_(f"{where}: expected 'first-last' (1-based) or '-', got {text!r}")
     return int(m[1]) - 1, int(m[2]) - 1  # 0-based frame indices, inclusive
@@ -73,9 +73,7 @@ def _span(text: str, where: str) -> tuple[int, int] | None:
 
 def _read_text(path: Path, what: str) -> str:
     try:
-        return Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ImportError_(f"{path}: cannot read: {exc.strerror or exc}") from None
+        return read_input(Path(path)).decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ImportError_(f"{path}: not UTF-8 text (byte {exc.start}): expected {what}") from None
 
