@@ -520,6 +520,21 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
              "target_vs_yardstick": IMPORT_RATIO_TARGET, "meets_target": ratio <= IMPORT_RATIO_TARGET}]
 
 
+#: how the cases measured against another figure of the same run print (their verdict follows)
+SCALING_LINES = {
+    "import": lambda c: (f"{'import':<12} {c['frames']:>6} frames  openpose + COCO {c['import_s']:.2f} s, opening "
+                         f"the v1 file {c['yardstick_s']:.2f} s: {c['vs_yardstick']:.2f}x  target <= "
+                         f"{c['target_vs_yardstick']}x"),
+    "fit": lambda c: (f"{'fit':<12} {c['trials']} trials × {c['clips']} clips: 1 worker {c['seconds_1']:.1f} s, "
+                      f"2 workers {c['seconds_2']:.1f} s, {c['speedup']:.2f}x  target >= {c['target_speedup']}x "
+                      f"(load average {c['load_average']})"),
+    "batch": lambda c: (f"{c['name']:<12} {c['engine']:<6} {c['inputs']} inputs × {c['frames'] // c['inputs']} "
+                        f"frames: 1 worker {c['fps_1']:5.1f}, 2 workers {c['fps_2']:5.1f} frames/s, ratio "
+                        f"{c['ratio']:.2f}x  target >= {c['target_ratio']}x (load average {c['load_average']} "
+                        f"on {c['cores']} cores)"),
+}
+
+
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
               fit: bool = False, imports: bool = False) -> int:
     cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
@@ -533,24 +548,8 @@ def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, m
         if "skipped" in c:
             print(f"{c['name']:<12} skipped: {c['skipped']}")
             continue
-        if c["name"] == "import":
-            ok = "  ok" if c["meets_target"] else "  MISSED"
-            print(f"{'import':<12} {c['frames']:>6} frames  openpose + COCO {c['import_s']:.2f} s, opening the v1 "
-                  f"file {c['yardstick_s']:.2f} s: {c['vs_yardstick']:.2f}x  target <= "
-                  f"{c['target_vs_yardstick']}x{ok}")
-            continue
-        if c["name"] == "fit":
-            ok = "  ok" if c["meets_target"] else "  MISSED"
-            print(f"{'fit':<12} {c['trials']} trials × {c['clips']} clips: 1 worker {c['seconds_1']:.1f} s, "
-                  f"2 workers {c['seconds_2']:.1f} s, {c['speedup']:.2f}x  target >= {c['target_speedup']}x{ok} "
-                  f"(load average {c['load_average']})")
-            continue
-        if c["name"] == "batch":
-            ok = "  ok" if c["meets_target"] else "  MISSED"
-            print(f"{c['name']:<12} {c['engine']:<6} {c['inputs']} inputs × {c['frames'] // c['inputs']} frames: "
-                  f"1 worker {c['fps_1']:5.1f}, 2 workers {c['fps_2']:5.1f} frames/s, "
-                  f"ratio {c['ratio']:.2f}x  target >= {c['target_ratio']}x{ok} (load average {c['load_average']} "
-                  f"on {c['cores']} cores)")
+        if c["name"] in SCALING_LINES:
+            print(SCALING_LINES[c["name"]](c) + ("  ok" if c["meets_target"] else "  MISSED"))
             continue
         if "fps" in c:
             target = f"  target >= {c['target_fps']:.0f} frames/s" if "target_fps" in c else ""
