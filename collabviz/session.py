@@ -289,8 +289,10 @@ class TuningSession:
 
     def spend(self, what: str) -> None:
         """Buttons that write files are bounded per session: a runaway client (or page) cannot fill the disk."""
-        self.writes[what] = self.writes.get(what, 0) + 1
-        if self.writes[what] > MAX_WRITES:
+        with self._lock:   # viser runs button callbacks on a thread pool
+            self.writes[what] = self.writes.get(what, 0) + 1
+            spent = self.writes[what]
+        if spent > MAX_WRITES:
             raise RuntimeError(f"{what}: {MAX_WRITES} already this session; restart the panel for more")
 
     def export(self) -> Path:
