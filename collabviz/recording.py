@@ -47,6 +47,7 @@ from pipeline.detections import Detections
 from pipeline.pairing import NONE
 from pipeline.result import Result
 
+from .compat.rerun import BlueprintSender, line_strip_type
 from .truth import Verdict
 from .video import TIMELINE, frame_index, log_video
 
@@ -297,7 +298,7 @@ def _links_columns(start: np.ndarray, end: np.ndarray, mask: np.ndarray, colours
     return cols.partition(mask.sum(axis=1))
 
 
-_STRIPS = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+_STRIPS = line_strip_type()
 
 
 def _two_point_strips(strips: np.ndarray) -> pa.Array:
@@ -756,30 +757,10 @@ def _compact_layout(result: Result, roots: Roots):
         column_shares=[3, 2], name=roots.label or "previous run")
 
 
-class BlueprintSender:
-    """Sends one recording's successive blueprints through a single blueprint stream.
-
-    ``RecordingStream.send_blueprint`` makes a new blueprint stream on every call,
-    and in rerun-sdk 0.41 each one leaves two threads and ~1 MB behind for good:
-    a thousand tuning changes would leave 2,000 threads. One stream, drained by
-    every send, with the layouts at increasing ``blueprint`` times (the newest
-    wins), keeps both flat. It reaches into the SDK's own plumbing
-    (``rerun_bindings``), the same calls ``send_blueprint`` makes."""
-
-    def __init__(self, rec: rr.RecordingStream):
-        import rerun_bindings
-        from rerun.recording_stream import RecordingStream
-        self.rec, self._bindings = rec, rerun_bindings
-        self.stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
-            application_id=APP_ID, make_default=False, make_thread_default=False, default_enabled=True))
-        self.storage = self.stream.memory_recording()
-        self.sent = 0
-
-    def send(self, layout: rrb.Blueprint) -> None:
-        self.stream.set_time("blueprint", sequence=self.sent)
-        layout.to_blueprint()._log_to_stream(self.stream)
-        self._bindings.send_blueprint(self.storage.storage, True, True, recording=self.rec.to_native())
-        self.sent += 1
+def blueprint_sender(rec: rr.RecordingStream) -> BlueprintSender:
+    """The one blueprint stream of a live recording (``compat.rerun.BlueprintSender``: flat
+    in threads and memory however many layouts a tuning session sends)."""
+    return BlueprintSender(rec, APP_ID)
 
 
 def _distance_axis_top(params) -> float:

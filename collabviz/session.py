@@ -36,7 +36,8 @@ from .clip import ClipInput, open_clip, verdict
 if TYPE_CHECKING:  # rerun loads only when a run is recorded
     import rerun as rr
 
-    from .recording import BlueprintSender, Roots
+    from .compat.rerun import BlueprintSender
+    from .recording import Roots
     from .truth import Verdict
 
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
@@ -275,7 +276,7 @@ class TuningSession:
 
     def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
         """A new recording for the clip, holding the layers no parameter changes."""
-        from .recording import BlueprintSender, clip_chunks, new_recording
+        from .recording import blueprint_sender, clip_chunks, new_recording
         if self._live is not None:
             self._live.rec.disconnect()
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
@@ -284,7 +285,7 @@ class TuningSession:
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
-        self._live = LiveRecording(clip_name, rec, BlueprintSender(rec))
+        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec))
         return self._live
 
     def spend(self, what: str) -> None:

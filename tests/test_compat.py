@@ -38,3 +38,50 @@ def test_viser_container_of_finds_the_folder_a_control_is_in():
         assert compat.container_of(gui, top) is None or hasattr(compat.container_of(gui, top), "__enter__")
     finally:
         server.stop()
+
+
+def test_rerun_line_strip_type_is_a_list_of_two_float_points():
+    import pyarrow as pa
+    from collabviz.compat.rerun import line_strip_type
+    t = line_strip_type()
+    assert pa.types.is_list(t) and pa.types.is_fixed_size_list(t.value_type)
+    assert t.value_type.list_size == 2 and t.value_type.value_type == pa.float32()
+
+
+def test_rerun_blueprint_sender_keeps_threads_flat_over_many_layouts():
+    """``send_blueprint`` leaves two native threads a call in rerun-sdk 0.41 (the reason for the
+    workaround: if an upgrade fixes it, this says so); one stream does not."""
+    import os
+    import rerun as rr
+    import rerun.blueprint as rrb
+    from collabviz.compat.rerun import BlueprintSender
+
+    def threads() -> int:
+        return len(os.listdir("/proc/self/task"))
+
+    def layout(n):
+        return rrb.Blueprint(rrb.TextDocumentView(origin=f"v{n}"))
+    plain = rr.RecordingStream("collabviz-canary-plain", send_properties=False)
+    plain.memory_recording()
+    plain.send_blueprint(layout(0))
+    before = threads()
+    for n in range(10):
+        plain.send_blueprint(layout(n))
+    assert threads() >= before + 10
+    rec = rr.RecordingStream("collabviz-canary", send_properties=False)
+    rec.memory_recording()
+    sender = BlueprintSender(rec, "collabviz-canary")
+    sender.send(layout(0))
+    before = threads()
+    for n in range(20):
+        sender.send(layout(n))
+    assert sender.sent == 21 and threads() <= before + 1
+
+
+def test_rerun_compat_names_the_release_line_it_was_written_for(monkeypatch):
+    import rerun as rr
+    import pytest
+    from collabviz.compat import rerun as compat
+    monkeypatch.setattr(rr, "__version__", "0.99.0")
+    with pytest.raises(compat.CompatError, match="0.41"):
+        compat.line_strip_type()

@@ -64,3 +64,44 @@ def test_the_quick_start_skips_the_slow_tests_and_ci_runs_them_all():
     assert ci[-1] == "python -m pytest -q"
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
     assert any(m.startswith("slow:") for m in config["markers"]) and "--strict-markers" in config["addopts"]
+
+
+PRIVATE_LIBRARIES = ("rerun", "rerun_bindings", "viser", "websockets")
+
+
+def private_library_uses(path):
+    """Where ``path`` reaches into rerun's, viser's or websockets' private API: an
+    attribute ``_x`` on a name imported from them, or an import of a private module."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    from_library: set[str] = set()
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] in PRIVATE_LIBRARIES:
+                    from_library.add((a.asname or a.name).split(".")[0])
+                    if a.name == "rerun_bindings" or any(p.startswith("_") for p in a.name.split(".")):
+                        found.append(f"{node.lineno}: import {a.name}")
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in PRIVATE_LIBRARIES:
+            if any(p.startswith("_") for p in node.module.split(".")) or node.module.startswith("viser.infra"):
+                found.append(f"{node.lineno}: from {node.module}")
+            for a in node.names:
+                from_library.add(a.asname or a.name)
+                if a.name.startswith("_"):
+                    found.append(f"{node.lineno}: from {node.module} import {a.name}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            root = node.value
+            while isinstance(root, ast.Attribute):
+                root = root.value
+            if isinstance(root, ast.Name) and root.id in from_library:
+                found.append(f"{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+def test_private_library_apis_are_used_only_in_compat():
+    offenders = {str(p.relative_to(ROOT)): uses for p in [*(ROOT / "collabviz").rglob("*.py"),
+                                                          *(ROOT / "pipeline").rglob("*.py")]
+                 if "compat" not in p.relative_to(ROOT).parts and (uses := private_library_uses(p))}
+    assert offenders == {}
+    assert private_library_uses(ROOT / "collabviz" / "compat" / "rerun.py")      # the rule sees them there
