@@ -54,14 +54,16 @@ def test_grammar_choices_come_from_the_registry():
     assert Params(grammar="yang").grammar == "yang"
 
 
-def test_the_quick_start_skips_the_slow_tests_and_ci_runs_them_all():
-    """README's test line leaves out the tests marked slow (registered in pyproject.toml);
-    .ci/run runs the whole suite, that line without the -m."""
+def test_ci_runs_exactly_the_readmes_test_line():
+    """The quick start's second line is what .ci/run runs; the slow marker it can leave
+    out is registered (pyproject.toml) and checked (--strict-markers)."""
+    import re
     import tomllib
     readme = (ROOT / "README.md").read_text()
-    assert '\npython -m pytest -q -m "not slow"\n' in readme
+    quick = re.search(r"## Quick start\n\n```\n(.*?)\n```", readme, re.S).group(1).splitlines()
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
-    assert ci[-1] == "python -m pytest -q"
+    assert len(quick) == 2 and ci[-1] == quick[1] == "python -m pytest -q"
+    assert "pip install -q -e '.[test]'" in ci[-2]
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
     assert any(m.startswith("slow:") for m in config["markers"]) and "--strict-markers" in config["addopts"]
 
