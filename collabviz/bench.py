@@ -467,7 +467,7 @@ def fit_cases() -> list[dict]:
         for workers in (1, 2):
             pool = make_pool(roots, "local", workers)
             try:
-                pool.map([({}, Params().to_dict(), chosen)] * workers)     # started, clips loaded
+                pool.map([({}, Params().to_dict(), chosen, "contact")] * workers)     # started, clips loaded
                 t = time.perf_counter()
                 search(pool, "contact", space(), Params(), chosen, FIT_TRIALS, 0, 0.85, "bench", lambda _: None)
                 seconds[workers] = time.perf_counter() - t

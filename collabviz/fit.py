@@ -105,6 +105,7 @@ class Clip:
 def load_clips(roots: Path | Sequence[Path]) -> list[Clip]:
     """Every clip folder in ``roots`` (clip folders, or folders of them), in a fixed order."""
     from . import contact_eval
+    from pipeline.detections_cache import load_detections_cached
     from .evaluate import clip_dirs
     from .truth import FILENAME, load_truth
     roots = [Path(roots)] if isinstance(roots, (str, Path)) else [Path(r) for r in roots]
@@ -112,23 +113,24 @@ def load_clips(roots: Path | Sequence[Path]) -> list[Clip]:
     for d in sorted({d for r in roots for d in clip_dirs(r)}):
         truth = load_truth(d / FILENAME) if (d / FILENAME).exists() else None
         contact = contact_eval.load_contact(d / contact_eval.FILE) if (d / contact_eval.FILE).exists() else None
-        out.append(Clip(d.name, str(d), pipeline.load_detections(d / "detections.json"), truth, contact))
+        out.append(Clip(d.name, str(d), load_detections_cached(d / "detections.json"), truth, contact))
     return out
 
 
-def raw_score(clip: Clip, params: Params, model) -> dict[str, Any]:
-    """What one run of one clip contributes to either objective (summed over clips later)."""
+def raw_score(clip: Clip, params: Params, model, objective: str) -> dict[str, Any]:
+    """What one clip contributes to ``objective`` (summed over clips later). Contact reads
+    Alg. 1 alone (``contact_eval.score_pairing``, as the sweep does): a quarter of a run."""
     from . import contact_eval
     from .evaluate import score_clip
-    result = pipeline.run(clip.detections, params, model)
     out: dict[str, Any] = {"name": clip.name}
-    if clip.truth is not None:
-        v = score_clip(clip.truth, result)
+    if objective == "contact" and clip.contact is not None:
+        from pipeline.pairing import pair
+        c = contact_eval.score_pairing(clip.name, clip.contact, clip.detections, pair(clip.detections, params))
+        out.update(tp=c["tp"], fp=c["fp"], tn=c["tn"], fn=c["fn"])
+    elif objective == "sentences" and clip.truth is not None:
+        v = score_clip(clip.truth, pipeline.run(clip.detections, params, model))
         out.update(correct=int(v.correct), generated=len(v.generated), extra=len(v.extra),
                    expected=len(v.truth.expected), missing=len(v.missing))
-    if clip.contact is not None:
-        c = contact_eval.score_clip(clip.name, clip.contact, result)
-        out.update(tp=c["tp"], fp=c["fp"], tn=c["tn"], fn=c["fn"])
     return out
 
 
@@ -178,15 +180,23 @@ _MODEL = None
 
 
 def _init_worker(roots: list[str]) -> None:
-    global _CLIPS, _MODEL
+    """A pool worker: Ctrl-C is the driver's (it stops the pool); dies with the driver."""
+    import os
     import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the driver handles Ctrl-C and stops the pool
-    _CLIPS, _MODEL = load_clips(roots), pipeline.ActionModel.default()
+    from .viewer import set_death_signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_death_signal(signal.SIGTERM, os.getppid())
+    _use(load_clips(roots))
 
 
-def _evaluate(values: dict[str, Any], start: dict[str, Any], indices: Sequence[int]) -> list[dict]:
+def _use(clips: list[Clip]) -> None:
+    global _CLIPS, _MODEL
+    _CLIPS, _MODEL = clips, pipeline.ActionModel.default()
+
+
+def _evaluate(values: dict[str, Any], start: dict[str, Any], indices: Sequence[int], objective: str) -> list[dict]:
     params = params_of(values, Params.from_dict(start, source="fit"))
-    return [raw_score(_CLIPS[i], params, _MODEL) for i in indices]
+    return [raw_score(_CLIPS[i], params, _MODEL, objective) for i in indices]
 
 
 class LocalPool:
@@ -212,8 +222,8 @@ class LocalPool:
 class InProcess:
     """One worker: this process (no start-up cost; what ``--workers 1`` means)."""
 
-    def __init__(self, roots: list[str]):
-        _init_worker_here(roots)
+    def __init__(self, clips: list[Clip]):
+        _use(clips)   # the driver's own, already loaded
 
     def submit(self, jobs):
         return lambda: [_evaluate(*job) for job in jobs]   # run when its results are wanted
@@ -223,11 +233,6 @@ class InProcess:
 
     def close(self) -> None:
         pass
-
-
-def _init_worker_here(roots: list[str]) -> None:
-    global _CLIPS, _MODEL
-    _CLIPS, _MODEL = load_clips(roots), pipeline.ActionModel.default()
 
 
 class RayPool:
@@ -264,16 +269,18 @@ class RayPool:
 
 class _RayWorker:
     def __init__(self, roots: list[str]):
-        _init_worker_here(roots)
+        _use(load_clips(roots))
 
-    def evaluate(self, values, start, indices):
-        return _evaluate(values, start, indices)
+    def evaluate(self, values, start, indices, objective):
+        return _evaluate(values, start, indices, objective)
 
 
-def make_pool(roots: list[str], engine: str, workers: int, address: str | None = None):
+def make_pool(roots: list[str], engine: str, workers: int, address: str | None = None,
+              clips: list[Clip] | None = None):
+    """Workers with the clips of ``roots`` loaded; one worker is this process, with ``clips``."""
     if engine == "ray":
         return RayPool(roots, workers, address)
-    return InProcess(roots) if workers == 1 else LocalPool(roots, workers)
+    return InProcess(clips if clips is not None else load_clips(roots)) if workers == 1 else LocalPool(roots, workers)
 
 
 # --- one search -----------------------------------------------------------------------------------
@@ -311,7 +318,7 @@ def search(pool, objective: str, knobs, start: Params, clips: list[int], trials:
         nonlocal asked_so_far
         batch = [study.ask(dists) for _ in range(min(BATCH, trials - asked_so_far))]
         asked_so_far += len(batch)
-        return batch, pool.submit([(t.params, start_dict, clips) for t in batch])
+        return batch, pool.submit([(t.params, start_dict, clips, objective) for t in batch])
 
     try:
         # Two batches in flight: the next is asked (the sampler's own time, ~50 ms a trial with
@@ -375,13 +382,13 @@ def fit(roots: Path | Sequence[Path], objective: str, out: Path, *, names: Seque
     report: dict[str, Any] = {"objective": objective, "min_recall": min_recall, "preset": preset, "seed": seed,
                               "trials_per_search": trials, "searched": [f.name for f in knobs],
                               "clips": names_of, "status": "running"}
-    pool = make_pool(roots, engine, workers, address)
+    pool = make_pool(roots, engine, workers, address, clips)
     try:
         final = search(pool, objective, knobs, start, chosen, trials, seed, min_recall, "all clips", progress)
         if final.best is None:
             raise KeyboardInterrupt
         best = params_of(final.best, start)
-        (baseline_raw,) = pool.map([({}, start.to_dict(), chosen)])
+        (baseline_raw,) = pool.map([({}, start.to_dict(), chosen, objective)])
         report.update(params=best.to_dict(), in_sample=_entry(final.best_score),
                       baseline={"in_sample": _entry(score(objective, baseline_raw, min_recall)), "cv": None},
                       trials=final.trials, importance=_importance(final.study),
@@ -397,7 +404,8 @@ def fit(roots: Path | Sequence[Path], objective: str, out: Path, *, names: Seque
                        f"fold {k + 1}/{folds}", progress)
             if s.best is None:
                 raise KeyboardInterrupt
-            held_raw, base_raw = pool.map([(s.best, start.to_dict(), test), ({}, start.to_dict(), test)])
+            held_raw, base_raw = pool.map([(s.best, start.to_dict(), test, objective),
+                                           ({}, start.to_dict(), test, objective)])
             fold_rows.append({"fold": k + 1, "test": [clips[i].name for i in test],
                               "train_score": s.best_score.headline, **_entry(score(objective, held_raw, min_recall))})
             baseline_rows.append(_entry(score(objective, base_raw, min_recall)))

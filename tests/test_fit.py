@@ -121,7 +121,7 @@ def test_the_cross_validated_estimate_holds_on_videos_outside_the_fit(tmp_path):
                          workers=2, progress=lambda _: None)
     clips = fit_mod.load_clips(other_half)
     params, model = Params.from_dict(report["params"]), fit_mod.pipeline.ActionModel.default()
-    outside = fit_mod.score("contact", [fit_mod.raw_score(c, params, model) for c in clips], 0.85)
+    outside = fit_mod.score("contact", [fit_mod.raw_score(c, params, model, "contact") for c in clips], 0.85)
     assert abs(report["cv"]["mean"] - outside.headline) <= 0.05, (report["cv"], outside.detail)
     assert report["in_sample"]["balanced_accuracy"] >= report["baseline"]["in_sample"]["balanced_accuracy"]
 
