@@ -15,12 +15,10 @@ reach for fails there, and ``check_version`` names the release line.
 
 from __future__ import annotations
 
+from . import CompatError
+
 #: the rerun-sdk release line this module was written against (pyproject pins it)
 RERUN_LINE = "0.41."
-
-
-class CompatError(RuntimeError):
-    pass
 
 
 def check_version() -> None:

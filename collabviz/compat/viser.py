@@ -12,6 +12,8 @@ and an error raised, never a panel without the check.
 
 from __future__ import annotations
 
+from . import CompatError
+
 import contextlib
 import io
 import threading
@@ -21,10 +23,6 @@ from typing import Callable
 VISER_LINE = "1.1."
 
 _starting = threading.Lock()   # one guarded start at a time: the wrapper is process-wide while it lasts
-
-
-class CompatError(RuntimeError):
-    pass
 
 
 def guarded_server(host: str, port: int, gate: Callable[[str, dict[str, str], bool], tuple[int, str] | None]):

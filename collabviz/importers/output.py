@@ -96,7 +96,7 @@ def write_clips(out: Path, clips: dict[str, Files], checks: Checks, importer: st
     staged: dict[str, Path] = {}
     try:
         for clip_id, files in clips.items():
-            staged[clip_id] = _stage(out, places[clip_id].name, files, checks, importer, listed=sorted(files))
+            staged[clip_id] = _stage(out, places[clip_id].name, files, checks, importer)
         _swap_all([(staged[c], places[c]) for c in clips])
     finally:
         for tmp in staged.values():
@@ -123,12 +123,11 @@ def _refuse_foreign(out: Path, place: Path, checks: Checks) -> None:
                         f"boxes: move them out first, or choose another --out")
 
 
-def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str,
-           listed: list[str] | None = None) -> Path:
+def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{name[:40]}.", suffix=".tmp", dir=out))
     for file_name, text in files.items():
         (tmp / file_name).write_text(text, encoding="utf-8")
-    marker = {"importer": importer, **({"files": listed} if listed is not None else {})}
+    marker = {"importer": importer, "files": sorted(files)}   # what a re-import may replace
     (tmp / MARKER).write_text(json.dumps(marker) + "\n")
     for file_name, check in checks.items():
         if file_name in files:
@@ -159,7 +158,7 @@ def write_clip(clip_dir: Path, files: Files, checks: Checks, importer: str, forc
     clip_dir.mkdir(parents=True, exist_ok=True)
     tmp = None
     try:
-        tmp = _stage(clip_dir, clip_dir.name or "clip", files, checks, importer, listed=sorted(files))
+        tmp = _stage(clip_dir, clip_dir.name or "clip", files, checks, importer)
         for name in files:
             os.replace(tmp / name, clip_dir / name)
         for name in (set(earlier or ()) & set(checks)) - set(files):  # only what an importer writes

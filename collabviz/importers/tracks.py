@@ -30,15 +30,14 @@ class NearestTracker:
     def update(self, boxes: np.ndarray) -> list[int]:
         from pipeline.perception.tracking import assign
         boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
-        centre = lambda b: (b[:, :2] + b[:, 2:]) / 2  # noqa: E731
+        from pipeline.geometry import centre_distance
         diag = lambda b: np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])  # noqa: E731
-        shift = np.linalg.norm(centre(boxes)[:, None] - centre(self.boxes)[None], axis=2)
+        shift = centre_distance(boxes[:, None], self.boxes[None])
         scale = np.maximum(np.maximum(diag(boxes)[:, None], diag(self.boxes)[None]), 1e-9)
         cost = shift / scale
         ids = np.full(len(boxes), -1)
-        matched = np.zeros(len(self.ids), dtype=bool)
         for d, t in assign(cost, self.max_shift):
-            ids[d], matched[t] = self.ids[t], True
+            ids[d] = self.ids[t]
             self.boxes[t], self.missed[t] = boxes[d], -1
         self.missed += 1
         alive = self.missed <= self.max_age
