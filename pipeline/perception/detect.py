@@ -1,10 +1,17 @@
 """Video, image or image folder → ``collabviz.detections`` v1, with identities.
 
 Per frame: objects (class distribution mapped onto the pipeline's labels),
-persons (pose model) with their left and right hand boxes; objects and
-persons keep their ids across frames through ``IoUTracker``. Each frame also
-carries ``persons`` (id, box, score), an extra key of the v1 format, so the
-person tracks themselves can be checked and shown.
+persons (pose model) with their left and right hand boxes, and hands of a
+hand detector (MediaPipe's palm and landmark models: ``hand_tracking``), each
+given a person and side by ``owners`` (the rule that did it is stored in the
+hand's ``assigned``); objects, persons and hands keep their ids across frames
+through ``IoUTracker``. Each frame also carries ``persons`` (id, box, score),
+an extra key of the v1 format, so the person tracks themselves can be checked
+and shown.
+
+The models of a frame run concurrently, one thread each (onnxruntime releases
+the GIL), so a frame takes about as long as its slowest model, not their sum;
+each session gets its share of the cores (``models.session_threads``).
 
 Results are cached (``.collabviz-cache/`` beside the input, or the user cache:
 ``pipeline.cachedirs`` decides where, before the work), so detection runs once
@@ -37,13 +44,15 @@ from ..cachedirs import CachePlaceError, entry_stem, note, read_folders, write_f
 from ..detections import document
 from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
+from .hand_tracking import FoundHand, HandFinder
 from .hands import hand_boxes
-from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names
+from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
+from .owners import Wrist, group_by_track, wrist_owners
 from .tracking import IoUTracker
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"}
-FILE_SETTINGS = ("objects", "poses", "classes", "class_map")  # settings that name files
+FILE_SETTINGS = ("objects", "poses", "hands", "hand_landmarks", "classes", "class_map")  # settings that name files
 ENTRY_SCHEMA = 2  # the layout of a cache entry
 
 
@@ -52,6 +61,11 @@ class DetectSettings(Knobs):
     objects: str | None = knob(None, help="object detector: YOLOX / ultralytics ONNX, or a Darknet .cfg "
                                           "(its .weights beside it)")
     poses: str | None = knob(None, help="pose model: MoveNet MultiPose or ultralytics-pose ONNX")
+    hands: str | None = knob(None, help="palm detector: MediaPipe's palm_detection_full ONNX (hands "
+                                        "without a body, as in close-ups)")
+    hand_landmarks: str | None = knob(None, help="hand-landmark model for --hands: MediaPipe's "
+                                                 "hand_landmark_full ONNX (21 keypoints, handedness, and "
+                                                 "hands followed between frames without the palm detector)")
     classes: str | None = knob(None, help="class names of the object model, one per line "
                                           "(default: the model's metadata, else COCO's 80)")
     class_map: str | None = knob(None, help="TOML file mapping model classes to pipeline labels "
@@ -59,7 +73,24 @@ class DetectSettings(Knobs):
     object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05, help="minimum object score")
     person_score: float = knob(0.25, min=0.0, max=1.0, step=0.05, help="minimum person score")
     keypoint_score: float = knob(0.2, min=0.0, max=1.0, step=0.05, help="minimum wrist/elbow confidence")
+    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score (--hands)")
+    hand_presence: float = knob(0.5, min=0.0, max=1.0, step=0.05,
+                                help="minimum hand presence (--hand-landmarks); below it a hand is lost")
+    palm_interval: int = knob(10, min=0, max=100_000, step=1,
+                              help="look for new hands every N frames while fewer than max_hands are "
+                                   "followed by their landmarks (1: every frame, 0: only when one is lost)")
+    max_hands: int = knob(4, min=1, max=64, step=1, help="most hands the hand detector follows at once")
+    wrist_reach: float = knob(1.0, min=0.0, max=10.0, step=0.1,
+                              help="a detected hand takes a pose wrist at most this many hand sizes away")
+    persons: int = knob(0, min=0, max=64, step=1,
+                        help="hands that no pose wrist claims belong to this many persons (0: as many as "
+                             "their tracks and handedness need; 1: a single cook)")
     max_frames: int = knob(0, min=0, max=10_000_000, step=1, help="stop after this many frames (0: all)")
+
+    @property
+    def has_models(self) -> bool:
+        """Whether any detector model is named (else there is nothing to detect with)."""
+        return bool(self.objects or self.poses or self.hands)
 
 
 class InputError(ValueError):
@@ -158,12 +189,23 @@ class Detector:
     """The models of one ``DetectSettings``, loaded once."""
 
     def __init__(self, settings: DetectSettings):
-        if not settings.objects and not settings.poses:
-            raise ModelError("give an object model (--objects), a pose model (--poses), or both")
+        if not settings.has_models:
+            raise ModelError("give an object model (--objects), a pose model (--poses), a palm detector "
+                             "(--hands), or several")
+        if settings.hand_landmarks and not settings.hands:
+            raise ModelError("--hand-landmarks needs the palm detector too (--hands)")
         self.settings = settings
-        classes = read_class_names(settings.classes) if settings.classes else None
-        self.objects = load_object_detector(settings.objects, classes) if settings.objects else None
-        self.poses = OnnxPoseModel(Path(settings.poses)) if settings.poses else None
+        with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
+            classes = read_class_names(settings.classes) if settings.classes else None
+            self.objects = load_object_detector(settings.objects, classes) if settings.objects else None
+            self.poses = OnnxPoseModel(Path(settings.poses)) if settings.poses else None
+            self.palms = self.landmarks = None
+            if settings.hands:
+                from .landmarks import LandmarkModel
+                from .palms import PalmDetector
+                self.palms = PalmDetector(settings.hands)
+                self.landmarks = LandmarkModel(settings.hand_landmarks) if settings.hand_landmarks else None
+        self._pool = None
         mapping = load_class_map(settings.class_map)
         self.labels = tuple(dict.fromkeys(mapping.values()))
         if self.objects is not None:
@@ -174,11 +216,41 @@ class Detector:
             self.to_label = np.array([self.labels.index(mapping[c]) if c in mapping else -1
                                       for c in self.objects.classes])
 
-    def frame(self, image: np.ndarray, object_tracker: IoUTracker, person_tracker: IoUTracker) -> dict:
+    def hand_finder(self) -> HandFinder | None:
+        """A new video's hand state (tracks, the crops its landmarks give), or None without --hands."""
+        if self.palms is None:
+            return None
         s = self.settings
-        objects, hands = [], []
+        return HandFinder(self.palms, self.landmarks, s.hand_score, s.hand_presence, s.palm_interval, s.max_hands)
+
+    def _run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
+        """Each model's raw output for ``image``, the models run concurrently."""
+        s = self.settings
+        jobs = {}
         if self.objects is not None:
-            found = self.objects(image, s.object_score)
+            jobs["objects"] = lambda: self.objects(image, s.object_score)
+        if self.poses is not None:
+            jobs["poses"] = lambda: self.poses(image, s.person_score)
+        if hand_finder is not None:
+            jobs["hands"] = lambda: hand_finder(image)
+        if len(jobs) > 1:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+                self._pool = ThreadPoolExecutor(3, thread_name_prefix="detect")
+            futures = {name: self._pool.submit(job) for name, job in jobs.items()}
+            out = {name: f.result() for name, f in futures.items()}
+        else:
+            out = {name: job() for name, job in jobs.items()}
+        return out.get("objects"), out.get("poses"), out.get("hands")
+
+    def frame(self, image: np.ndarray, object_tracker: IoUTracker, person_tracker: IoUTracker,
+              hand_finder: HandFinder | None = None) -> dict:
+        """One frame's detections; hands no pose wrist claims are left in ``loose``
+        (``finish_hands`` gives them persons once the whole clip is seen)."""
+        s = self.settings
+        objects, hands, loose = [], [], []
+        found, poses, found_hands = self._run_models(image, hand_finder)
+        if self.objects is not None:
             keep = self.to_label[found.probs.argmax(axis=1)] >= 0 if len(found.scores) else np.zeros(0, bool)
             boxes, scores, probs = found.boxes[keep], found.scores[keep], found.probs[keep]
             label_probs = np.zeros((len(boxes), len(self.labels)))
@@ -189,16 +261,65 @@ class Detector:
             for track, box, score, p in zip(object_tracker.update(boxes), boxes, scores, label_probs):
                 objects.append({"track": int(track), "box": _r(box), "score": round(float(score), 4),
                                 "probs": _probs(p)})
-        persons = []
+        persons, guessed = [], []
         if self.poses is not None:
-            poses = self.poses(image, s.person_score)
             ids = person_tracker.update(poses.boxes)
             persons = [{"id": int(i), "box": _r(b), "score": round(float(sc), 4)}
                        for i, b, sc in zip(ids, poses.boxes, poses.scores)]
-            for hand in hand_boxes(poses, s.keypoint_score):
-                hands.append({"person": int(ids[hand.person]), "side": hand.side, "box": _r(hand.box),
-                              "score": round(hand.score, 4)})
-        return {"hands": hands, "objects": objects, "persons": persons}
+            guessed = [(int(ids[h.person]), h) for h in hand_boxes(poses, s.keypoint_score)]
+        if found_hands is not None:
+            wrists = [Wrist(person, h.side, *h.wrist) for person, h in guessed]
+            owners = wrist_owners(np.array([h.box for h in found_hands]), wrists, s.wrist_reach)
+            taken = set()
+            for hand, owner in zip(found_hands, owners):
+                if owner is None:
+                    loose.append(_found_entry(hand))
+                    continue
+                wrist = wrists[owner[0]]
+                taken.add((wrist.person, wrist.side))
+                entry = {k: v for k, v in _found_entry(hand).items() if k not in LOOSE_ONLY}
+                hands.append({**entry, "person": wrist.person, "side": wrist.side, "assigned": owner[1]})
+            guessed = [(p, h) for p, h in guessed if (p, h.side) not in taken]
+        for person, hand in guessed:
+            entry = {"person": person, "side": hand.side, "box": _r(hand.box), "score": round(hand.score, 4)}
+            if found_hands is not None:  # beside detected hands, say which boxes are only the wrist's guess
+                entry["assigned"] = "wrist-box"
+            hands.append(entry)
+        out = {"hands": hands, "objects": objects, "persons": persons}
+        if found_hands is not None:
+            out["loose"] = loose
+        return out
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+LOOSE_ONLY = ("track", "right", "drop")  # what owners.group_by_track reads and writes, not the v1 format's
+
+
+def _found_entry(hand: FoundHand) -> dict:
+    """A detected hand as a v1 hand entry (person and side still to be given); ``track``
+    and ``right`` are only for ``owners.group_by_track`` and are dropped after it."""
+    entry = {"box": _r(hand.box), "score": round(hand.score, 4), "track": hand.track, "right": hand.right}
+    if hand.keypoints is not None:
+        entry["keypoints"] = [round(float(v), 2) for v in hand.keypoints.reshape(-1)]
+    return entry
+
+
+def finish_hands(frames: list[dict], width: float, persons: int) -> None:
+    """Give the clip's loose hands persons and sides (``owners.group_by_track``), in place:
+    they join their frame's ``hands``; numbered after every pose person id."""
+    loose = [fr.pop("loose", []) for fr in frames]
+    if not any(loose):
+        return
+    ids = [p["id"] for fr in frames for p in fr.get("persons", [])]
+    ids += [h["person"] for fr in frames for h in fr["hands"]]
+    group_by_track(loose, max(ids, default=-1) + 1, width, persons or None)
+    for fr, hands in zip(frames, loose):
+        fr["hands"].extend({k: v for k, v in h.items() if k not in LOOSE_ONLY}
+                           for h in hands if not h.get("drop"))
 
 
 def _r(box) -> list[float]:
@@ -217,18 +338,28 @@ def detect(source: FrameSource, settings: DetectSettings,
     """Run the detectors over every frame; the v1 document. ``detector``: models
     already loaded for ``settings`` (a batch worker loads them once). ``warn`` hears
     of a video that ends before the frame count its container lists (a truncated file)."""
+    own = detector is None
     detector = detector or Detector(settings)
-    object_tracker, person_tracker = IoUTracker(), IoUTracker()
+    try:
+        return _detect(source, settings, progress, video_ref, detector, warn)
+    finally:
+        if own:
+            detector.close()
+
+
+def _detect(source, settings, progress, video_ref, detector, warn) -> dict:
+    object_tracker, person_tracker, hand_finder = IoUTracker(), IoUTracker(), detector.hand_finder()
     frames, start, count = [], time.perf_counter(), 0
     for image in source.frames():
         if settings.max_frames and count >= settings.max_frames:
             break
-        found = detector.frame(image, object_tracker, person_tracker)
-        if found["hands"] or found["objects"] or found["persons"]:
+        found = detector.frame(image, object_tracker, person_tracker, hand_finder)
+        if found["hands"] or found["objects"] or found["persons"] or found.get("loose"):
             frames.append({"index": count, **found})
         count += 1
         if progress is not None:
             progress(count, time.perf_counter() - start)
+    finish_hands(frames, source.width, settings.persons)
     wanted = min(source.listed_frames, settings.max_frames or source.listed_frames) \
         if source.listed_frames else None
     if wanted and count < wanted and warn is not None:
@@ -276,10 +407,11 @@ def input_digest(source: Path) -> str:
 def code_fingerprint() -> str:
     """The detector's own source and the shipped class map: a change to how frames
     become detections invalidates every entry."""
-    from . import hands, models, tracking
+    from . import hand_tracking, hands, landmarks, models, owners, palms, tracking
     from .. import detections
     h = hashlib.sha1(f"entry {ENTRY_SCHEMA}".encode())
-    for module in (sys.modules[__name__], hands, models, tracking, detections):
+    for module in (sys.modules[__name__], hands, models, tracking, detections, palms, landmarks,
+                   hand_tracking, owners):
         h.update(Path(module.__file__).read_bytes())
     h.update((resources.files("pipeline") / "data" / "coco_classmap.toml").read_bytes())
     return h.hexdigest()

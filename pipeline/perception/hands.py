@@ -27,6 +27,7 @@ class HandBox:
     side: str            # "left" | "right"
     box: tuple[float, float, float, float]
     score: float
+    wrist: tuple[float, float]  # the wrist keypoint the box was placed from
 
 
 def hand_boxes(poses: Poses, keypoint_threshold: float = 0.2) -> list[HandBox]:
@@ -45,5 +46,6 @@ def hand_boxes(poses: Poses, keypoint_threshold: float = 0.2) -> list[HandBox]:
             else:
                 cx, cy, size = wx, wy, 0.2 * height
             half = size / 2
-            out.append(HandBox(i, side, (cx - half, cy - half, cx + half, cy + half), float(wc)))
+            out.append(HandBox(i, side, (cx - half, cy - half, cx + half, cy + half), float(wc),
+                               (float(wx), float(wy))))
     return out

@@ -18,6 +18,7 @@ Nothing is downloaded: every model is a path the user gives.
 from __future__ import annotations
 
 import ast
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -71,14 +72,31 @@ def set_threads(n: int) -> None:
         cv2.setNumThreads(int(n))
 
 
+@contextmanager
+def share_threads(models: int):
+    """Sessions created inside share the cores between ``models`` models that run at
+    once (``detect`` runs a frame's models concurrently): each gets cores // models
+    threads (at least one) instead of every core, so they do not fight over them.
+    A thread count set by ``set_threads`` (a batch worker's share) is shared the same way."""
+    import os
+    before = THREADS["intra_op"]
+    total = before or os.cpu_count() or 1
+    if models > 1:
+        THREADS["intra_op"] = max(1, total // models)
+    try:
+        yield
+    finally:
+        THREADS["intra_op"] = before
+
+
 def _onnx_session(path: Path):
     import onnxruntime as ort
     if not path.is_file():
         raise ModelError(f"{path}: no such model file")
     options = ort.SessionOptions()
     options.log_severity_level = 3
-    # object and pose sessions alternate every frame; spinning worker threads of
-    # the idle one would steal the cores from the busy one (halved throughput)
+    # sessions of one frame take turns or run side by side; spinning worker threads
+    # of an idle one would steal the cores from a busy one (halved throughput)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     options.intra_op_num_threads = THREADS["intra_op"]
     try:
@@ -105,8 +123,13 @@ def _input_dtype(path: Path, session, accepted: tuple[str, ...]):
 
 def _infer(session, path: Path, name: str, blob: np.ndarray, dtype) -> np.ndarray:
     """The first output's first row; the model's own refusal becomes one line naming it."""
+    return _run(session, path, name, blob.astype(dtype, copy=False))[0][0]
+
+
+def _run(session, path: Path, name: str, blob: np.ndarray) -> list[np.ndarray]:
+    """Every output; the model's own refusal becomes one line naming it."""
     try:
-        return session.run(None, {name: blob.astype(dtype, copy=False)})[0][0]
+        return session.run(None, {name: blob})
     except Exception as exc:  # onnxruntime raises its own exception types
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"{path}: the model failed on a frame ({first[:160]})") from None
