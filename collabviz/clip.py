@@ -71,7 +71,7 @@ def _detections_for_media(path: Path, settings, detector_args) -> Path:
     from pipeline.perception.detect import cached_entry
     from .errors import UserError, warn
     from .detect_cli import detect_input
-    if settings is not None and (settings.objects or settings.poses):
+    if settings is not None and settings.has_models:
         return detect_input(path, settings, quiet=getattr(detector_args, "quiet", False))[0]
     cached = cached_entry(path, note=warn)
     if cached is None:

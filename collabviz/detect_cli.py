@@ -38,8 +38,9 @@ def settings_from(args):
 def detector_inputs(args) -> dict[str, list[Path]]:
     """The model, class-name and class-map files the detector flags name (an output
     must not overwrite them)."""
+    from pipeline.perception.detect import FILE_SETTINGS
     files = []
-    for name in ("objects", "poses", "classes", "class_map"):
+    for name in FILE_SETTINGS:
         value = getattr(args, f"param_{name}", None)
         if value:
             files.append(Path(value))

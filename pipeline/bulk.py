@@ -4,7 +4,7 @@ Checking an 18,000-frame file value by value (a Python call per number) takes
 seconds; here each field of every frame is gathered into one numpy array and
 checked at once. Any doubt — a value of the wrong type, a box out of order, a
 sum close to the tolerance, a field only the careful path reads (grasp
-types) — gives up and returns None, and the per-value path
+types, a hand detector's keypoints and owner rule) — gives up and returns None, and the per-value path
 (``detections.parse_detections``) runs instead and names the file, frame and
 field of every problem. So this path accepts exactly what that path accepts,
 and its arrays are the same (``tests/test_bulk.py`` checks both on valid
@@ -215,6 +215,8 @@ def _python_columns(frames: list, num_labels: int) -> Bulk:
     contacts = [h.get("contact") for h in hands]
     if not set(contacts) <= _CONTACT_CODES.keys():
         raise Doubt
+    if any(h.get("keypoints") is not None or h.get("assigned") is not None for h in hands):
+        raise Doubt  # a hand detector's landmarks and owner rule: read by the careful path only
     o_frame, objects = _entries(frames, index, "objects")
     with_persons = [f for f in frames if "persons" in f]
     p_frame, persons = _entries(with_persons, _ints([f["index"] for f in with_persons]), "persons")

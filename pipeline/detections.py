@@ -23,7 +23,7 @@ import numpy as np
 
 from . import bulk
 from .inputfile import InputFileError, decode_json, read_bytes
-from .types import ACTIONS, CONTACT_STATES, GRASP_TYPES, Hand, Side
+from .types import ACTIONS, CONTACT_STATES, GRASP_TYPES, HAND_KEYPOINTS, HAND_OWNER_RULES, Hand, Side
 
 FORMAT = "collabviz.detections"
 VERSION = 1
@@ -72,6 +72,10 @@ class Detections:
     grasp distribution over ``GRASP_TYPES``; ``hand_contact`` is None unless
     some hand carries a detector's contact state (``hands[].contact``), else
     ``[frame, hand]`` indices into ``CONTACT_STATES``, NaN where a hand has none.
+    ``hand_keypoints`` (``[frame, hand, 21, 2]`` pixels) is None unless some hand
+    carries a hand detector's landmarks; ``hand_assigned`` (``[frame, hand]``
+    indices into ``HAND_OWNER_RULES``, NaN: not said) is None unless some hand
+    says which rule gave it its person and side.
     """
 
     clip: Clip
@@ -92,6 +96,10 @@ class Detections:
     person_score: np.ndarray | None = None
     #: a hand-object detector's contact state per hand (``frames[].hands[].contact``)
     hand_contact: np.ndarray | None = None
+    #: a hand detector's 21 landmarks per hand (``frames[].hands[].keypoints``)
+    hand_keypoints: np.ndarray | None = None
+    #: which rule gave a detected hand its person and side (``frames[].hands[].assigned``)
+    hand_assigned: np.ndarray | None = None
 
     @property
     def num_frames(self) -> int:
@@ -144,6 +152,10 @@ class Detections:
                                       for g, p in zip(GRASP_TYPES, self.hand_grasp[f, h])}
                 if self.hand_contact is not None and not np.isnan(self.hand_contact[f, h]):
                     entry["contact"] = CONTACT_STATES[int(self.hand_contact[f, h])]
+                if self.hand_keypoints is not None and not np.isnan(self.hand_keypoints[f, h, 0, 0]):
+                    entry["keypoints"] = [round(float(v), 3) for v in self.hand_keypoints[f, h].reshape(-1)]
+                if self.hand_assigned is not None and not np.isnan(self.hand_assigned[f, h]):
+                    entry["assigned"] = HAND_OWNER_RULES[int(self.hand_assigned[f, h])]
                 hands.append(entry)
             objects = [{"track": int(self.tracks[t]),
                         "box": [round(float(v), 3) for v in self.object_box[f, t]],
@@ -216,7 +228,9 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
     if fast is not None:  # a valid document, checked in bulk; else the careful path names every problem
         return _placed(v, fast, clip, labels, source)
 
-    hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None, int | None]] = []
+    # (frame, hand, box, score, grasp, contact, keypoints, assigned)
+    hand_rows: list[tuple[int, Hand, list[float], float, list[float] | None, int | None,
+                          list[float] | None, int | None]] = []
     object_rows: list[tuple[int, int, list[float], float, list[float]]] = []
     person_rows: list[tuple[int, int, list[float], float]] = []
     seen_frames: set[int] = set()
@@ -244,7 +258,7 @@ def parse_detections(doc: Any, source: str = "<memory>") -> Detections:
     v.raise_if_any()
     _check_size(v, clip, labels, len({r[1] for r in hand_rows}), len({r[1] for r in object_rows}),
                 len({r[1] for r in person_rows}), any(r[4] is not None for r in hand_rows),
-                max(seen_frames, default=None))
+                max(seen_frames, default=None), any(r[6] is not None for r in hand_rows))
     det = _to_arrays(clip, labels, hand_rows, object_rows, sorted(seen_frames), source)
     return _with_persons(det, person_rows) if person_rows else det
 
@@ -325,25 +339,25 @@ def show_value(x: Any, limit: int = 60) -> str:
 
 
 def estimated_bytes(num_frames: int, hands: int, tracks: int, labels: int, persons: int = 0,
-                    grasps: bool = False) -> int:
+                    grasps: bool = False, keypoints: bool = False) -> int:
     """Memory a run on such a clip needs, roughly (measured peaks are about half
     of it): the dense detection arrays (box, score, label beliefs, grasp per slot
     and frame), Alg. 1's [frame, hand, object] distance tensors with their
     temporaries, Alg. 2's per-frame arrays for every pair of hands (counted here as
     work: a thousand persons in a long clip would run for hours), and the action
     table aligned to the labels."""
-    per_frame = (hands * (4 + 1 + (len(GRASP_TYPES) if grasps else 0) + 8)
+    per_frame = (hands * (4 + 1 + (len(GRASP_TYPES) if grasps else 0) + (2 * HAND_KEYPOINTS if keypoints else 0) + 8)
                  + 2 * tracks * (4 + 1 + labels) + persons * 5 + 16 * hands * tracks + hands * hands)
     return 8 * (num_frames * per_frame + labels * labels * len(ACTIONS) * 2)
 
 
 def _check_size(v, clip, labels, hands: int, tracks: int, persons: int, grasps: bool,
-                last: int | None) -> None:
+                last: int | None, keypoints: bool = False) -> None:
     if hands > MAX_HANDS:
         v.fail("hands", f"{hands} distinct (person, side) hands, more than the limit of {MAX_HANDS} "
                         f"({MAX_HANDS // 2} persons): every pair of persons is searched for interactions")
         v.raise_if_any()
-    need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons, grasps)
+    need = estimated_bytes(clip.num_frames, hands, tracks, len(labels), persons, grasps, keypoints)
     if need > MAX_ARRAY_BYTES:
         listed = f"the file lists frames up to {last}" if last is not None else "the file lists no frame"
         v.fail("clip.num_frames",
@@ -471,6 +485,14 @@ def _parse_hands(v, where, index, hands, rows) -> None:
             v.fail(f"{field}.contact", f"expected one of {', '.join(CONTACT_STATES)} (a detector's contact "
                                        f"state), got {show_value(contact)}")
             ok = False
+        keypoints = hand.get("keypoints")  # absent or null: no landmarks
+        if keypoints is not None:
+            ok &= _check_keypoints(v, f"{field}.keypoints", keypoints)
+        assigned = hand.get("assigned")  # absent or null: the file does not say
+        if assigned is not None and (not isinstance(assigned, str) or assigned not in HAND_OWNER_RULES):
+            v.fail(f"{field}.assigned", f"expected one of {', '.join(HAND_OWNER_RULES)} (the rule that "
+                                        f"gave the hand its person), got {show_value(assigned)}")
+            ok = False
         if not ok:
             continue
         key = Hand(person, Side(side))
@@ -479,7 +501,21 @@ def _parse_hands(v, where, index, hands, rows) -> None:
             continue
         seen.add(key)
         rows.append((index, key, hand["box"], hand["score"], grasp_vec,
-                     None if contact is None else CONTACT_STATES.index(contact)))
+                     None if contact is None else CONTACT_STATES.index(contact), keypoints,
+                     None if assigned is None else HAND_OWNER_RULES.index(assigned)))
+
+
+def _check_keypoints(v: _Validator, field: str, keypoints: Any) -> bool:
+    n = 2 * HAND_KEYPOINTS
+    if not isinstance(keypoints, list) or len(keypoints) != n:
+        length = f"{len(keypoints)} values" if isinstance(keypoints, list) else show_value(keypoints)
+        v.fail(field, f"expected {n} numbers ({HAND_KEYPOINTS} landmarks as x, y pixels), got {length}")
+        return False
+    if not all(_is_number(c) and abs(c) <= MAX_COORDINATE for c in keypoints):
+        bad = next(c for c in keypoints if not (_is_number(c) and abs(c) <= MAX_COORDINATE))
+        v.fail(field, f"coordinates must be finite numbers within ±{MAX_COORDINATE:.0e} px, got {show_value(bad)}")
+        return False
+    return True
 
 
 def _parse_objects(v, where, index, objects, num_labels, rows) -> None:
@@ -543,7 +579,11 @@ def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detectio
     hand_grasp = np.full((F, H, len(GRASP_TYPES)), np.nan) if any_grasp else None
     any_contact = any(r[5] is not None for r in hand_rows)
     hand_contact = np.full((F, H), np.nan) if any_contact else None
-    for f, hand, box, score, grasp, contact in hand_rows:
+    any_keypoints = any(r[6] is not None for r in hand_rows)
+    hand_keypoints = np.full((F, H, HAND_KEYPOINTS, 2), np.nan) if any_keypoints else None
+    any_assigned = any(r[7] is not None for r in hand_rows)
+    hand_assigned = np.full((F, H), np.nan) if any_assigned else None
+    for f, hand, box, score, grasp, contact, keypoints, assigned in hand_rows:
         h = hand_slot[hand]
         hand_box[f, h] = box
         hand_score[f, h] = score
@@ -551,6 +591,10 @@ def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detectio
             hand_grasp[f, h] = grasp
         if contact is not None:
             hand_contact[f, h] = contact
+        if keypoints is not None:
+            hand_keypoints[f, h] = np.reshape(keypoints, (HAND_KEYPOINTS, 2))
+        if assigned is not None:
+            hand_assigned[f, h] = assigned
     object_box = np.full((F, T, 4), np.nan)
     object_score = np.full((F, T), np.nan)
     object_probs = np.full((F, T, L), np.nan)
@@ -562,4 +606,5 @@ def _to_arrays(clip, labels, hand_rows, object_rows, listed, source) -> Detectio
         object_probs[fs, ts] = np.array([r[4] for r in object_rows], dtype=float)
     return Detections(clip, labels, hands, tracks, hand_box, hand_score, object_box,
                       object_score, object_probs, hand_grasp,
-                      np.array(listed, dtype=int), source, hand_contact=hand_contact)
+                      np.array(listed, dtype=int), source, hand_contact=hand_contact,
+                      hand_keypoints=hand_keypoints, hand_assigned=hand_assigned)

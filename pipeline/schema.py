@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 from .detections import FORMAT, MAX_COORDINATE, MAX_SIDE, PROB_SUM_TOLERANCE, VERSION
-from .types import CONTACT_STATES, GRASP_TYPES
+from .types import CONTACT_STATES, GRASP_TYPES, HAND_KEYPOINTS, HAND_OWNER_RULES
 
 
 def detections_schema() -> dict[str, Any]:
@@ -33,7 +33,17 @@ def detections_schema() -> dict[str, Any]:
         "contact": {"enum": list(CONTACT_STATES), "description": "a hand-object detector's contact state "
                     "(100DOH: N none, S self, O other person, P portable object, F stationary object), as "
                     "`collabviz import epic-hoa` writes it; absent or null: no state. Read by the "
-                    "`detector_contact` cue (docs/pipeline.md)"}}}
+                    "`detector_contact` cue (docs/pipeline.md)"},
+        "keypoints": {"type": ["array", "null"], "items": number, "minItems": 2 * HAND_KEYPOINTS,
+                      "maxItems": 2 * HAND_KEYPOINTS,
+                      "description": f"a hand detector's {HAND_KEYPOINTS} landmarks, flattened as x0, y0, x1, y1, "
+                      "... in pixels, in MediaPipe's order (0 wrist, then each finger from its base to its tip: "
+                      "thumb 1-4, index 5-8, middle 9-12, ring 13-16, little 17-20); `collabviz detect "
+                      "--hand-landmarks` writes them; absent or null: none"},
+        "assigned": {"enum": [*HAND_OWNER_RULES, None], "description": "which rule gave this hand its person "
+                     "and side (docs/format.md, Whose hand): wrist-inside / wrist-nearest (a pose wrist), "
+                     "wrist-box (a pose wrist's extrapolated box, no hand detected there), tracks (grouped by "
+                     "track and handedness), persons (--persons N); absent or null: not said"}}}
     obj = {"type": "object", "required": ["track", "box", "score", "probs"], "properties": {
         "track": {"type": "integer", "description": "track id: the same object over frames"},
         "box": box, "score": score,

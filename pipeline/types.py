@@ -23,6 +23,13 @@ GRASP_TYPES: tuple[str, ...] = ("PoS", "PoL", "PoP", "PrS", "PrL", "Rest")
 #: (fixed) object. ``Detections.hand_contact`` holds an index into it.
 CONTACT_STATES: tuple[str, ...] = ("N", "S", "O", "P", "F")
 
+#: How a detected hand got its person and side (``hands[].assigned``, decided by
+#: ``pipeline.perception.owners``); ``Detections.hand_assigned`` holds an index into it.
+HAND_OWNER_RULES: tuple[str, ...] = ("wrist-inside", "wrist-nearest", "wrist-box", "tracks", "persons")
+
+#: A hand's keypoints (``hands[].keypoints``): MediaPipe's 21 landmarks, as (x, y) pixels.
+HAND_KEYPOINTS = 21
+
 #: Collaboration terminals of the collaborative grammar (Fig. 3, rule 5).
 COLLABORATIONS: tuple[str, ...] = ("Holding", "Handover")
 

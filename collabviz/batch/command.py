@@ -159,7 +159,7 @@ def frames_to_detect(path: Path, settings) -> int:
     """For the progress bar: frames a video or image folder will take."""
     from pipeline.perception.detect import IMAGE_SUFFIXES, quiet_ffmpeg
     quiet_ffmpeg()
-    if not path.exists() or not is_media(path) or not (settings.objects or settings.poses):
+    if not path.exists() or not is_media(path) or not settings.has_models:
         return 0
     if path.is_dir():
         n = sum(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir())

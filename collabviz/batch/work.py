@@ -164,13 +164,13 @@ class Worker:
             raise InputError(f"{path}: no such file or directory")
         if is_media(path):
             from pipeline.perception.detect import cache_key, cached_entry
-            if settings.objects or settings.poses:
+            if settings.has_models:
                 source = "detect:" + cache_key(path, settings)
             else:
                 cached = cached_entry(path)
                 if cached is None:
                     from pipeline.perception.detect import InputError
-                    raise InputError(f"{path}: no detections yet; pass --objects/--poses "
+                    raise InputError(f"{path}: no detections yet; pass --objects/--poses/--hands "
                                      f"(or run `collabviz detect` on it first)")
                 media = [path] if path.is_file() else sorted(p for p in path.iterdir() if p.is_file())
                 source = "cache:" + sha1_file(cached) + ",media:" + ",".join(sha1_file(p) for p in media)
@@ -249,7 +249,7 @@ class Worker:
         """Through the detection cache: detect (with this worker's models) only when it misses."""
         from pipeline.perception.detect import cache_path, cached_detections, cached_entry
         settings = self.config.settings
-        if not (settings.objects or settings.poses):
+        if not settings.has_models:
             return cached_entry(path), False
         known = cache_path(path, settings)
         if known.exists():  # the models need not be loaded at all

@@ -557,7 +557,7 @@ def cached_entry(source: str | Path, note: Callable[[str], None] = note) -> Path
                 found.append(entry)
     if len(found) > 1:
         raise InputError(f"{source}: {len(found)} cached detections of this input, made with different "
-                         f"detector settings; pass --objects/--poses (and any other detector flags) "
+                         f"detector settings; pass --objects/--poses/--hands (and any other detector flags) "
                          f"to choose one")
     return found[0] if found else None
 

@@ -26,11 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..types import HAND_KEYPOINTS
 from .models import ModelError, _onnx_session, _run
 from .palms import RotatedRect, grown_rect, upright_angle
 
 INPUT_SIZE = 224
-NUM_LANDMARKS = 21
+NUM_LANDMARKS = HAND_KEYPOINTS
 WRIST, INDEX_BASE, MIDDLE_BASE, RING_BASE = 0, 5, 9, 13
 #: the landmarks MediaPipe's ``HandLandmarksToRectCalculator`` measures the hand by (no fingertips:
 #: they swing the box as fingers curl)

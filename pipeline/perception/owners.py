@@ -36,9 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..types import HAND_OWNER_RULES
 from .tracking import assign
 
-RULES = ("wrist-inside", "wrist-nearest", "wrist-box", "tracks", "persons")
+RULES = HAND_OWNER_RULES  # the names below, in the v1 format's ``hands[].assigned``
 
 
 @dataclass(frozen=True)
