@@ -5,6 +5,7 @@ Entity tree (one function below per branch):
     scene/video                         the clip (AssetVideo + frame references, or JPEG frames)
     scene/hands, scene/objects          per-frame boxes, labelled
     scene/persons                       person boxes, when the detections carry them (real video)
+    scene/hands/<hand>/keypoints        a hand detector's 21 landmarks as a skeleton (collabviz.hand_keypoints)
     scene/links/hand_object/{kept,dropped}   round 1 pairs (Alg. 1), kept vs removed by K1
     scene/links/tool_object/{kept,dropped}   round 2 pairs, kept vs removed by K2
     ownership/<label>_<track>           which hand holds each object, frame by frame
@@ -189,6 +190,8 @@ def log_detections(rec: rr.RecordingStream, det: Detections) -> None:
         rec.log(layer.path, rr.Boxes2D.from_fields(show_labels=False), static=True)
     if det.person_box is not None:
         rec.log("scene/persons", rr.Boxes2D.from_fields(radii=0.5, draw_order=5.0, show_labels=False), static=True)
+    from .hand_keypoints import log_hand_keypoints
+    log_hand_keypoints(rec, det, frame_index(F), person_colour)
     if layers:
         log_box_labels(rec, det, layers)
 
