@@ -33,7 +33,7 @@ from . import markup
 from .geometry import box_distance
 from .pairing import NONE, cue_pairs, run_lengths, usable
 from .result import Result
-from .types import COLLABORATIONS, SentenceKind, is_hand_token
+from .types import COLLABORATIONS, HAND_OWNER_RULE_TEXT, HAND_OWNER_RULES, SentenceKind, is_hand_token
 
 #: An object whose centre stays within this fraction of the frame diagonal of
 #: where it was while linked counts as "never moved" (detector jitter is below it).
@@ -251,6 +251,7 @@ class _Context:
             holds = [(hands[0], target), (hands[1], tool)]
         else:                                          # TWO_HANDS: hands = (user, holder)
             holds = [(hands[0], tool), (hands[1], target)]
+        yield from self.owner_evidence(hands, span)
         for h, t in holds:
             yield from self.hand_object_evidence(h, t, span)
         if tool is not None:
@@ -268,6 +269,25 @@ class _Context:
         else:
             yield Evidence("tree", f"no parse: {getattr(s, 'parse_error', None) or 'the grammar derives no tree'}",
                            False)
+
+    def owner_evidence(self, hands: Sequence[int], span: np.ndarray):
+        """Which rule gave each hand its person and side, as the detector stored it
+        (``Detections.hand_assigned``; nothing when the detections do not say)."""
+        assigned = self.det.hand_assigned
+        if assigned is None:
+            return
+        for h in hands:
+            seen = self.det.hand_present[span, h]
+            codes = assigned[span[seen], h]
+            said = codes[~np.isnan(codes)].astype(int)
+            if not len(said):
+                continue
+            counts = np.bincount(said, minlength=len(HAND_OWNER_RULES))
+            rules = "; ".join(f"{HAND_OWNER_RULES[i]} ({HAND_OWNER_RULE_TEXT[HAND_OWNER_RULES[i]]}) in "
+                              f"{counts[i]} frame(s)" for i in np.argsort(-counts, kind="stable") if counts[i])
+            unsaid = f"; not said in {int(seen.sum()) - len(said)}" if int(seen.sum()) > len(said) else ""
+            yield Evidence("detections", f"{self.hand_tokens[h]}: person and side by {rules}{unsaid}", True,
+                           self.hand_tokens[h], frames=(int(span[0]), int(span[-1])))
 
     def hand_object_evidence(self, h: int, t: int, span: np.ndarray):
         hand, name = self.hand_tokens[h], self.obj(t)

@@ -25,7 +25,13 @@ CONTACT_STATES: tuple[str, ...] = ("N", "S", "O", "P", "F")
 
 #: How a detected hand got its person and side (``hands[].assigned``, decided by
 #: ``pipeline.perception.owners``); ``Detections.hand_assigned`` holds an index into it.
-HAND_OWNER_RULES: tuple[str, ...] = ("wrist-inside", "wrist-nearest", "wrist-box", "tracks", "persons")
+HAND_OWNER_RULE_TEXT: dict[str, str] = {
+    "wrist-inside": "its box contains the pose's wrist",
+    "wrist-nearest": "the pose's nearest wrist within reach",
+    "wrist-box": "the box the pose extrapolates from its wrist (no detected hand took it)",
+    "tracks": "grouped by track and handedness (no pose wrist for it)",
+    "persons": "grouped by track and handedness into the --persons count"}
+HAND_OWNER_RULES: tuple[str, ...] = tuple(HAND_OWNER_RULE_TEXT)
 
 #: A hand's keypoints (``hands[].keypoints``): MediaPipe's 21 landmarks, as (x, y) pixels.
 HAND_KEYPOINTS = 21

@@ -39,7 +39,7 @@ import numpy as np
 from ..types import HAND_OWNER_RULES
 from .tracking import assign
 
-RULES = HAND_OWNER_RULES  # the names below, in the v1 format's ``hands[].assigned``
+RULES = HAND_OWNER_RULES  # the names above, in the v1 format's ``hands[].assigned``
 
 
 @dataclass(frozen=True)
@@ -66,9 +66,10 @@ def wrist_owners(boxes: np.ndarray, wrists: list[Wrist], reach: float) -> list[t
     cost = (gap + 1e-3 * centre) / scale  # inside first, then by how far; the centre breaks ties
     cost = np.where(gap <= reach * size, cost, np.inf)
     out: list[tuple[int, str] | None] = [None] * len(boxes)
-    finite = np.where(np.isfinite(cost), cost, 1e9)
-    for h, w in assign(finite, 1e8):
-        out[h] = (w, "wrist-inside" if gap[h, w] == 0 else "wrist-nearest")
+    limit = reach + 1.0  # every allowed cost is below it (the centre term adds at most ~1e-3 × reach)
+    for h, w in assign(np.where(np.isfinite(cost), cost, 2 * limit), limit):
+        if np.isfinite(cost[h, w]):
+            out[h] = (w, "wrist-inside" if gap[h, w] == 0 else "wrist-nearest")
     return out
 
 
