@@ -341,11 +341,116 @@ def perception_cases(quick: bool) -> list[dict]:
     detector = Detector(DetectSettings(objects=str(models / "yolox_nano.onnx"),
                                        poses=str(models / "movenet-multipose.onnx")))
     t = best_of(lambda: [detector.frame(f, IoUTracker(), IoUTracker()) for f in frames], 2)
+    detector.close()
     fps = len(frames) / t
+    slower = max((c for c in cases if c["backend"] in ("yolox-nano (onnxruntime)", "movenet multipose (onnxruntime)")),
+                 key=lambda c: c["fast_s"])
+    yard = _yardstick(t / len(frames), f"the slower of its models alone ({slower['backend']}; they run "
+                      f"concurrently)", slower["fast_s"], DETECT_CONCURRENT_TARGET)
     cases.append({"name": "detect", "backend": "end to end: yolox-nano + movenet + tracking",
-                  "frames": len(frames), "fps": fps, "fast_s": t / len(frames),
-                  "target_fps": 10.0, "meets_target": fps >= 10.0})
+                  "frames": len(frames), "fps": fps, "fast_s": t / len(frames), "target_fps": 10.0,
+                  **yard, "meets_target": fps >= 10.0 and yard["meets_target"]})
+    return cases + hand_cases(frames, models, video)
+
+
+#: detect end to end against the slower of its models alone (the models run concurrently):
+#: at least 0.9 × its frames per second, so at most 1 / 0.9 of its seconds (issue 22)
+DETECT_CONCURRENT_TARGET = round(1 / 0.9, 3)
+#: a model's decoding (letterbox, anchors, NMS, the crop) against its ONNX session alone
+HAND_MODEL_OVERHEAD_TARGET = 1.25
+#: following hands by their landmarks against running the palm detector every frame
+HAND_REUSE_TARGET = 0.8
+
+
+def _yardstick(seconds: float, what: str, yardstick_s: float, target: float) -> dict:
+    """Issue 22's comparison fields: this case's seconds against another figure of the same run."""
+    ratio = seconds / yardstick_s
+    return {"yardstick": what, "yardstick_s": yardstick_s, "vs_yardstick": ratio,
+            "target_vs_yardstick": target, "meets_target": ratio <= target}
+
+
+def hand_cases(frames: list, models, video) -> list[dict]:
+    """The hand models (MediaPipe palm detector, hand landmarks) on the street video's
+    640×360 frames, each against its ONNX session alone; detect end to end with every
+    model (objects, poses, hands: run concurrently) against the slower of its models
+    alone; and the landmark re-use: the palm detector only when a hand is lost against
+    every frame, on the street video and on a close-up (a real photo cut to the hands,
+    panned 2 px a frame)."""
+    import cv2
+    from pipeline.perception.hand_tracking import HandFinder
+    from pipeline.perception.landmarks import INPUT_SIZE, LandmarkModel, upright_crop
+    from pipeline.perception.palms import INPUT_SIZE as PALM_SIZE, PalmDetector, letterbox_square, palm_rect
+    palm_path, landmark_path = models / "palm_detection_full.onnx", models / "hand_landmark_full.onnx"
+    photo = models.parent / "images" / "COCO_val2014_000000000294.jpg"
+    if not (palm_path.exists() and landmark_path.exists() and photo.exists()):
+        return [{"name": "detect", "skipped": f"{palm_path}, {landmark_path} or {photo} is absent"}]
+    palms, landmarks = PalmDetector(palm_path), LandmarkModel(landmark_path)
+    cases = []
+    blobs = [letterbox_square(f, PALM_SIZE)[0][None] for f in frames]
+    session = lambda model, blob: model.session.run(None, {model.input_name: blob})  # noqa: E731
+    alone = best_of(lambda: [session(palms, b) for b in blobs], 2) / len(frames)
+    t = best_of(lambda: [palms(f) for f in frames], 2) / len(frames)
+    cases.append({"name": "detect", "backend": "mediapipe palm detector (onnxruntime)", "frames": len(frames),
+                  "fps": 1 / t, "fast_s": t,
+                  **_yardstick(t, "its ONNX session alone (no letterbox, decoding, NMS)", alone,
+                               HAND_MODEL_OVERHEAD_TARGET)})
+    image = cv2.imread(str(photo))
+    found = palms(image)
+    rects = [palm_rect(b, k) for b, k in zip(found.boxes, found.keypoints)] * (len(frames) // 2)
+    crops = [upright_crop(image, r)[None] for r in rects]
+    alone = best_of(lambda: [session(landmarks, c) for c in crops], 2) / len(rects)
+    t = best_of(lambda: [landmarks(image, r) for r in rects], 2) / len(rects)
+    cases.append({"name": "detect", "backend": f"mediapipe hand landmarks, {INPUT_SIZE}px crop (onnxruntime)",
+                  "frames": len(rects), "fps": 1 / t, "fast_s": t,
+                  **_yardstick(t, "its ONNX session alone (no rotated crop, projection)", alone,
+                               HAND_MODEL_OVERHEAD_TARGET)})
+    cases.append(_end_to_end_case(frames, models, palm_path, landmark_path))
+    pan = [image[130:380, 235 + 2 * i:430 + 2 * i] for i in range(len(frames))]
+    for name, clip in (("street video", frames), ("close-up (COCO 294 cut to the hands, panned)", pan)):
+        runs = {}
+        for interval in (1, 0):  # every frame; only when a hand is lost (or none is followed)
+            last = []
+            seconds = best_of(lambda: last.append(_follow(HandFinder(palms, landmarks, palm_interval=interval),
+                                                          clip)), 2) / len(clip)
+            runs[interval] = (seconds, *last[-1])
+        (every_s, _, every_hands), (reuse_s, reuse, reuse_hands) = runs[1], runs[0]
+        cases.append({"name": "detect", "backend": f"hand re-use: {name}", "frames": len(clip), "fps": 1 / reuse_s,
+                      "fast_s": reuse_s, "palm_frames": reuse.palm_frames, "hands": reuse_hands,
+                      "palm_every_frame_fps": 1 / every_s, "palm_every_frame_hands": every_hands,
+                      **_yardstick(reuse_s, "the palm detector on every frame", every_s, HAND_REUSE_TARGET)})
     return cases
+
+
+def _follow(finder, clip) -> tuple:
+    """(the finder, hands it found) after following the hands through ``clip``."""
+    return finder, sum(len(finder(f)) for f in clip)
+
+
+def _end_to_end_case(frames, models, palm_path, landmark_path) -> dict:
+    """Objects, poses and hands in one ``Detector`` (concurrently) against each model alone."""
+    from pipeline.perception.detect import Detector, DetectSettings
+    from pipeline.perception.tracking import IoUTracker
+    parts = {"yolox-nano": {"objects": str(models / "yolox_nano.onnx")},
+             "movenet": {"poses": str(models / "movenet-multipose.onnx")},
+             "palm + landmarks": {"hands": str(palm_path), "hand_landmarks": str(landmark_path)}}
+
+    def per_frame(settings: DetectSettings) -> float:
+        detector = Detector(settings)
+        try:
+            def once():
+                trackers = IoUTracker(), IoUTracker(), detector.hand_finder()
+                for f in frames:
+                    detector.frame(f, *trackers)
+            return best_of(once, 2) / len(frames)
+        finally:
+            detector.close()
+    alone = {name: per_frame(DetectSettings(**kw)) for name, kw in parts.items()}
+    t = per_frame(DetectSettings(**{k: v for kw in parts.values() for k, v in kw.items()}))
+    slower = max(alone, key=alone.get)
+    return {"name": "detect", "backend": "end to end: yolox-nano + movenet + palm + landmarks",
+            "frames": len(frames), "fps": 1 / t, "fast_s": t, "alone_s": alone,
+            **_yardstick(t, f"the slower of its models alone ({slower}; they run concurrently)", alone[slower],
+                         DETECT_CONCURRENT_TARGET)}
 
 
 def sweep_cases(quick: bool = False) -> list[dict]:
@@ -553,6 +658,11 @@ def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, m
             continue
         if "fps" in c:
             target = f"  target >= {c['target_fps']:.0f} frames/s" if "target_fps" in c else ""
+            if "yardstick" in c:
+                target += (f"  {c['vs_yardstick']:.2f}x {c['yardstick']} ({1 / c['yardstick_s']:.1f} frames/s),"
+                           f" target <= {c['target_vs_yardstick']}x")
+            if "palm_frames" in c:
+                target += f"; palm detector on {c['palm_frames']} of {c['frames']} frames"
             ok = ("  ok" if c["meets_target"] else "  MISSED") if "meets_target" in c else ""
             print(f"{c['name']:<12} {c['backend']:<45} {c['fps']:6.1f} frames/s (640x360){target}{ok}")
             continue
