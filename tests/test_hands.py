@@ -286,5 +286,8 @@ def test_landmarks_are_reused_so_the_palm_detector_runs_only_when_needed():
         assert len(tracked) == len(fresh) == 2
     assert (reuse.palm_frames, every.palm_frames) == (1, 4)
     assert [h.track for h in tracked] == [h.track for h in fresh] and not any(h.from_palm for h in tracked)
+    one_gone = image.copy()
+    one_gone[280:380, 300:420] = 0  # the lower hand hidden: lost, so the palm detector looks again at once
+    assert len(reuse(one_gone)) == 1 and reuse.palm_frames == 2
     blank = np.zeros_like(image)
-    assert reuse(blank) == [] and reuse.palm_frames == 2  # both hands lost: the palm detector looks again
+    assert reuse(blank) == [] and reuse.palm_frames == 3  # both hands lost: it looks again

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..types import HAND_KEYPOINTS
-from .models import ModelError, _onnx_session, _run
+from .models import ModelError, onnx_session, run_session
 from .palms import RotatedRect, grown_rect, upright_angle
 
 INPUT_SIZE = 224
@@ -102,7 +102,7 @@ class LandmarkModel:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.session = _onnx_session(self.path)
+        self.session = onnx_session(self.path)
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         shapes = [list(o.shape) for o in outputs]
         if len(inputs) != 1 or list(inputs[0].shape) != [1, INPUT_SIZE, INPUT_SIZE, 3] or \
@@ -114,7 +114,7 @@ class LandmarkModel:
 
     def __call__(self, frame: np.ndarray, rect: RotatedRect) -> Landmarks:
         crop = upright_crop(frame, rect)
-        raw, presence, handedness, _ = _run(self.session, self.path, self.input_name, crop[None])
+        raw, presence, handedness, _ = run_session(self.session, self.path, self.input_name, crop[None])
         xy = raw.reshape(NUM_LANDMARKS, 3)[:, :2]
         m = crop_matrix(rect, INPUT_SIZE)
         points = xy @ m[:, :2].T + m[:, 2]

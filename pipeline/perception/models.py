@@ -89,7 +89,7 @@ def share_threads(models: int):
         THREADS["intra_op"] = before
 
 
-def _onnx_session(path: Path):
+def onnx_session(path: Path):
     import onnxruntime as ort
     if not path.is_file():
         raise ModelError(f"{path}: no such model file")
@@ -123,10 +123,10 @@ def _input_dtype(path: Path, session, accepted: tuple[str, ...]):
 
 def _infer(session, path: Path, name: str, blob: np.ndarray, dtype) -> np.ndarray:
     """The first output's first row; the model's own refusal becomes one line naming it."""
-    return _run(session, path, name, blob.astype(dtype, copy=False))[0][0]
+    return run_session(session, path, name, blob.astype(dtype, copy=False))[0][0]
 
 
-def _run(session, path: Path, name: str, blob: np.ndarray) -> list[np.ndarray]:
+def run_session(session, path: Path, name: str, blob: np.ndarray) -> list[np.ndarray]:
     """Every output; the model's own refusal becomes one line naming it."""
     try:
         return session.run(None, {name: blob})
@@ -190,7 +190,7 @@ class OnnxObjectDetector:
 
     def __init__(self, path: Path, classes: Sequence[str] | None = None):
         self.path = Path(path)
-        self.session = _onnx_session(self.path)
+        self.session = onnx_session(self.path)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         shape = inp.shape
@@ -306,7 +306,7 @@ class OnnxPoseModel:
 
     def __init__(self, path: Path, input_size: int = 256):
         self.path = Path(path)
-        self.session = _onnx_session(self.path)
+        self.session = onnx_session(self.path)
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         out = self.session.get_outputs()[0].shape

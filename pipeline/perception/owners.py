@@ -66,9 +66,10 @@ def wrist_owners(boxes: np.ndarray, wrists: list[Wrist], reach: float) -> list[t
     cost = (gap + 1e-3 * centre) / scale  # inside first, then by how far; the centre breaks ties
     cost = np.where(gap <= reach * size, cost, np.inf)
     out: list[tuple[int, str] | None] = [None] * len(boxes)
-    limit = reach + 1.0  # every allowed cost is below it (the centre term adds at most ~1e-3 × reach)
-    for h, w in assign(np.where(np.isfinite(cost), cost, 2 * limit), limit):
-        if np.isfinite(cost[h, w]):
+    allowed = np.isfinite(cost)  # within reach: decided above, once; the solver only refuses the rest
+    limit = float(cost[allowed].max()) + 1.0 if allowed.any() else 1.0
+    for h, w in assign(np.where(allowed, cost, 2 * limit), limit):
+        if allowed[h, w]:
             out[h] = (w, "wrist-inside" if gap[h, w] == 0 else "wrist-nearest")
     return out
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .models import ModelError, _onnx_session, _run
+from .models import ModelError, onnx_session, run_session
 
 INPUT_SIZE = 192
 NUM_ANCHORS = 2016
@@ -141,7 +141,7 @@ class PalmDetector:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.session = _onnx_session(self.path)
+        self.session = onnx_session(self.path)
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         shapes = [list(o.shape) for o in outputs]
         if len(inputs) != 1 or list(inputs[0].shape) != [1, INPUT_SIZE, INPUT_SIZE, 3] or \
@@ -156,7 +156,7 @@ class PalmDetector:
     def __call__(self, frame: np.ndarray, min_score: float = MIN_SCORE) -> Palms:
         h, w = frame.shape[:2]
         blob, px, (left, top) = letterbox_square(frame, INPUT_SIZE)
-        out = _run(self.session, self.path, self.input_name, blob[None])
+        out = run_session(self.session, self.path, self.input_name, blob[None])
         raw, logits = out[self.box_output][0], out[1 - self.box_output][0]
         palms = weighted_nms(decode(raw, logits, min_score=min_score))
         scale = px * INPUT_SIZE  # normalised square → frame pixels
