@@ -11,7 +11,7 @@ and shown.
 
 The models of a frame run concurrently, one thread each (onnxruntime releases
 the GIL), so a frame takes about as long as its slowest model, not their sum;
-each session gets its share of the cores (``models.session_threads``).
+each session gets its share of the cores (``models.share_threads``).
 
 Results are cached (``.collabviz-cache/`` beside the input, or the user cache:
 ``pipeline.cachedirs`` decides where, before the work), so detection runs once

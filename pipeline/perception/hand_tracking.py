@@ -79,7 +79,7 @@ class HandFinder:
                 if any(_inside(centre, k[0]) for k in kept):
                     continue
                 if self.landmarks is None:
-                    kept.append((_palm_hand_box(box, points), float(score), None, None, True))
+                    kept.append((_clipped(_palm_hand_box(box, points), frame), float(score), None, None, True))
                 else:
                     hand = self._landmarks(frame, palm_rect(box, points), from_palm=True)
                     if hand is not None:
@@ -94,12 +94,15 @@ class HandFinder:
         found = self.landmarks(frame, rect)
         if found.presence < self.min_presence:
             return None
-        h, w = frame.shape[:2]
-        x1, y1, x2, y2 = found.box
-        box = (max(0.0, x1), max(0.0, y1), min(float(w), x2), min(float(h), y2))
+        box = _clipped(found.box, frame)
         if box[2] <= box[0] or box[3] <= box[1]:
             return None  # landmarks wholly outside the frame
         return box, found.presence, found.right, found.points, from_palm
+
+
+def _clipped(box, frame: np.ndarray) -> tuple[float, float, float, float]:
+    h, w = frame.shape[:2]
+    return max(0.0, box[0]), max(0.0, box[1]), min(float(w), box[2]), min(float(h), box[3])
 
 
 def _inside(point: np.ndarray, box) -> bool:
