@@ -273,6 +273,11 @@ def test_a_wrong_model_as_hand_model_is_one_line_exit_2(flag, model):
     assert len(lines) == 1 and lines[0].startswith(f"collabviz: {shared('models', model)}: not a MediaPipe")
 
 
+def test_landmarks_without_the_palm_detector_is_one_line_exit_2():
+    r = cli("detect", str(shared(*COCO_294)), "--cache", "off", "--quiet", "--hand-landmarks", models()[1])
+    assert r.returncode == 2 and r.stderr.strip() == "collabviz: --hand-landmarks needs the palm detector too (--hands)"
+
+
 def test_landmarks_are_reused_so_the_palm_detector_runs_only_when_needed():
     from pipeline.perception.hand_tracking import HandFinder
     from pipeline.perception.landmarks import LandmarkModel

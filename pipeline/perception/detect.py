@@ -189,11 +189,11 @@ class Detector:
     """The models of one ``DetectSettings``, loaded once."""
 
     def __init__(self, settings: DetectSettings):
+        if settings.hand_landmarks and not settings.hands:
+            raise ModelError("--hand-landmarks needs the palm detector too (--hands)")
         if not settings.has_models:
             raise ModelError("give an object model (--objects), a pose model (--poses), a palm detector "
                              "(--hands), or several")
-        if settings.hand_landmarks and not settings.hands:
-            raise ModelError("--hand-landmarks needs the palm detector too (--hands)")
         self.settings = settings
         with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
             classes = read_class_names(settings.classes) if settings.classes else None
