@@ -262,6 +262,22 @@ def test_close_up_without_a_body_gives_hands_only_through_the_palm_path(tmp_path
         assert any(near(h, (LOWER_HAND[0] - 235, LOWER_HAND[1] - 130)) for h in hands)
 
 
+def test_a_panned_close_up_is_one_person_with_two_steady_hands(tmp_path):
+    from pipeline.perception.detect import DetectSettings, detect, open_source
+    palm, landmarks, _ = models()
+    image = cv2.imread(str(shared(*COCO_294)))
+    folder = tmp_path / "pan"
+    folder.mkdir()
+    for i in range(6):  # the camera pans 4 px a frame over the counter
+        cv2.imwrite(str(folder / f"{i:02d}.png"), image[130:380, 235 + 4 * i:430 + 4 * i])
+    doc = detect(open_source(folder), DetectSettings(hands=palm, hand_landmarks=landmarks))
+    sides = [{h["side"]: h for h in f["hands"]} for f in doc["frames"]]
+    assert len(sides) == 6 and all(set(s) == {"left", "right"} for s in sides)
+    assert {h["person"] for f in doc["frames"] for h in f["hands"]} == {0}
+    for i, s in enumerate(sides):  # the lower hand is his left, wherever the pan put it
+        assert near(s["left"], (LOWER_HAND[0] - 235 - 4 * i, LOWER_HAND[1] - 130))
+
+
 @pytest.mark.parametrize("flag,model", [("--hands", "yolox_nano.onnx"), ("--hand-landmarks", "palm_detection_full.onnx")])
 def test_a_wrong_model_as_hand_model_is_one_line_exit_2(flag, model):
     palm = models()[0]
