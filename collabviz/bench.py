@@ -350,7 +350,7 @@ def perception_cases(quick: bool) -> list[dict]:
     cases.append({"name": "detect", "backend": "end to end: yolox-nano + movenet + tracking",
                   "frames": len(frames), "fps": fps, "fast_s": t / len(frames), "target_fps": 10.0,
                   **yard, "meets_target": fps >= 10.0 and yard["meets_target"]})
-    return cases + hand_cases(frames, models, video)
+    return cases + hand_cases(frames, models)
 
 
 #: detect end to end against the slower of its models alone (the models run concurrently):
@@ -369,7 +369,7 @@ def _yardstick(seconds: float, what: str, yardstick_s: float, target: float) -> 
             "target_vs_yardstick": target, "meets_target": ratio <= target}
 
 
-def hand_cases(frames: list, models, video) -> list[dict]:
+def hand_cases(frames: list, models) -> list[dict]:
     """The hand models (MediaPipe palm detector, hand landmarks) on the street video's
     640×360 frames, each against its ONNX session alone; detect end to end with every
     model (objects, poses, hands: run concurrently) against the slower of its models
