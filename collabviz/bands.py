@@ -10,12 +10,9 @@ They are computed in a child process (``BandWorker``), niced, so the
 panel's own re-run never waits for them (nor for the GIL); every change
 sends a request, and the newest request cancels the sweep in progress.
 
-In the recording: one bar chart per parameter, ``sweep/<param>``, x = the
-parameter's value, 1 where the clip is correct (``sweep_all/<param>``: clips
-correct), and ``sweep/summary``. A run's recording gets them when its bands
-are already known (``log_known_bands``, called by ``recording.log_result``:
-``run --rrd``, exports); the live viewer gets them when they arrive, logged
-into the session's recording of the clip.
+In the recording (``views/sweep.py``): the session gets each clip's sweep as
+it arrives (``TuningSession.log_sweep``), logs it into its live recording of
+the clip and passes it to the exports of that clip and parameters.
 """
 
 from __future__ import annotations
@@ -33,7 +30,7 @@ from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
 from .compat.viser import container_of
-from .sweep import Band, Cancelled, ClipEvaluator, clip_bands, describe, format_value, intervals, set_bands
+from .sweep import Band, Cancelled, ClipEvaluator, band_range, clip_bands, format_value, set_bands
 
 GREEN, RED, BLUE, GREY = "#2e7d32", "#e57373", "#1565c0", "#e3e3e3"
 
@@ -232,10 +229,6 @@ def _marker(band: Band, f) -> str:
             f'background:#000"></div>')
 
 
-def _range_text(band: Band, mask) -> str:
-    return describe(intervals(band.values, mask), band.hi, band.values[-1])
-
-
 def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | None = None,
               note: str = "", stale: bool = False) -> str:
     """One slider's band: verdict strip, a strip per current sentence, the
@@ -248,13 +241,13 @@ def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | No
     if band.correct:
         rows.append(_strip(edges, [GREEN if c else RED for c in band.correct],
                            [f"{f.name} = {v}: {'correct' if c else 'wrong'}" for v, c in zip(vals, band.correct)], 7))
-        attrs["correct"] = _range_text(band, band.correct)
+        attrs["correct"] = band_range(band, band.correct)
         text.append(f"✓ {attrs['correct']}")
     for s, present in band.sentences.items():
         n = numbers.get(s, 0)
         rows.append(_strip(edges, [BLUE if p else GREY for p in present],
                            [f"[{n}] {s} at {f.name} = {v}: {'yes' if p else 'no'}" for v, p in zip(vals, present)], 3))
-        attrs[f"s{n}"] = _range_text(band, present)
+        attrs[f"s{n}"] = band_range(band, present)
         text.append(f"[{n}] {attrs[f's{n}']}")
     if set_band is not None and set_band.clips_correct:
         total = max(set_band.clips_total, 1)
@@ -262,7 +255,7 @@ def band_html(f, band: Band | None, numbers: dict[str, int], set_band: Band | No
         rows.append(_strip(edges, colours, [f"{f.name} = {v}: {c}/{set_band.clips_total} clips correct"
                                             for v, c in zip(vals, set_band.clips_correct)], 7))
         best = max(set_band.clips_correct)
-        where = _range_text(set_band, [c == best for c in set_band.clips_correct])
+        where = band_range(set_band, [c == best for c in set_band.clips_correct])
         attrs["clips"] = f"{best}/{set_band.clips_total} at {where}"
         text.append(f"clips: best {attrs['clips']}")
     data = " ".join(f'data-{k}="{markup.text(v)}"' for k, v in attrs.items())
@@ -387,72 +380,13 @@ def add_bands(gui, controls: dict, clip_handle, session) -> BandsPanel:
     return BandsPanel(gui, controls, clip_handle, session)
 
 
-# --- in the recording --------------------------------------------------------
-
-_KNOWN: dict[tuple, Ready] = {}        # (clip name, Params) -> its bands, newest few
-_LOCK = threading.Lock()
-
-
-def _key(clip_name: str, params: Params) -> tuple:
-    return (clip_name, params)
-
-
-def sweep_views() -> list:
-    """Blueprint views of the sweep: one bar chart per numeric parameter."""
-    import rerun.blueprint as rrb
-    return [rrb.BarChartView(origin=f"sweep/{f.name}", name=f"sweep: {f.name}")
-            for f in params_mod.fields() if not f.metadata["choices"]] + \
-        [rrb.TextDocumentView(origin="sweep/summary", name="sweep")]
-
-
-def log_bands(rec, bands: dict[str, Band], set_bands_: dict[str, Band] | None = None) -> None:
-    """The clip's sweep: per parameter a bar chart over its values (x = the
-    value; choices by index), 1 where the clip is correct; clips correct for a set."""
-    import numpy as np
-    import rerun as rr
-    lines = ["### sweep of each parameter (others fixed)", ""]
-    sentences = next((list(b.sentences) for b in bands.values()), [])
-    lines += [f"- [{n}] {markup.code(s)}" for n, s in enumerate(sentences, 1)] + [""]
-    for name, band in bands.items():
-        x = np.arange(len(band.values), dtype=np.float64) if isinstance(band.values[0], str) \
-            else np.asarray(band.values, dtype=np.float64)
-        if band.correct:
-            rec.log(f"sweep/{name}", rr.BarChart(np.asarray(band.correct, dtype=np.float32), abscissa=x,
-                                                 color=(46, 125, 50)), static=True)
-            lines.append(f"- **{name}** (now {format_value(band.current)}): correct at "
-                         f"{_range_text(band, band.correct)}")
-        for n, (s, present) in enumerate(band.sentences.items(), 1):
-            lines.append(f"  - [{n}] at {_range_text(band, present)}")
-        if set_bands_ and name in set_bands_:
-            sb = set_bands_[name]
-            rec.log(f"sweep_all/{name}", rr.BarChart(np.asarray(sb.clips_correct, dtype=np.float32),
-                                                     abscissa=x, color=(21, 101, 192)), static=True)
-    rec.log("sweep/summary", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
-
-
-def known_bands(result) -> "Ready | None":
-    """The run's sweep, if the panel has computed its bands already."""
-    with _LOCK:
-        return _KNOWN.get(_key(result.detections.clip.name, result.params))
-
-
-def log_known_bands(rec, result) -> None:
-    """For ``recording.log_result`` (``run --rrd``, the panel's export): the
-    run's sweep, if the panel has computed its bands already."""
-    known = known_bands(result)
-    if known is not None:
-        log_bands(rec, known.bands)
-
-
 def _send_to_viewer(session, msg: Ready, set_msg: Ready | None = None) -> None:
-    """Remember ``msg``'s bands (for exports), and log them into the session's
-    live recording of that clip, where they replace the previous sweep (static)."""
+    """Hand ``msg``'s bands to the session as a ``SweepBands``: it keeps them (for exports and
+    fresh recordings) and logs them into its live recording of that clip, where they
+    replace the previous sweep (static). This runs on the bands' reader thread."""
+    from .views.sweep import SweepBands
     name = next((n for n, p in session.clip_paths.items() if str(p) == msg.clip), None)
     if name is None:
         return
-    params = Params.from_dict(msg.params)
-    with _LOCK:  # this runs on the bands' reader thread: it must not load clips the session holds
-        _KNOWN[_key(msg.clip_name, params)] = msg
-        while len(_KNOWN) > 16:
-            _KNOWN.pop(next(iter(_KNOWN)))
-    session.log_sweep(name, lambda rec: log_bands(rec, msg.bands, set_msg.bands if set_msg is not None else None))
+    session.log_sweep(name, SweepBands(msg.clip_name, Params.from_dict(msg.params), msg.bands,
+                                  set_msg.bands if set_msg is not None else None))

@@ -177,11 +177,11 @@ def full_rerun(grpc_url: str, clip, params, model, name: str) -> None:
     and a new recording with everything in it (video, boxes, every layer)."""
     import pipeline
     from .clip import verdict
-    from .recording import blueprint, log_result, new_recording
+    from .recording import Content, blueprint, log_result, new_recording
     result = pipeline.run(clip.detections, params, model)
     truth = verdict(clip, result)
     rec = new_recording(name)
-    rec.connect_grpc(grpc_url, default_blueprint=blueprint(result, truth))
+    rec.connect_grpc(grpc_url, default_blueprint=blueprint(Content(result, truth)))
     log_result(rec, result, clip.video, truth)
     rec.flush(timeout_sec=30)
     rec.disconnect()

@@ -8,17 +8,25 @@ that a newer request has overtaken is dropped, never shown. The GUI
 What a change costs is what it changes. Runs are incremental
 (``pipeline.incremental``: a q1 change re-uses the pairing, a grammar change
 the interactions, every unchanged sentence its parse). The viewer gets *one
-recording per clip* (``LiveRecording``): the video and boxes once, then each
-run's layers under ``runs/<n>/``, and only those an earlier run has not sent
-already (``layers.py``: a q1 change sends no links, a K1 change no cue
-values of unchanged links, an unchanged row of sentences nothing),
-with a blueprint pointing at them and, one tab away, at the run before. After
-``RUNS_PER_RECORDING`` runs the next run starts a fresh recording, so neither
-the viewer nor this process holds more than that many runs of a clip.
+recording per clip* (``LiveRecording``), built from the same views as an
+export (``views.registry.VIEWS``, each logged as its ``View.live`` says): the
+video and boxes once, then each run's layers under ``runs/<n>/``, and only
+those whose key an earlier run has not sent already (a q1 change sends no
+links, a K1 change no cue values of unchanged links, an unchanged row of
+sentences nothing), with a blueprint pointing at them and, one tab away, at
+the run before. After ``RUNS_PER_RECORDING`` runs the next run starts a fresh
+recording, so neither the viewer nor this process holds more than that many
+runs of a clip.
+
+The panel's sweeps (``bands.py``) arrive through ``log_sweep``; the session
+keeps the newest few by clip and parameters and passes them, as ``Content``,
+to the exports and fresh recordings they belong to: nothing is read from
+module state. ``app.py`` starts and stops the session with the other parts.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections import OrderedDict
@@ -32,18 +40,20 @@ from pipeline.grammar import preload
 from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
+from .views.base import Content, Roots
 
-if TYPE_CHECKING:  # rerun loads only when a run is recorded
+if TYPE_CHECKING:
     import rerun as rr
 
     from .compat.rerun import BlueprintSender
-    from .recording import Roots
     from .truth import Verdict
+    from .views.sweep import SweepBands
 
 RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
 SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (every tree: the window)
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 MAX_WRITES = 200          # exports, and parameter saves, per session (the panel's file-writing buttons)
+KEPT_SWEEPS = 16          # the panel's sweeps kept for exports and fresh recordings (newest)
 
 
 @dataclass(frozen=True)
@@ -75,10 +85,9 @@ class LiveRecording:
     blueprints: BlueprintSender
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
-    previous: tuple[pipeline.Result, Roots] | None = None  # the newest run sent, and where its layers are
-    before: tuple[pipeline.Result, Roots] | None = None    # the run before it (a tab of the layout)
-    truth: Verdict | None = None                            # the newest run's verdict
-    sweep: bool = False                                     # the panel's sweep is logged in it
+    previous: tuple[Content, Roots] | None = None  # the newest run sent, and where its layers are
+    before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
+    sweep: SweepBands | None = None                     # the panel's sweep logged in it (the newest)
 
 
 class TuningSession:
@@ -98,6 +107,7 @@ class TuningSession:
         self.model = pipeline.ActionModel.default()
         self._clips: OrderedDict[str, OpenClip] = OrderedDict()
         self._live: LiveRecording | None = None
+        self._sweeps: OrderedDict[tuple[str, Params], SweepBands] = OrderedDict()  # (clip name, params) → its sweep
         self._lock = threading.Condition()
         self._layout_lock = threading.Lock()  # the worker and the sweep's thread both send layouts
         self._pending: tuple[int, str, Params, float] | None = None
@@ -110,7 +120,8 @@ class TuningSession:
         self._worker = threading.Thread(target=self._loop, name="collabviz-tune", daemon=True)
         self._worker.start()
         # the parser's import overlaps the first clip's read (Arrow's JSON reader releases the GIL)
-        threading.Thread(target=preload, name="collabviz-preload", daemon=True).start()
+        self._preload = threading.Thread(target=preload, name="collabviz-preload", daemon=True)
+        self._preload.start()
 
     def clip(self, name: str) -> ClipInput:
         return self._open(name).input
@@ -156,6 +167,7 @@ class TuningSession:
             self._closed = True
             self._lock.notify_all()
         self._worker.join(timeout=5)
+        self._preload.join(timeout=30)   # an import: it cannot be cancelled, only waited for
         if self._live is not None:
             self._live.rec.flush(timeout_sec=5)
             self._live.rec.disconnect()
@@ -200,88 +212,106 @@ class TuningSession:
         result = opened.runs.run(params)
         truth = verdict(opened.input, result)
         overtaken, live, roots = self._overtaken(), None, None
-        if self.connect is not None and not overtaken:
-            live, roots = self._send(generation, clip_name, opened, result, truth)
+        content = Content(result, truth, opened.input.video, self.sweep_for(result), live=True,
+                          sentence_tabs=SENTENCE_TABS)
+        if self.connect is not None and not overtaken:  # rerun loads only when a run is recorded
+            live, roots = self._send(generation, clip_name, opened, content)
         shown = time.perf_counter()  # the viewer has this run's views
-        if live is not None and not self._overtaken():  # no view shows the cue values: they follow
-            from .layers import cue_layers
-            self._send_layers(live, cue_layers(result), roots.run, dict(roots.layers))
+        if live is not None and not self._overtaken():  # no view shows them (the cue values): they follow
+            self._send_views(live, content, ("after",), roots.run, dict(roots.layers))
         self.runs += not overtaken
         return Outcome(generation, clip_name, params, result, truth, shown - asked, roots)
 
-    def _send(self, generation: int, clip_name: str, opened: OpenClip, result: pipeline.Result,
-              truth: Verdict | None) -> tuple[LiveRecording, Roots]:
+    def _send(self, generation: int, clip_name: str, opened: OpenClip,
+              content: Content) -> tuple[LiveRecording, Roots]:
         """Send what this run changed to the clip's live recording; return it and
         where this run's layers are."""
-        from . import recording as rec_mod
-        from .layers import pairing_layers, sentence_layers
-        live, root, at = self._live_for(clip_name, opened, generation), f"runs/{generation}/", {}
-        if live.runs == 1:  # a fresh recording: the sweep the panel already has goes in it too
-            from .bands import known_bands, log_bands
-            known = known_bands(result)
-            if known is not None:
-                log_bands(live.rec, known.bands)
-                live.sweep = True
-        self._send_layers(live, pairing_layers(result) + sentence_layers(result, SENTENCE_TABS, truth.extra if truth else ()), root, at)
-        rec = live.rec
-        rec_mod.log_sentences_document(rec, result, root)
-        rec_mod.log_sentence_events(rec, result, root)
-        rec_mod.log_run(rec, result, truth, root)
-        roots = rec_mod.Roots(f"run #{generation}", root, at)
+        live, root, at = self._live_for(clip_name, opened, content, generation), f"runs/{generation}/", {}
+        with self._layout_lock:   # the sweep, logged at the top, is also the bands' thread's to send
+            self._send_views(live, content, ("top",), "", {})
+            if content.sweep is not None:
+                live.sweep = content.sweep
+        self._send_views(live, content, ("run",), root, at)
+        roots = Roots(f"run #{generation}", root, at)
         with self._layout_lock:
-            live.before, live.previous = live.previous, (result, roots)
-            live.truth = truth
+            live.before, live.previous = live.previous, (content, roots)
             self._send_layout(live)
-        rec.flush(timeout_sec=10)
+        live.rec.flush(timeout_sec=10)
         return live, roots
 
     def _send_layout(self, live: LiveRecording) -> None:
-        from . import recording as rec_mod
-        result, roots = live.previous
-        live.blueprints.send(rec_mod.blueprint(result, live.truth, roots, live.before, SENTENCE_TABS,
-                                               sweep=live.sweep))
+        from .layout import blueprint
+        content, roots = live.previous
+        if live.sweep is not None:   # the layout shows the sweep the recording holds
+            content = dataclasses.replace(content, sweep=live.sweep)
+        live.blueprints.send(blueprint(content, roots, live.before))
 
-    def log_sweep(self, clip: str, log: Callable[[rr.RecordingStream], None]) -> None:
-        """Log the panel's sweep into ``clip``'s live recording (``bands.py``), and
-        the first time, send the layout again with the sweep's views in it (a
-        layout holds them only once there is a sweep to show)."""
+    def sweep_for(self, result: pipeline.Result) -> SweepBands | None:
+        """The panel's sweep of ``result``'s clip at its parameters, if one has arrived."""
+        with self._lock:
+            return self._sweeps.get((result.detections.clip.name, result.params))
+
+    def log_sweep(self, clip: str, sweep: SweepBands) -> None:
+        """Keep ``sweep`` (the panel's, ``bands.py``) for exports and fresh recordings
+        of its clip and parameters, and log it into ``clip``'s live recording (the
+        picker's name); the first time, send the layout again with the sweep's views
+        in it (a layout holds them only once there is a sweep to show)."""
+        with self._lock:
+            self._sweeps[sweep.clip, sweep.params] = sweep
+            while len(self._sweeps) > KEPT_SWEEPS:
+                self._sweeps.popitem(last=False)
         with self._layout_lock:
             live = self._live
             if live is None or live.clip != clip:
                 return
-            log(live.rec)
-            shown, live.sweep = live.sweep, True
-            if not shown and live.previous is not None:
+            from .views.sweep import sweep_layer
+            self._send_layers(live, [sweep_layer(sweep)], "", {})
+            shown, live.sweep = live.sweep, sweep
+            if shown is None and live.previous is not None:
                 self._send_layout(live)
 
     def _overtaken(self) -> bool:
         with self._lock:
             return self._pending is not None  # a newer change waits: its run will send instead
 
-    def _live_for(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
+    def _live_for(self, clip_name: str, opened: OpenClip, content: Content, generation: int) -> LiveRecording:
         live = self._live
         if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
-            live = self._start_recording(clip_name, opened, generation)
+            live = self._start_recording(clip_name, opened, content, generation)
         live.runs += 1
         return live
 
+    def _send_views(self, live: LiveRecording, content: Content, when: tuple[str, ...], root: str,
+                    at: dict[str, str]) -> None:
+        """Log the layers of the views the live recording sends ``when`` (``View.live``)."""
+        from .views.registry import VIEWS
+        for view in VIEWS:
+            if view.live in when:
+                self._send_layers(live, view.layers(content), root, at)
+
     @staticmethod
     def _send_layers(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:
-        """Log each layer the recording lacks under ``root``; note where each one is."""
+        """Log each layer the recording lacks under ``root``; note where each one is.
+        A layer without a key is logged anew under ``root`` every time."""
         for layer in layers:
+            if layer.key is None:
+                layer.log(live.rec, root)
+                continue
             if (layer.name, layer.key) not in live.sent:
                 layer.log(live.rec, root)
                 live.sent[layer.name, layer.key] = root
             at[layer.name] = live.sent[layer.name, layer.key]
 
-    def _start_recording(self, clip_name: str, opened: OpenClip, generation: int) -> LiveRecording:
-        """A new recording for the clip, holding the layers no parameter changes."""
-        from .recording import blueprint_sender, clip_chunks, new_recording
+    def _start_recording(self, clip_name: str, opened: OpenClip, content: Content,
+                         generation: int) -> LiveRecording:
+        """A new recording for the clip, holding the views no parameter changes."""
+        from .layout import blueprint_sender
+        from .recording import clip_chunks, new_recording
         if self._live is not None:
             self._live.rec.disconnect()
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
-            opened.layers = clip_chunks(opened.input.detections, opened.input.video)
+            opened.layers = clip_chunks(content)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
@@ -297,6 +327,7 @@ class TuningSession:
             raise RuntimeError(f"{what}: {MAX_WRITES} already this session; restart the panel for more")
 
     def export(self) -> Path:
+        """The newest run as a one-run ``.rrd`` (with the panel's sweep of it, when one has arrived)."""
         from .recording import write_rrd
         self.spend("export")
         outcome = self.latest
@@ -305,7 +336,8 @@ class TuningSession:
         stamp = time.strftime("%Y%m%d-%H%M%S")
         path = self.export_dir / f"{outcome.clip}-{stamp}-{outcome.generation}.rrd"
         self._refuse_clash(path, outcome.clip)
-        return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth)
+        return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth,
+                         self.sweep_for(outcome.result))
 
     def save_params(self) -> Path:
         self.spend("save parameters")

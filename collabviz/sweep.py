@@ -665,6 +665,11 @@ def format_value(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
+def band_range(band: Band, mask: Sequence[bool]) -> str:
+    """Where along ``band``'s values ``mask`` holds, as text (the panel and the recording alike)."""
+    return describe(intervals(band.values, mask), band.hi, band.values[-1])
+
+
 # --- output -----------------------------------------------------------------
 
 def _groups_of_points(s: Sweep) -> list[tuple[list, tuple]]:

@@ -3,7 +3,6 @@ under runs/<n>/, and exports equal to a fresh run's. Real Rerun recordings,
 read back with RrdReader (the live one written to a file instead of a viewer)."""
 
 import json
-from types import SimpleNamespace
 
 import pytest
 from rerun.chunk import RrdReader
@@ -122,37 +121,46 @@ def test_switching_clips_starts_the_other_clips_recording(long_clip, tmp_path):
     assert outcome.truth is not None and outcome.roots.run == f"runs/{outcome.generation}/"
 
 
+def sweep_of(clip_name, params, marker="k1"):
+    """A sweep of one parameter with one value (what bands.py would hand the session)."""
+    from collabviz.sweep import Band
+    from collabviz.views.sweep import SweepBands
+    return SweepBands(clip_name, params, {marker: Band(marker, (params.k1,), 40, params.k1, (True,))})
+
+
 def test_the_sweep_gets_its_views_when_it_first_arrives(long_clip, tmp_path):
     """A layout holds the sweep's views (one per parameter) only once a sweep is
     logged: the first sweep sends the layout again, later ones only their data."""
     session, files = live_session({"long": long_clip}, tmp_path)
-    logged = []
     try:
-        run(session, "long", Params())
+        first = run(session, "long", Params())
+        name = first.result.detections.clip.name
         live = session._live
         sent = live.blueprints.sent
-        session.log_sweep("other clip", logged.append)          # not the clip on screen: nothing
-        assert not logged and live.blueprints.sent == sent and not live.sweep
-        session.log_sweep("long", logged.append)
-        assert logged == [live.rec] and live.sweep and live.blueprints.sent == sent + 1
-        session.log_sweep("long", logged.append)
-        assert len(logged) == 2 and live.blueprints.sent == sent + 1
+        session.log_sweep("other clip", sweep_of(name, Params()))     # not the clip on screen: nothing
+        assert live.blueprints.sent == sent and live.sweep is None
+        session.log_sweep("long", sweep_of(name, Params()))
+        assert live.sweep is not None and live.blueprints.sent == sent + 1
+        session.log_sweep("long", sweep_of(name, Params(k1=4)))
+        assert live.blueprints.sent == sent + 1
     finally:
         session.close()
+    assert "/sweep/k1" in entities(files[0])
 
 
 def test_a_fresh_recording_gets_the_sweep_already_known(long_clip, tmp_path, monkeypatch):
     """After the 50-run rollover (or a clip switch) the new recording is not
-    left without the sweep the panel computed for these parameters."""
-    from collabviz import bands
+    left without the sweep the panel computed for these parameters; an export of
+    the run has it too, and a run at other parameters has none."""
     monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 1)
-    logged = []
-    monkeypatch.setattr(bands, "known_bands", lambda result: SimpleNamespace(bands={"k1": "band"}))
-    monkeypatch.setattr(bands, "log_bands", lambda rec, b, *rest: logged.append(b))
     session, files = live_session({"long": long_clip}, tmp_path)
     try:
-        run(session, "long", Params())
-        run(session, "long", Params(k1=4))                    # a second recording
+        first = run(session, "long", Params(k1=4))
+        session.log_sweep("long", sweep_of(first.result.detections.clip.name, Params(k1=4)))
+        run(session, "long", Params(k1=4, q1=7))                # a second recording, other parameters
+        run(session, "long", Params(k1=4))                      # a third, the sweep's parameters
+        exported = session.export()
     finally:
         session.close()
-    assert len(files) == 2 and logged == [{"k1": "band"}] * 2
+    assert len(files) == 3 and ["/sweep/k1" in entities(f) for f in files] == [True, False, True]
+    assert "/sweep/k1" in entities(exported)

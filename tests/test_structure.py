@@ -107,3 +107,121 @@ def test_private_library_apis_are_used_only_in_compat():
                  if "compat" not in p.relative_to(ROOT).parts and (uses := private_library_uses(p))}
     assert offenders == {}
     assert private_library_uses(ROOT / "collabviz" / "compat" / "rerun.py")      # the rule sees them there
+
+
+# --- runtime import cycles: every import counts, module-level or deferred in a function ----------
+
+def module_name(path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def runtime_imports(path, known: set[str]):
+    """The modules of ``known`` that ``path`` imports when it runs: every ``import``
+    in the file (at the top or inside a function: a deferred import is still a
+    cycle at run time), but those under ``if TYPE_CHECKING:``. ``from package import
+    name`` is an import of ``package.name`` when that is a module, else of ``package``;
+    ``import_module(f"{__name__}.…")`` in a package (a registry) imports each of its modules."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    typing_only = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            typing_only.update(id(n) for child in node.body for n in ast.walk(child))
+    package = module_name(path).split(".") if path.name == "__init__.py" else module_name(path).split(".")[:-1]
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names if a.name in known)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package[: len(package) - node.level + 1]
+                base = ".".join([*up, *([base] if base else [])])
+            for a in node.names:
+                if f"{base}.{a.name}" in known:
+                    yield f"{base}.{a.name}"
+                elif base in known:
+                    yield base
+        elif (isinstance(node, ast.Call) and ast.unparse(node.func).endswith("import_module") and node.args
+              and ast.unparse(node.args[0]).startswith("f'{__name__}.")):
+            here = module_name(path)
+            yield from (m for m in known if m.rsplit(".", 1)[0] == here)
+
+
+def import_graph() -> dict[str, set[str]]:
+    files = [*(ROOT / "collabviz").rglob("*.py"), *(ROOT / "pipeline").rglob("*.py")]
+    known = {module_name(p) for p in files}
+    return {module_name(p): set(runtime_imports(p, known)) - {module_name(p)} for p in files}
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Each strongly connected group of more than one module (Tarjan), sorted."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                out.append(sorted(group))
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+# --- what a recording shows is passed in: no state at module level in the modules that build it ---
+
+RECORDING_MODULES = ("collabviz/recording.py", "collabviz/layout.py", "collabviz/views")
+#: the layers above a recording, which hold a session's state
+STATEFUL = ("collabviz.bands", "collabviz.session", "collabviz.panel", "collabviz.app", "collabviz.window")
+MUTABLE_CALLS = {"dict", "list", "set", "defaultdict", "OrderedDict", "deque", "Counter", "WeakValueDictionary"}
+
+
+def module_state(path) -> list[str]:
+    """Where ``path`` keeps state at module level a recording could read (a mutable
+    container, a ``global`` statement, a cache decorator) or imports a stateful layer."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found = []
+    for node in tree.body:
+        value = node.value if isinstance(node, (ast.Assign, ast.AnnAssign)) else None
+        if isinstance(value, (ast.Dict, ast.List, ast.Set, ast.DictComp, ast.ListComp, ast.SetComp)) or (
+                isinstance(value, ast.Call) and ast.unparse(value.func).split(".")[-1] in MUTABLE_CALLS):
+            found.append(f"{node.lineno}: {ast.unparse(node)[:60]}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Global):
+            found.append(f"{node.lineno}: global {', '.join(node.names)}")
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for d in node.decorator_list:
+                if any(c in ast.unparse(d) for c in ("cache", "lru_cache", "memo")):
+                    found.append(f"{node.lineno}: @{ast.unparse(d)} {node.name}")
+    known = {module_name(p) for p in (ROOT / "collabviz").rglob("*.py")}
+    found += [f"imports {m}" for m in runtime_imports(path, known) if m.startswith(STATEFUL)]
+    return found
+
+
+def recording_files():
+    for name in RECORDING_MODULES:
+        p = ROOT / name
+        yield from (sorted(p.rglob("*.py")) if p.is_dir() else [p])
+
+
+def test_recordings_read_no_module_state():
+    offenders = {str(p.relative_to(ROOT)): s for p in recording_files() if (s := module_state(p))}
+    assert offenders == {}
+    assert len(list(recording_files())) > 10      # the views are where the rule looks

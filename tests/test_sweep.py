@@ -9,7 +9,8 @@ import pytest
 import pipeline
 from pipeline import Params
 from collabviz import sweep as S
-from collabviz.bands import BandWorker, band_html, log_bands
+from collabviz.bands import BandWorker, band_html
+from collabviz.views.sweep import SweepBands, log_bands
 from collabviz.cli import main
 
 from conftest import ROOT, panel_in_browser, shared
@@ -196,20 +197,20 @@ def test_band_worker_process_newest_request_wins():
     assert worker._proc.poll() is not None
 
 
-def test_recording_gets_the_sweep_once_its_bands_are_known(tmp_path, evaluators):
+def test_recording_gets_the_sweep_it_is_given(tmp_path, evaluators):
+    """What a recording holds is what its caller passes: no sweep, none (whatever the
+    process has seen); the sweep of the run, its bars and summary."""
     from rerun.chunk import RrdReader
-    from collabviz import bands as B
     from collabviz.recording import write_rrd
     ev = next(e for e in evaluators if e.name == L)
     params = Params(k1=6)
     result = pipeline.run(ev.detections, params)
-    before = write_rrd(result, tmp_path / "before.rrd")
-    assert "/sweep/" not in RrdReader(str(before)).store().summary()
     bands = S.clip_bands(ev, params, ["tool_object_threshold", "k1"])
-    B._KNOWN[(ev.detections.clip.name, params)] = B.Ready(1, "clip", str(CLIPS / L), params.to_dict(), bands, 0.1)
-    after = write_rrd(result, tmp_path / "after.rrd")
-    summary = RrdReader(str(after)).store().summary()
+    given = write_rrd(result, tmp_path / "given.rrd", sweep=SweepBands(ev.detections.clip.name, params, bands))
+    summary = RrdReader(str(given)).store().summary()
     assert "/sweep/tool_object_threshold" in summary and "/sweep/summary" in summary
+    without = write_rrd(result, tmp_path / "without.rrd")
+    assert "/sweep/" not in RrdReader(str(without)).store().summary()
 
 
 def _tensor(chunk, column: str) -> list[float]:
@@ -288,7 +289,8 @@ def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evalu
         ready = B.Ready(3, "clip", str(CLIPS / L), params.to_dict(), S.clip_bands(ev, params, ["k2"]), 0.1,
                         clip_name=ev.detections.clip.name)
         B._send_to_viewer(session, ready)
-        assert B._KNOWN[(outcome.result.detections.clip.name, params)] is ready
+        kept = session.sweep_for(outcome.result)          # what the session's exports of this run get
+        assert kept is not None and kept.bands is ready.bands
     finally:
         session.close()
     (path,) = files
