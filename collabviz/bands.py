@@ -12,7 +12,8 @@ sends a request, and the newest request cancels the sweep in progress.
 
 In the recording (``views/sweep.py``): the session gets each clip's sweep as
 it arrives (``TuningSession.log_sweep``), logs it into its live recording of
-the clip and passes it to the exports of that clip and parameters.
+the clip and passes it to the exports of that clip and parameters. The app
+(``app.py``) starts and stops the bands with the panel and the session.
 """
 
 from __future__ import annotations
@@ -310,12 +311,6 @@ class BandsPanel:
                 self.html[name] = gui.add_html(band_html(self.fields[name], None, {}, note="…"),
                                                order=h.order + 0.5)
         self.worker = BandWorker(self._ready)
-        session_close = session.close
-
-        def close_both() -> None:  # the bands live as long as the session that tune.py closes
-            self.close()
-            session_close()
-        session.close = close_both
         for h in [clip_handle, self.all_clips, *controls.values()]:
             h.on_update(lambda _event: self.changed())
         self.changed()

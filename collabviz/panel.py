@@ -119,8 +119,6 @@ class Panel:
         self.steps.on_click(lambda event: self.step(STEPS[event.target.value]))
         for handle in [self.clip, *self.controls.values()]:
             handle.on_update(lambda _event: self.changed())
-        from .bands import add_bands  # per-slider bands, computed in their own process
-        self.bands = add_bands(gui, self.controls, self.clip, session)
         export.on_click(lambda _e: self._report(self.export))
         save.on_click(lambda _e: self._report(self.save))
         reset.on_click(lambda _e: self.reset())

@@ -5,8 +5,9 @@ generated from the dataclass, and the Rerun web viewer beside it (a child
 process, also on 127.0.0.1), in one window (``window.py``). Every change re-runs the pipeline from cached
 detections and sends a *new* recording to the viewer.
 
-``session.TuningSession`` holds the state and the worker thread;
-``panel.Panel`` is the GUI. This module starts and stops them.
+This module is the command only: its arguments, the address check, and waiting
+for Ctrl-C. ``app.start`` starts the parts (``session.TuningSession`` holds the
+state and the worker thread; ``panel.Panel`` is the GUI) and ``App.close`` stops them.
 """
 
 from __future__ import annotations
@@ -15,65 +16,9 @@ import time
 from pathlib import Path
 
 from .access import Access, is_loopback, open_in_browser
-from .clip import open_clip
-
-from .samples import DEMO_CLIP, bundled_clips, resolve, sample_clips_dir
+from .samples import DEMO_CLIP, resolve, sample_clips_dir
 
 SAMPLE_CLIPS = sample_clips_dir() or Path(__file__).resolve().parent.parent / "sample_clips"
-
-
-def clip_choices(clip: Path | None) -> dict[str, Path]:
-    clips = bundled_clips()
-    if clip is not None:
-        clips[clip_name(clip)] = clip
-    return clips
-
-
-def clip_name(clip: Path) -> str:
-    return clip.name if clip.is_dir() else clip.stem
-
-
-def panel_gate(access: Access):
-    """viser's requests through ``access``: its page and scripts need the right Host; its
-    WebSocket (which changes parameters and writes files) the secret and the page's own origin."""
-    def gate(target: str, headers: dict[str, str], websocket: bool):
-        refusal = access.refusal(host=headers.get("host"), origin=headers.get("origin"), target=target,
-                                 needs_token=websocket, changes_state=websocket)
-        return None if refusal is None else (refusal.status, refusal.reason)
-    return gate
-
-
-def serve(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, open_browser: bool = True,
-          with_viewer: bool = True, detector_args=None, access: Access | None = None):
-    """Start viewer, session and panel; returns (server, panel, session, viewer). Caller stops them.
-    The panel answers only requests that carry ``access``'s secret (``access.panel_url``)."""
-    from .compat.viser import guarded_server
-    from .panel import Panel
-    from .session import TuningSession
-    from .viewer import RerunWebViewer
-    clips = clip_choices(clip)
-    if not clips:
-        from .errors import UserError
-        raise UserError("no clips to tune: give a clip directory or detections file")
-    start = clip_name(clip) if clip is not None else DEMO_CLIP
-    if start not in clips:
-        start = sorted(clips)[0]
-    open_clip(clips[start], detector_args)  # fail fast (or detect a video once) before any server starts
-    viewer = RerunWebViewer(host=host).start() if with_viewer else None
-    try:
-        session = TuningSession(clips, viewer.grpc_url if viewer else None)
-        server = guarded_server(host, port, panel_gate(access or Access.new(host)))
-        panel = Panel(server, session, start, viewer.web_url if viewer else None)
-        session.on_outcome = panel.show
-        session.on_progress = panel.progress
-        panel.changed()
-    except BaseException:
-        if viewer:
-            viewer.stop()
-        raise
-    if open_browser and access is not None:
-        open_in_browser(access.panel_url(host, server.get_port()))
-    return server, panel, session, viewer
 
 
 def add_commands(sub) -> None:
@@ -146,10 +91,10 @@ def port_free(host: str, port: int) -> bool:
 def cmd_tune(args) -> int:
     _stop_on_sigterm()
     host, port = checked_address(args.host, args.port, args.allow_remote)
-    from .window import serve_window
+    from .app import start
     clip = resolve(args.clip) if getattr(args, "clip", None) else SAMPLE_CLIPS / DEMO_CLIP
-    running = serve_window(clip, host=host, port=port, access=Access.new(host, args.allow_remote),
-                           detector_args=args if getattr(args, "clip", None) else None)
+    running = start(clip, host=host, port=port, access=Access.new(host, args.allow_remote),
+                    detector_args=args if getattr(args, "clip", None) else None)
     print(f"collabviz: open {running.url}", flush=True)
     print("(the address carries this run's secret; Ctrl-C stops the panel and the viewer)", flush=True)
     if not args.no_browser:

@@ -69,35 +69,28 @@ def launch_chromium(p):
 
 @contextmanager
 def panel_in_browser(clip: Path, height: int):
-    """``collabviz tune``'s panel (no viewer) on a free loopback port, open in
-    headless chromium: yields (page, panel, session); stops them all after."""
+    """``collabviz tune``'s panel alone (no viewer, no page) on a free loopback port, open
+    in headless chromium: yields (page, app); stops it all after."""
     playwright = playwright_or_skip()
-    from collabviz.access import Access
-    from collabviz.tune import serve
+    from collabviz.app import start
     from collabviz.viewer import free_port
-    port, access = free_port(), Access.new()
-    server, panel, session, _ = serve(clip, port=port, open_browser=False, with_viewer=False, access=access)
-    try:
-        session.wait_idle(30)
+    with start(clip, port=free_port(), with_viewer=False, with_page=False) as app:
+        app.session.wait_idle(30)
         with playwright.sync_playwright() as p:
             browser = launch_chromium(p)
             page = browser.new_page(viewport={"width": 1300, "height": height})
-            page.goto(access.panel_url("127.0.0.1", port))
-            yield page, panel, session
+            page.goto(app.url)
+            yield page, app
             browser.close()
-    finally:
-        session.close()  # closes the bands' process too
-        server.stop()
-
 
 
 @contextmanager
 def window_running(clip: Path, with_viewer: bool = True):
-    """``collabviz tune``'s whole window (``window.Running``) on free loopback ports, its first
+    """``collabviz tune``'s whole window (``app.App``) on free loopback ports, its first
     run done and explained; closed after."""
     import time
-    from collabviz.window import serve_window
-    run = serve_window(clip, port=0, with_viewer=with_viewer)
+    from collabviz.app import start
+    run = start(clip, port=0, with_viewer=with_viewer)
     try:
         run.session.wait_idle(30)
         deadline = time.monotonic() + 10
@@ -109,7 +102,7 @@ def window_running(clip: Path, with_viewer: bool = True):
 
 
 def page_request(running, path: str, body: dict | None = None, timeout: float = 30):
-    """``path`` of a running window (``window.Running``) as its own page asks for it: with
+    """``path`` of a running window (``app.App``) as its own page asks for it: with
     the run's secret, and for a POST the page's own Origin. Returns the response's bytes."""
     import json
     import urllib.request

@@ -10,7 +10,8 @@ import socket
 import pytest
 
 from collabviz.access import Access
-from collabviz.window import MAX_BODY, serve_window
+from collabviz.app import start
+from collabviz.window import MAX_BODY
 
 from conftest import ROOT, launch_chromium, page_request, playwright_or_skip, window_running
 
@@ -259,7 +260,7 @@ def evil_clip(tmp_path):
 def test_script_in_every_text_field_does_not_run_in_the_real_browser(tmp_path):
     playwright = playwright_or_skip()
     clip = evil_clip(tmp_path)
-    run = serve_window(clip, port=0, with_viewer=False, access=Access.new())
+    run = start(clip, port=0, with_viewer=False, access=Access.new())
     try:
         run.session.export_dir = tmp_path / "exports"
         outcome = run.session.wait_idle(30)

@@ -185,6 +185,20 @@ def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return sorted(out)
 
 
+#: The one cycle left when this rule was written, in pipeline/ (none in collabviz/): params
+#: -> grammars (the registry) -> grammars.yang -> pairing -> params, which yang and
+#: grammar.grammars() break at import time with deferred imports. Issue 21's pipeline half
+#: removes it on its own branch; drop this entry (or the part of it that goes) when that merges.
+KNOWN_CYCLES = [["pipeline.grammar", "pipeline.grammars", "pipeline.grammars.collab", "pipeline.grammars.readers",
+                 "pipeline.grammars.yang", "pipeline.pairing", "pipeline.params"]]
+
+
+def test_no_runtime_import_cycles():
+    assert import_cycles(import_graph()) == KNOWN_CYCLES
+    # the rule sees a cycle made of deferred imports
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
 # --- what a recording shows is passed in: no state at module level in the modules that build it ---
 
 RECORDING_MODULES = ("collabviz/recording.py", "collabviz/layout.py", "collabviz/views")

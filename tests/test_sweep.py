@@ -245,7 +245,8 @@ def test_log_bands_bar_chart_x_is_the_value(tmp_path, evaluators):
 
 
 def test_browser_shows_bands_that_change_with_the_clip():
-    with panel_in_browser(CLIPS / L, height=1400) as (page, panel, session):
+    with panel_in_browser(CLIPS / L, height=1400) as (page, app):
+        panel = app.panel
         band = page.locator('[data-band="tool_object_threshold"][data-stale="0"]')
         band.wait_for(timeout=90_000)
         assert band.get_attribute("data-correct") == "0"          # (l): only at 0
@@ -266,7 +267,7 @@ def test_browser_shows_bands_that_change_with_the_clip():
                                f"{len(panel.controls)}", timeout=90_000)   # every slider's band, fresh
         (ROOT / "test-artifacts").mkdir(exist_ok=True)
         page.screenshot(path=str(ROOT / "test-artifacts" / "bands.png"), full_page=True)
-    assert panel.bands.worker._proc.poll() is not None and panel.bands.worker.errors == []
+    assert app.bands.worker._proc.poll() is not None and app.bands.worker.errors == []
 
 
 def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evaluators):

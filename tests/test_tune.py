@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from rerun.chunk import RrdReader
 
-from collabviz.tune import serve
+from collabviz.app import start
 from collabviz.viewer import RerunWebViewer, free_port
 
 from conftest import ROOT, panel_in_browser
@@ -25,13 +25,10 @@ def http_ok(url: str) -> bool:
 def live(tmp_path_factory):
     """Panel + session + real Rerun web viewer, all on 127.0.0.1."""
     port = free_port()
-    server, panel, session, viewer = serve(CLIP_L, port=port, open_browser=False)
-    session.export_dir = tmp_path_factory.mktemp("exports")
-    session.wait_idle(30)
-    yield panel, session, viewer, f"http://127.0.0.1:{port}"
-    session.close()
-    server.stop()
-    viewer.stop()
+    with start(CLIP_L, port=port, with_page=False) as app:
+        app.session.export_dir = tmp_path_factory.mktemp("exports")
+        app.session.wait_idle(30)
+        yield app.panel, app.session, app.viewer, f"http://127.0.0.1:{port}"
 
 
 def test_servers_bind_loopback_only(live):
@@ -122,7 +119,8 @@ def test_viewer_process_group_is_gone_after_stop():
 
 
 def test_browser_moves_a_slider_and_sees_the_results_change():
-    with panel_in_browser(CLIP_L, height=1100) as (page, panel, session):
+    with panel_in_browser(CLIP_L, height=1100) as (page, app):
+        session = app.session
         page.get_by_text("INCORRECT").wait_for(timeout=30_000)
         assert page.get_by_text("LH_P1 bowl Pour pot").first.is_visible()
         row = page.get_by_text("tool_object_threshold", exact=True).locator("xpath=ancestor::div[3]")
