@@ -1,0 +1,182 @@
+"""One clip at any parameters, memoised stage by stage on what each stage read
+(the package docstring says why that is exact), scored on its truth."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+import pipeline
+from pipeline import Params, ParamsError
+from pipeline.interactions import find_interactions
+from pipeline.pairing import pair
+from pipeline.result import Result
+from pipeline.sentences import build_sentences
+
+from .. import contact_eval
+from ..evaluate import OBJECTIVES, ClipScore, clip_dirs, score_clip
+from ..truth import Truth
+
+SENTENCES, CONTACT = OBJECTIVES
+
+
+# --- one clip, memoised by what each stage read ----------------------------
+
+class _Reads:
+    """A stand-in for a stage's input (its Params, or the previous stage's
+    output) that records which fields the stage reads."""
+
+    def __init__(self, target):
+        self._target = target
+        self._names: set[str] = set()
+
+    def __getattr__(self, name: str):
+        self._names.add(name)
+        return getattr(self._target, name)
+
+
+class _Upstream:
+    """A stage's output as the next stage's key: a digest per field, made
+    when a downstream stage is first seen to read that field."""
+
+    def __init__(self, value):
+        self.value = value
+        self._digests: dict[str, bytes] = {}
+
+    def digest(self, name: str) -> bytes:
+        if name not in self._digests:
+            data = np.ascontiguousarray(getattr(self.value, name))
+            self._digests[name] = hashlib.blake2b(data.data, digest_size=16).digest()
+        return self._digests[name]
+
+
+class _Memo:
+    """Outputs of one pure stage, keyed by the values of the parameter fields
+    and the (digests of the) upstream fields that the call read. One table per
+    distinct pair of read-sets (a few at most)."""
+
+    def __init__(self):
+        self._tables: dict[tuple, dict] = {}
+
+    def get(self, params: Params, upstream: _Upstream | None, compute: Callable[[Any, Any], Any]):
+        for (names, fields), table in self._tables.items():
+            hit = table.get(self._key(params, upstream, names, fields), _MISSING)
+            if hit is not _MISSING:
+                return hit
+        p_reads = _Reads(params)
+        u_reads = _Reads(upstream.value) if upstream is not None else None
+        out = compute(p_reads, u_reads)
+        names = tuple(sorted(p_reads._names))
+        fields = tuple(sorted(u_reads._names)) if u_reads is not None else ()
+        table = self._tables.setdefault((names, fields), {})
+        if len(table) > 20_000:  # a long tuning session: forget, do not grow without bound
+            table.clear()
+        table[self._key(params, upstream, names, fields)] = out
+        return out
+
+    @staticmethod
+    def _key(params, upstream, names, fields) -> tuple:
+        return (tuple(getattr(params, n) for n in names),
+                tuple(upstream.digest(f) for f in fields) if upstream is not None else ())
+
+
+_MISSING = object()
+
+
+@dataclass
+class ClipEvaluator:
+    """One clip: its sentences, and its verdict when it has truth, at any
+    Params, without parsing, memoised stage by stage (see the module docstring)."""
+
+    name: str
+    detections: pipeline.Detections
+    truth: dict | None
+    model: pipeline.ActionModel
+    clip_set: str = ""
+    contact: dict | None = None   # parsed contact.json (contact_eval.parse_contact), if the clip has one
+
+    def __post_init__(self):
+        self._aligned = self.model.aligned(self.detections.labels)
+        self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
+        self._pairings = _Memo()
+        self._scores = _Memo()
+        self._contact_scores = _Memo()
+        self.runs = 0        # how many times Alg. 1 actually ran
+
+    def has_truth(self, objective: str) -> bool:
+        return (self.truth if objective == SENTENCES else self.contact) is not None
+
+    @property
+    def frames(self) -> int:
+        return self.detections.num_frames
+
+    def score(self, params: Params) -> ClipScore:
+        pairing = self._pairings.get(params, None, self._pair)
+        return self._scores.get(params, pairing, self._finish)
+
+    def contact_score(self, params: Params) -> dict:
+        """The clip's contact counts and timing (``contact_eval.score_pairing``): Alg. 1 only."""
+        pairing = self._pairings.get(params, None, self._pair)
+        return self._contact_scores.get(params, pairing, self._contact)
+
+    def _contact(self, _params, pairing) -> dict:
+        return contact_eval.score_pairing(self.name, self.contact, self.detections, pairing)
+
+    def _pair(self, params, _none) -> _Upstream:
+        self.runs += 1
+        return _Upstream(pair(self.detections, params))
+
+    def _finish(self, params, pairing) -> ClipScore:
+        """Alg. 2 and the verdict; ``pairing`` records which of its arrays are read."""
+        det = self.detections
+        interactions = find_interactions(det, pairing, params)
+        sentences = build_sentences(det, pairing, self._aligned, interactions)
+        return score_clip(self._truth, Result(params, det, pairing, interactions, sentences, self.model))
+
+
+def load_clips(target: Path, model: pipeline.ActionModel | None = None) -> list[ClipEvaluator]:
+    """Every clip with truth (sentences or contact) at or below ``target`` (a clip
+    directory or a directory of clips); the clip set is the folder holding the clip."""
+    from ..clip import open_clip
+    from ..errors import UserError
+    from ..truth import FILENAME
+    target = Path(target)
+    model = model or pipeline.ActionModel.default()
+    if (target / "detections.json").exists() and any((target / f).exists() for f in (FILENAME, contact_eval.FILE)):
+        dirs, root = [target], target.parent
+    elif target.is_dir():
+        dirs, root = clip_dirs(target), target
+    else:
+        raise UserError(f"{target}: not a clip directory or a directory of clips")
+    if not dirs:
+        raise UserError(f"{target}: no clip directories (detections.json + truth.json or contact.json) "
+                        f"at or below it")
+    out = []
+    for d in dirs:
+        clip = open_clip(d)
+        parent = d.parent.relative_to(root) if d.parent != root else Path(root.name or ".")
+        contact = d / contact_eval.FILE
+        out.append(ClipEvaluator(d.name, clip.detections, clip.truth, model, str(parent),
+                                 contact_eval.load_contact(contact) if contact.exists() else None))
+    return out
+
+
+def choose_objective(evaluators: Sequence[ClipEvaluator], wanted: str | None = None) -> str:
+    """What a sweep scores: ``wanted`` (``--objective``), else sentences when any clip
+    has sentence truth, else contact. Raises ParamsError when no clip has its truth."""
+    if wanted is None:
+        wanted = SENTENCES if any(ev.has_truth(SENTENCES) for ev in evaluators) else CONTACT
+    if wanted not in OBJECTIVES:
+        raise ParamsError(f"--objective: expected one of {', '.join(OBJECTIVES)}, got {wanted!r}")
+    if not any(ev.has_truth(wanted) for ev in evaluators):
+        raise ParamsError(f"--objective {wanted}: no clip has {TRUTH_FILES[wanted]}")
+    return wanted
+
+
+TRUTH_FILES = {SENTENCES: "sentence truth (truth.json)", CONTACT: "contact truth (contact.json)"}
+
+
