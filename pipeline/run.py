@@ -6,7 +6,7 @@ import time
 from dataclasses import replace
 from typing import Callable
 
-from .actions import ActionModel
+from .actions import ActionModel, AlignedActions
 from .detections import Detections
 from .grammar import Grammar, GrammarInput, ParseError
 from .grammar import get as get_grammar
@@ -33,16 +33,20 @@ class StageClock(dict):
 
 def run(detections: Detections, params: Params | None = None,
         actions: ActionModel | None = None, *, find: Callable | None = None,
-        pairer: Callable | None = None, parse: Callable | None = None) -> Result:
+        pairer: Callable | None = None, parse: Callable | None = None,
+        aligned: AlignedActions | None = None) -> Result:
     """The whole pipeline. ``pairer``/``find``/``parse`` swap in other Alg. 1,
     Alg. 2 and parse stages with the same signatures (``reference.py`` runs
-    the literal loops this way; ``incremental.py`` its memoised stages)."""
+    the literal loops this way; ``incremental.py`` its memoised stages;
+    ``collabviz.sweep`` a memoised pairing and no parse). ``aligned``: the
+    model's table over these detections' labels, when the caller keeps it
+    (a sweep runs one clip thousands of times)."""
     params = params or Params()
     model = actions or ActionModel.default()
     timings = StageClock()
     lap = timings.lap
 
-    aligned = model.aligned(detections.labels)
+    aligned = aligned if aligned is not None else model.aligned(detections.labels)
     pairing = (pairer or pair)(detections, params)
     lap("pairing")
     interactions = (find or find_interactions)(detections, pairing, params)

@@ -12,10 +12,7 @@ import numpy as np
 
 import pipeline
 from pipeline import Params, ParamsError
-from pipeline.interactions import find_interactions
 from pipeline.pairing import pair
-from pipeline.result import Result
-from pipeline.sentences import build_sentences
 
 from .. import contact_eval
 from ..evaluate import OBJECTIVES, ClipScore, clip_dirs, score_clip
@@ -131,11 +128,16 @@ class ClipEvaluator:
         return _Upstream(pair(self.detections, params))
 
     def _finish(self, params, pairing) -> ClipScore:
-        """Alg. 2 and the verdict; ``pairing`` records which of its arrays are read."""
-        det = self.detections
-        interactions = find_interactions(det, pairing, params)
-        sentences = build_sentences(det, pairing, self._aligned, interactions)
-        return score_clip(self._truth, Result(params, det, pairing, interactions, sentences, self.model))
+        """The verdict: ``pipeline.run`` from the memoised pairing (``pairing`` records which
+        of its arrays Alg. 2 reads), stopping before the parse (a verdict reads tokens only)."""
+        result = pipeline.run(self.detections, params, self.model, pairer=lambda _det, _params: pairing,
+                              parse=_unparsed, aligned=self._aligned)
+        return score_clip(self._truth, result)
+
+
+def _unparsed(s, *_stage_inputs):
+    """The parse stage of a sweep: none (a verdict depends on the tokens only)."""
+    return s
 
 
 def load_clips(target: Path, model: pipeline.ActionModel | None = None) -> list[ClipEvaluator]:
