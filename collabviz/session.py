@@ -85,9 +85,10 @@ class LiveRecording:
     blueprints: BlueprintSender
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
+    top: dict[str, object] = field(default_factory=dict)   # layer → the key of what its top entities show
     previous: tuple[Content, Roots] | None = None  # the newest run sent, and where its layers are
     before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
-    sweep: SweepBands | None = None                     # the panel's sweep logged in it (the newest)
+    sweep: SweepBands | None = None                # the panel's sweep its top entities show
 
 
 class TuningSession:
@@ -227,7 +228,7 @@ class TuningSession:
         """Send what this run changed to the clip's live recording; return it and
         where this run's layers are."""
         live, root, at = self._live_for(clip_name, opened, content, generation), f"runs/{generation}/", {}
-        with self._layout_lock:   # the sweep, logged at the top, is also the bands' thread's to send
+        with self._layout_lock:   # the top (the sweep) is also the bands' thread's to send
             self._send_views(live, content, ("top",), "", {})
             if content.sweep is not None:
                 live.sweep = content.sweep
@@ -265,7 +266,7 @@ class TuningSession:
             if live is None or live.clip != clip:
                 return
             from .views.sweep import sweep_layer
-            self._send_layers(live, [sweep_layer(sweep)], "", {})
+            self._send_top(live, [sweep_layer(sweep)])
             shown, live.sweep = live.sweep, sweep
             if shown is None and live.previous is not None:
                 self._send_layout(live)
@@ -286,8 +287,20 @@ class TuningSession:
         """Log the layers of the views the live recording sends ``when`` (``View.live``)."""
         from .views.registry import VIEWS
         for view in VIEWS:
-            if view.live in when:
+            if view.live == "top" and view.live in when:
+                self._send_top(live, view.layers(content))
+            elif view.live in when:
                 self._send_layers(live, view.layers(content), root, at)
+
+    @staticmethod
+    def _send_top(live: LiveRecording, layers) -> None:
+        """Log each layer at the top of ``live`` unless its entities there show that key
+        already: they are static, so the newest logged replaces the one before, and a
+        key sent once may have been replaced since."""
+        for layer in layers:
+            if live.top.get(layer.name) != layer.key:
+                layer.log(live.rec, "")
+                live.top[layer.name] = layer.key
 
     @staticmethod
     def _send_layers(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:

@@ -164,3 +164,23 @@ def test_a_fresh_recording_gets_the_sweep_already_known(long_clip, tmp_path, mon
         session.close()
     assert len(files) == 3 and ["/sweep/k1" in entities(f) for f in files] == [True, False, True]
     assert "/sweep/k1" in entities(exported)
+
+
+def test_a_run_shows_its_own_sweep_again_after_another_replaced_it(long_clip, tmp_path):
+    """A sweep is static at the top of the recording: the newest logged replaces the one
+    before. Back at parameters whose sweep was replaced, the run logs that sweep again
+    (once: a run that finds it shown logs nothing)."""
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        first = run(session, "long", Params())
+        name = first.result.detections.clip.name
+        session.log_sweep("long", sweep_of(name, Params()))          # shown
+        session.log_sweep("long", sweep_of(name, Params(k1=4)))      # replaces it (the panel moved on)
+        run(session, "long", Params())                                # back: its own sweep again
+        run(session, "long", Params(q1=7))                            # no sweep known: the last one stays
+        shown = session._live.top["sweep"]
+    finally:
+        session.close()
+    logged = sum(c.num_rows for c in RrdReader(str(files[0])).store().stream().to_chunks()
+                 if c.entity_path == "/sweep/k1")                     # each log a row (the store merges chunks)
+    assert logged == 3 and shown == sweep_of(name, Params()).key
