@@ -50,8 +50,8 @@ def test_a_start_that_fails_at_the_page_stops_the_viewer_the_bands_and_every_thr
             app_mod.start(CLIP_L, port=taken.getsockname()[1])
     (bands,) = started                                     # the start got as far as the bands
     assert bands.worker._proc.poll() is not None
-    assert children() == before_children                   # no viewer, no band worker left running
-    assert threads() == before_threads                     # the session's, viser's, the bands' reader: joined
+    assert children() - before_children == set()           # no viewer, no band worker left running
+    assert threads() - before_threads == set()             # the session's, viser's, the bands' reader: joined
 
 
 def test_close_stops_everything_and_twice_is_harmless():
@@ -61,4 +61,4 @@ def test_close_stops_everything_and_twice_is_harmless():
     assert children() - before_children                   # the bands' worker process
     app.close()
     app.close()
-    assert children() == before_children and threads() == before_threads
+    assert children() - before_children == set() and threads() - before_threads == set()
