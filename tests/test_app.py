@@ -27,8 +27,8 @@ def children() -> set[int]:
     return out
 
 
-def threads() -> set[int]:
-    return {t.ident for t in threading.enumerate()}
+def threads() -> set[threading.Thread]:
+    return set(threading.enumerate())
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads child processes from /proc")
