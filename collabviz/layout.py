@@ -13,6 +13,8 @@ from __future__ import annotations
 import rerun as rr
 import rerun.blueprint as rrb
 
+from pipeline.result import Result
+
 from .compat.rerun import BlueprintSender
 from .video import TIMELINE
 from .views.base import Content, Roots
@@ -22,10 +24,13 @@ APP_ID = "collabviz"
 SLOTS = ("scene", "pairing", "lanes", "trees", "results")
 
 
-def blueprint(content: Content, roots: Roots | None = None,
+def blueprint(content: Content | Result, roots: Roots | None = None,
               previous: tuple[Content, Roots] | None = None) -> rrb.Blueprint:
     """The layout of ``content`` whose layers are where ``roots`` says (a live
-    recording), or at the top (an export); ``previous``: the run before, as a tab."""
+    recording), or at the top (an export); ``previous``: the run before, as a tab.
+    A ``Result`` alone is laid out as its export with no truth or sweep."""
+    if isinstance(content, Result):
+        content = Content(content)
     layout = _layout(content, roots or Roots())
     if previous is not None:
         before, before_roots = previous

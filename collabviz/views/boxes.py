@@ -18,7 +18,7 @@ from .base import Content, View, layer
 from .style import OBJECT_COLOUR, person_colour
 
 
-def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, colours: np.ndarray):
+def boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, colours: np.ndarray):
     """Boxes of all slots, frame by frame: ``boxes[f, slot]``, kept where ``present``."""
     f_idx, s_idx = np.nonzero(present)
     b = boxes[f_idx, s_idx]
@@ -77,7 +77,7 @@ def log_detections(rec: rr.RecordingStream, det: Detections) -> None:
     layers = box_layers(det)
     for kind in layers:
         rec.send_columns(kind.path, indexes=frame_index(F),
-                         columns=_boxes_columns(kind.boxes, kind.present, kind.full, kind.colours))
+                         columns=boxes_columns(kind.boxes, kind.present, kind.full, kind.colours))
         rec.log(kind.path, rr.Boxes2D.from_fields(show_labels=False), static=True)
     if det.person_box is not None:
         rec.log("scene/persons", rr.Boxes2D.from_fields(radii=0.5, draw_order=5.0, show_labels=False), static=True)

@@ -10,7 +10,7 @@ import rerun as rr
 from pipeline.result import Result
 
 from ..video import frame_index
-from .boxes import _boxes_columns
+from .boxes import boxes_columns
 from .style import FOCUS_COLOUR
 
 
@@ -32,6 +32,6 @@ def log_focus(rec: rr.RecordingStream, result: Result, n: int) -> None:
         [f"[{n}] {det.labels[int(result.pairing.belief[o].argmax())]}_{det.tracks[o]}" for o in objects]
     labels = np.tile(np.array(names, dtype=object), (F, 1))
     colours = np.tile(np.array(FOCUS_COLOUR, dtype=np.uint8), (len(names), 1))
-    rec.send_columns("scene/focus", indexes=frame_index(F), columns=_boxes_columns(boxes, present, labels, colours))
+    rec.send_columns("scene/focus", indexes=frame_index(F), columns=boxes_columns(boxes, present, labels, colours))
     # outlined only: its labels (for hover) would sit on the placed ones
     rec.log("scene/focus", rr.Boxes2D.from_fields(radii=3.0, draw_order=30.0, show_labels=False), static=True)
