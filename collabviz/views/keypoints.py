@@ -10,13 +10,15 @@ hand carries keypoints (``Detections.hand_keypoints`` is None).
 
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 import rerun as rr
 
 from pipeline.detections import Detections
 from pipeline.perception.landmarks import HAND_SKELETON, LANDMARK_NAMES
+
+from ..video import frame_index
+from .base import Content, View, layer
+from .style import person_colour
 
 HAND_CLASS = 0
 
@@ -28,12 +30,11 @@ def hand_annotation() -> rr.AnnotationContext:
         keypoint_connections=list(HAND_SKELETON))])
 
 
-def log_hand_keypoints(rec: rr.RecordingStream, det: Detections, indexes,
-                       colour: Callable[[int], tuple[int, int, int]]) -> None:
-    """Every hand slot's landmarks over the clip (one ``send_columns`` per slot);
-    ``indexes``: the clip's frame timeline; ``colour``: a person's colour."""
+def log_hand_keypoints(rec: rr.RecordingStream, det: Detections, root: str = "") -> None:
+    """Every hand slot's landmarks over the clip (one ``send_columns`` per slot)."""
     if det.hand_keypoints is None:
         return
+    indexes = frame_index(det.num_frames)
     rec.log("scene/hands", hand_annotation(), static=True)
     n = det.hand_keypoints.shape[2]
     for h, hand in enumerate(det.hands):
@@ -46,5 +47,14 @@ def log_hand_keypoints(rec: rr.RecordingStream, det: Detections, indexes,
         columns = rr.Points2D.columns(positions=shown, keypoint_ids=np.tile(np.arange(n), int(present.sum())),
                                       class_ids=np.full(len(shown), HAND_CLASS))
         rec.send_columns(path, indexes=indexes, columns=columns.partition(np.where(present, n, 0)))
-        rec.log(path, rr.Points2D.from_fields(colors=[colour(hand.person)], radii=rr.Radius.ui_points(2.0),
+        rec.log(path, rr.Points2D.from_fields(colors=[person_colour(hand.person)], radii=rr.Radius.ui_points(2.0),
                                               draw_order=12.0), static=True)
+
+
+def _layers(content: Content):
+    det = content.result.detections
+    return [] if det.hand_keypoints is None else [layer("keypoints", None, log_hand_keypoints, det)]
+
+
+# no blueprint item: the scene view shows everything under scene/
+VIEW = View("keypoints", _layers, live="clip")
