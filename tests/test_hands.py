@@ -177,10 +177,12 @@ def test_explain_quotes_the_stored_owner_rule():
 # --- the recording ---------------------------------------------------------------------------
 
 def test_recording_draws_landmarks_as_a_skeleton():
+    import pipeline
     from collabviz.recording import clip_chunks
+    from collabviz.views.base import Content
     from pipeline.perception.landmarks import HAND_SKELETON
     det = parse_detections(hand_doc(keypoints=[float(v) for v in range(42)]))
-    chunks = clip_chunks(det)
+    chunks = clip_chunks(Content(pipeline.run(det)))
     points = [c.to_record_batch() for c in chunks if str(c.entity_path) == "/scene/hands/RH_P1/keypoints"]
     shown = [rb for rb in points if "Points2D:positions" in rb.schema.names]
     assert shown and [len(p) for p in shown[0].column("Points2D:positions").to_pylist()] == [0, 21]  # frame 0 clears
@@ -191,7 +193,7 @@ def test_recording_draws_landmarks_as_a_skeleton():
     bones = contexts[0][0][0]["class_description"]["keypoint_connections"]
     assert len(bones) == len(HAND_SKELETON) == 21
     assert {tuple(b.values()) for b in bones} == set(HAND_SKELETON)
-    assert "/scene/hands/RH_P1/keypoints" not in {str(c.entity_path) for c in clip_chunks(parse_detections(hand_doc()))}
+    assert "/scene/hands/RH_P1/keypoints" not in {str(c.entity_path) for c in clip_chunks(Content(pipeline.run(parse_detections(hand_doc()))))}
 
 
 # --- real models on real photos ------------------------------------------------------------------
