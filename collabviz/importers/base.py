@@ -18,11 +18,14 @@ import argparse
 import math
 import os
 import re
+import stat
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
+
+import numpy as np
 
 from pipeline.detections import MAX_SIDE
 from pipeline.detections import show_value
@@ -184,6 +187,21 @@ def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: flo
 show = show_value   # a value in a message: the v1 loader's rule (one short line, never a dump)
 
 
+def rounded(values, digits: int) -> np.ndarray:
+    """``round(v, digits)`` of every value, as Python rounds (correctly, half to even on the
+    exact value), at numpy's speed: numpy's scale-and-round agrees except where the scaled
+    value lies within a hair of a half, and those few go through Python's ``round``."""
+    a = np.asarray(values, dtype=float)
+    scale = 10.0 ** digits
+    scaled = a * scale
+    out = np.rint(scaled) / scale
+    near_half = np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) < 1e-6 * np.maximum(1.0, np.abs(scaled))
+    near_half |= ~np.isfinite(scaled) | (np.abs(scaled) >= 2.0 ** 52)
+    for i in zip(*np.nonzero(near_half)):
+        out[i] = round(float(a[i]), digits)
+    return out
+
+
 def read_input(path: Path) -> bytes:
     """An input file's bytes, or BadInput in one line: a FIFO or a device (``/dev/zero``)
     is refused before a read that would hang or never end (``inputfile.read_bytes``)."""
@@ -192,6 +210,36 @@ def read_input(path: Path) -> bytes:
         return read_bytes(path)
     except InputFileError as exc:
         raise BadInput(str(exc)) from None
+
+
+def read_inputs(paths: list[Path], progress: "Progress", what: str = "files") -> list[bytes]:
+    """Every file's bytes, in order, with progress; as ``read_input`` refuses a FIFO or device,
+    but with one open and one ``fstat`` per file (a folder of 18,000 small files is read
+    in a fraction of a second: ``Path.read_bytes`` costs three times that)."""
+    out: list[bytes] = []
+    total = len(paths)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    for done, path in enumerate(paths, start=1):
+        try:
+            fd = os.open(path, flags)
+        except OSError as exc:
+            raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+        try:
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode):
+                read_input(path)   # its words for a FIFO, a device or a folder
+                raise BadInput(f"{path}: not a regular file; give a file")
+            chunks = [os.read(fd, st.st_size + 1)]
+            while chunks[-1]:      # a file that grew since fstat is read to its end
+                chunks.append(os.read(fd, 1 << 20))
+        except OSError as exc:
+            raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+        finally:
+            os.close(fd)
+        out.append(chunks[0] if len(chunks) == 2 else b"".join(chunks))
+        if done % 512 == 0 or done == total:
+            progress(done, total)
+    return out
 
 
 def refuse_special(path: Path) -> None:

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import BadInput, MAX_FRAME, finite, refuse_special, show
-from .tracks import NearestTracker
+from .base import BadInput, MAX_FRAME, finite, read_input, refuse_special, rounded, show
+from .tracks import track
 
 AS_IS = "as-is"
 #: the most detections one file may list (a file of this many is a mistake, said in one line)
@@ -192,13 +192,33 @@ def read_coco(path: Path, args: argparse.Namespace) -> Objects:
     if not args.categories:
         raise BadInput(f"{path}: COCO results name images and categories by id: give --categories DATASET.json")
     frame_of_image, names, size = read_categories(Path(args.categories), args.frame_of)
-    results = _json(path, "a COCO results list")
+    labels = LabelMap(args.class_map, list(names.values()))
+    data = read_input(path)
+    results = _bulk_results(data, frame_of_image, names)
+    if results is None:
+        results = _careful_results(path, data, frame_of_image, names, args.categories)
+    frames = _tracked_columns(*_per_box(*results, labels))
+    return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size)
+
+
+#: a COCO result as ``_per_box`` reads them: (frame, box x1 y1 x2 y2, class name index, score) columns
+Results = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]
+
+
+def _careful_results(path: Path, data: bytes, frame_of_image: dict, names: dict, categories) -> Results:
+    """The results one by one: the first problem named by its place in the list and field."""
+    from pipeline.inputfile import InputFileError, decode_json
+    try:
+        results = decode_json(data, path)
+    except InputFileError as exc:
+        raise BadInput(f"{exc} (expected a COCO results list)") from None
     if not isinstance(results, list):
         raise BadInput(f"{path}: expected a list of COCO results (image_id, category_id, bbox, score)")
     if len(results) > MAX_ROWS:
         raise BadInput(f"{path}: {len(results):,} results, more than {MAX_ROWS:,}; import a clip at a time")
-    labels = LabelMap(args.class_map, list(names.values()))
-    boxes: dict[int, dict[tuple, dict[str, float]]] = {}   # frame → box → class → score
+    class_names = list(dict.fromkeys(names.values()))
+    name_index = {n: k for k, n in enumerate(class_names)}
+    rows = []
     for i, r in enumerate(results):
         where = f"{path}: [{i}]"
         if not isinstance(r, dict):
@@ -208,16 +228,139 @@ def read_coco(path: Path, args: argparse.Namespace) -> Objects:
                 raise BadInput(f"{where}: {key}: missing")
         iid = r["image_id"]
         if iid not in frame_of_image or isinstance(iid, bool):
-            raise BadInput(f"{where}: image_id: {show(iid)} is not an image of {args.categories}")
+            raise BadInput(f"{where}: image_id: {show(iid)} is not an image of {categories}")
         cid = r["category_id"]
         if cid not in names or isinstance(cid, bool):
-            raise BadInput(f"{where}: category_id: {show(cid)} is not a category of {args.categories}")
+            raise BadInput(f"{where}: category_id: {show(cid)} is not a category of {categories}")
         box = _xywh(r["bbox"], where)
         score = finite(r.get("score", 1.0), where, "score", 0.0, 1e6)
-        per_class = boxes.setdefault(frame_of_image[iid], {}).setdefault(box, {})
-        per_class[names[cid]] = per_class.get(names[cid], 0.0) + score
-    frames = _tracked({f: [(b, labels.probs(s)) for b, s in by_box.items()] for f, by_box in boxes.items()})
-    return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size)
+        rows.append((frame_of_image[iid], box, name_index[names[cid]], score))
+    return (np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
+            np.array([r[2] for r in rows], dtype=np.intp), np.array([r[3] for r in rows], dtype=float), class_names)
+
+
+def _bulk_results(data: bytes, frame_of_image: dict, names: dict) -> Results | None:
+    """Every result at once through Arrow's JSON reader and numpy, or None when anything
+    is unusual (a missing or null field, an unknown image or category, a bad box or
+    score, text that is not UTF-8): the careful path then names it."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+    from pipeline.inputfile import text_problem
+    if not data.lstrip().startswith(b"[") or text_problem(data) is not None:
+        return None
+    schema = pa.schema([("results", pa.list_(pa.struct([
+        ("image_id", pa.int64()), ("category_id", pa.int64()), ("bbox", pa.list_(pa.float64())),
+        ("score", pa.float64())])))])
+    wrapped = b'{"results":' + data + b"}"
+    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
+    try:
+        table = pj.read_json(pa.BufferReader(wrapped), parse_options=options,
+                             read_options=pj.ReadOptions(block_size=len(wrapped) + 1, use_threads=False))
+    except (pa.ArrowException, ValueError, OverflowError):
+        return None
+    if table.num_rows != 1:
+        return None
+    column = table.column("results").combine_chunks()
+    if column.null_count:
+        return None
+    rows = column.flatten()
+    if rows.null_count or len(rows) > MAX_ROWS or any(rows.field(f).null_count for f in ("image_id", "category_id",
+                                                                                        "bbox", "score")):
+        return None
+    bbox = rows.field("bbox")
+    if bbox.values.null_count or not (np.diff(bbox.offsets.to_numpy()) == 4).all():
+        return None
+    xywh = bbox.values.to_numpy().reshape(-1, 4)
+    score = rows.field("score").to_numpy()
+    if (not np.isfinite(xywh).all() or (np.abs(xywh) > 1e9).any() or (xywh[:, 2:] < 0).any()
+            or not np.isfinite(score).all() or (score < 0).any() or (score > 1e6).any()):
+        return None
+    frame = _looked_up(rows.field("image_id").to_numpy(), frame_of_image)
+    class_names = list(dict.fromkeys(names.values()))
+    name_index = {n: k for k, n in enumerate(class_names)}
+    cls = _looked_up(rows.field("category_id").to_numpy(), {c: name_index[n] for c, n in names.items()})
+    if frame is None or cls is None:
+        return None
+    box = np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], axis=1)
+    return frame, box, cls, score, class_names
+
+
+def _looked_up(keys: np.ndarray, table: dict[int, int]) -> np.ndarray | None:
+    """``table[k]`` for every key, or None when one is not in it."""
+    known = np.array(sorted(table), dtype=np.int64)
+    at = np.searchsorted(known, keys)
+    if not len(known) or (at >= len(known)).any() or (known[np.minimum(at, len(known) - 1)] != keys).any():
+        return None if len(keys) else np.zeros(0, dtype=np.int64)
+    return np.array([table[k] for k in known.tolist()], dtype=np.int64)[at]
+
+
+def _positions(groups: np.ndarray) -> np.ndarray:
+    """Each element's place within its group (``groups`` sorted, equal values adjacent)."""
+    if not len(groups):
+        return np.zeros(0, dtype=np.intp)
+    starts = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+    return np.arange(len(groups)) - np.repeat(starts, np.diff(np.r_[starts, len(groups)]))
+
+
+def _first_seen_groups(*keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(group of each row, first row of each group) for rows equal in every key, groups
+    numbered in the order their first row comes."""
+    n = len(keys[0])
+    if not n:
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+    order = np.lexsort(keys[::-1])                           # stable: a group's first row comes first
+    new = np.ones(n, dtype=bool)
+    new[1:] = np.any([k[order][1:] != k[order][:-1] for k in keys], axis=0)
+    sorted_group = np.cumsum(new) - 1
+    first = order[new]                                       # first row of each group (sorted order)
+    rank = np.empty(len(first), dtype=np.intp)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    group = np.empty(n, dtype=np.intp)
+    group[order] = rank[sorted_group]
+    return group, np.sort(first)
+
+
+def _per_box(frame, box, cls, score, class_names: list[str], labels: "LabelMap"):
+    """One object per distinct box of a frame (boxes in the order first listed), its score
+    and class belief ``LabelMap.probs`` of its per-class scores (a class listed twice for
+    one box adds up), computed for all boxes at once in the same order of additions; boxes
+    whose most likely class is unmapped are dropped. Returns the columns ``_tracked_columns`` reads."""
+    normal = box + 0.0                                       # -0.0 and 0.0 are one box, as in a dict
+    b, first_of_box = _first_seen_groups(frame, *normal.T)
+    c, first_of_class = _first_seen_groups(b, cls)           # one (box, class) per group, first-listed order
+    by_class = np.argsort(c, kind="stable")                  # a class's entries in list order
+    class_score = np.zeros(len(first_of_class))
+    pos = _positions(c[by_class])
+    for k in range(int(pos.max(initial=-1)) + 1):            # sums in list order, as ``+=`` per entry
+        at = by_class[pos == k]
+        class_score[c[at]] += score[at]
+    by_box = np.lexsort((first_of_class, b[first_of_class]))   # each box's classes together, first listed first
+    class_score, first_of_class = class_score[by_box], first_of_class[by_box]
+    class_box, class_cls = b[first_of_class], cls[first_of_class]
+    B, L = len(first_of_box), len(labels.labels)
+    label_of = np.array([labels.index.get(n, -1) for n in class_names], dtype=np.intp)
+    total, best, best_score = np.zeros(B), np.full(B, -1), np.full(B, -np.inf)
+    probs = np.zeros((B, L))
+    pos = _positions(class_box)
+    for k in range(int(pos.max(initial=-1)) + 1):            # each box's classes in first-listed order
+        at = np.flatnonzero(pos == k)
+        rows, s, lab = class_box[at], class_score[at], label_of[class_cls[at]]
+        total[rows] += s
+        better = s > best_score[rows]                        # ``max``: the first of equal scores wins
+        best[rows[better]], best_score[rows[better]] = class_cls[at][better], s[better]
+        mapped = lab >= 0
+        probs[rows[mapped], lab[mapped]] += s[mapped]
+    keep = label_of[best] >= 0
+    probs, total_all, best = probs[keep], total[keep], best[keep]
+    sums = probs.sum(axis=1)
+    none = sums <= 0
+    probs[none, label_of[best[none]]] = 1.0
+    sums[none] = 1.0
+    out = rounded(probs / sums[:, None], 6)
+    top = np.argmax(out, axis=1)
+    out[np.arange(len(out)), top] += rounded(1.0 - np.cumsum(out, axis=1)[:, -1], 6) if len(out) else 0.0
+    rows = first_of_box[keep]
+    return frame[rows], box[rows], np.minimum(1.0, total_all), out
 
 
 def _xywh(bbox, where: str) -> tuple[float, float, float, float]:
@@ -316,13 +459,29 @@ def _object(track: int, box, score: float, probs: list[float]) -> dict:
 
 
 def _tracked(per_frame: dict[int, list], first_id: int = 0) -> dict[int, list[dict]]:
-    """Track ids for untracked boxes (frame → [(box, (score, probs) or None)]), frame by frame
-    through every frame between (a track survives gaps up to the tracker's age)."""
-    tracker = NearestTracker()
+    """Track ids for untracked boxes (frame → [(box, (score, probs) or None)])."""
+    rows = [(f, box, found) for f in sorted(per_frame) for box, found in per_frame[f] if found is not None]
+    return _tracked_columns(np.array([r[0] for r in rows], dtype=np.int64),
+                            np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
+                            np.array([r[2][0] for r in rows], dtype=float),
+                            [r[2][1] for r in rows], first_id)
+
+
+def _tracked_columns(frame: np.ndarray, box: np.ndarray, score: np.ndarray, probs, first_id: int = 0,
+                     ) -> dict[int, list[dict]]:
+    """frame → v1 objects: track ids for untracked boxes (rows in frame order, as listed within
+    a frame), frame by frame through every frame between (a track survives gaps up to the
+    tracker's age; ``tracks.track``)."""
+    order = np.argsort(frame, kind="stable")
+    frame, box, score = frame[order], box[order], score[order]
+    probs = [probs[i] for i in order.tolist()] if isinstance(probs, list) else np.asarray(probs)[order].tolist()
+    if not len(frame):
+        return {}
+    first = int(frame[0])
+    starts = np.searchsorted(frame, np.arange(first, int(frame[-1]) + 2))
+    ids = (track(box, starts) + first_id).tolist()
+    boxes, scores = rounded(box, 3).tolist(), rounded(score, 4).tolist()
     out: dict[int, list[dict]] = {}
-    for f in range(min(per_frame, default=0), max(per_frame, default=-1) + 1):
-        kept = [(box, found) for box, found in per_frame.get(f, []) if found is not None]
-        ids = tracker.update(np.array([b for b, _ in kept]).reshape(-1, 4))
-        if kept:
-            out[f] = [_object(first_id + tid, box, *found) for tid, (box, found) in zip(ids, kept)]
+    for f, tid, b, s, p in zip(frame.tolist(), ids, boxes, scores, probs):
+        out.setdefault(f, []).append({"track": tid, "box": b, "score": s, "probs": p})
     return out

@@ -26,14 +26,15 @@ from __future__ import annotations
 
 import argparse
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed, read_input,
-                   show, unit_interval)
+                   read_inputs, rounded, show, unit_interval)
 from . import objects as object_sources
-from .tracks import NearestTracker
+from .tracks import track
 
 SUFFIX = "_keypoints.json"
 #: (wrist, elbow) per side in each body layout (doc/02_output.md; both start Nose, Neck, RShoulder, RElbow, ...)
@@ -135,8 +136,9 @@ def read_person(person, where: str, threshold: float):
     return body, score, hands
 
 
-def read_keypoints(path: Path, threshold: float):
-    data = read_input(path)
+def read_keypoints(path: Path, threshold: float, data: bytes | None = None):
+    """One file's people, checked one by one (``read_person``): what names a problem."""
+    data = read_input(path) if data is None else data
     from pipeline.inputfile import InputFileError, decode_json
     try:
         doc = decode_json(data, path)
@@ -147,40 +149,202 @@ def read_keypoints(path: Path, threshold: float):
     return [read_person(p, f"{path}: people[{i}]", threshold) for i, p in enumerate(doc["people"])]
 
 
+@dataclass(frozen=True)
+class People:
+    """Every person of every file, as columns (one row per entry of ``people``, files in order)."""
+
+    file: np.ndarray        # [P] index of the file it is in
+    body: np.ndarray        # [P, 4] the seen keypoints' extent (NaN: none seen, no hand either)
+    score: np.ndarray       # [P]
+    hand_box: np.ndarray    # [P, 2, 4] left, right (NaN: no hand)
+    hand_score: np.ndarray  # [P, 2]
+
+    @staticmethod
+    def of(rows: list[tuple[int, tuple]]) -> "People":
+        """From ``read_person``'s answers: (file, (body, score, hands))."""
+        P = len(rows)
+        body, hand_box = np.full((P, 4), np.nan), np.full((P, 2, 4), np.nan)
+        score, hand_score = np.zeros(P), np.full((P, 2), np.nan)
+        for i, (_, (b, s, hands)) in enumerate(rows):
+            if b is not None:
+                body[i] = b
+            score[i] = s
+            for k, side in enumerate(("left", "right")):
+                if side in hands:
+                    hand_box[i, k], hand_score[i, k] = hands[side]
+        return People(np.array([f for f, _ in rows], dtype=np.intp), body, score, hand_box, hand_score)
+
+
+def read_people(paths: list[Path], datas: list[bytes], threshold: float) -> People:
+    """Every file's people: all files in one pass of Arrow's JSON reader and numpy
+    (``_bulk_people``), or, when anything in them is unusual, file by file through
+    ``read_person``, which names the file, person and field of the problem."""
+    bulk = _bulk_people(datas, threshold)
+    if bulk is not None:
+        return bulk
+    return People.of([(f, person) for f, (path, data) in enumerate(zip(paths, datas))
+                      for person in read_keypoints(path, threshold, data)])
+
+
+_OBJECT_FIRST = re.compile(rb"[ \t\r\n]*\{")
+_FIELDS = ("pose_keypoints_2d", "hand_left_keypoints_2d", "hand_right_keypoints_2d")
+
+
+def _bulk_people(datas: list[bytes], threshold: float) -> People | None:
+    """``read_person`` of every person of every file at once, or None when the careful path
+    must look: the files as rows of one Arrow JSON read (only the fields read here, each a
+    list of numbers), then the layouts, values and boxes checked and made in numpy."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+    from pipeline.inputfile import text_problem
+    if not datas or not all(_OBJECT_FIRST.match(d) for d in datas):
+        return None   # an empty file, or one not an object (pyarrow crashes on a top-level null)
+    buffer = b"\n".join(datas)
+    if text_problem(buffer) is not None:
+        return None
+    numbers = pa.list_(pa.float64())
+    schema = pa.schema([("people", pa.list_(pa.struct([(f, numbers) for f in _FIELDS])))])
+    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
+    try:
+        table = pj.read_json(pa.BufferReader(buffer), parse_options=options,
+                             read_options=pj.ReadOptions(block_size=len(buffer) + 1, use_threads=False))
+    except (pa.ArrowException, ValueError, OverflowError):
+        return None
+    if table.num_rows != len(datas):
+        return None
+    people = table.column("people").combine_chunks()
+    if people.null_count:
+        return None
+    persons = people.flatten()
+    if persons.null_count:
+        return None
+    file = np.repeat(np.arange(len(datas)), np.diff(people.offsets.to_numpy()))
+    lists = {}
+    for name in _FIELDS:
+        column = persons.field(name)
+        if column.null_count or column.values.null_count:
+            return None
+        lengths = np.diff(column.offsets.to_numpy())
+        values = column.values.to_numpy()
+        if not np.isfinite(values).all() or (np.abs(values) > 1e9).any():
+            return None
+        lists[name] = (lengths, values, column.offsets.to_numpy()[:-1])
+    pose_len = lists["pose_keypoints_2d"][0]
+    if not np.isin(pose_len, (0, 3 * 18, 3 * 25)).all():
+        return None
+    if not all(np.isin(lists[f][0], (0, 3 * HAND_POINTS)).all() for f in _FIELDS[1:]):
+        return None
+    return _people_from_points(file, *(_padded(*lists[f], n) for f, n in
+                                       zip(_FIELDS, (25, HAND_POINTS, HAND_POINTS))), pose_len // 3, threshold)
+
+
+def _padded(lengths: np.ndarray, values: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
+    """Flat x, y, c lists of at most ``n`` keypoints as ``[P, n, 3]``, zeros (unseen) after each list's end."""
+    out = np.zeros((len(lengths), 3 * n))
+    cols = np.arange(3 * n)
+    inside = cols[None] < lengths[:, None]
+    out[inside] = values[(starts[:, None] + cols[None])[inside]]
+    return out.reshape(-1, n, 3)
+
+
+def _people_from_points(file: np.ndarray, pose: np.ndarray, left: np.ndarray, right: np.ndarray,
+                        layout: np.ndarray, threshold: float) -> People:
+    """``read_person``'s boxes and scores for every person at once (the same rules, in numpy)."""
+    P = len(file)
+    seen = pose[..., 2] > threshold                                # zero padding is never seen
+    body = _extent(pose, seen)
+    score = _mean(pose[..., 2], seen)
+    hand_box, hand_score = np.full((P, 2, 4), np.nan), np.full((P, 2), np.nan)
+    for k, points in enumerate((left, right)):
+        ok = points[..., 2] > threshold
+        found = ok.sum(axis=1) >= MIN_HAND_POINTS
+        box = _extent(points, ok)
+        pad = HAND_MARGIN * np.maximum(box[:, 2] - box[:, 0], box[:, 3] - box[:, 1])
+        hand_box[found, k] = (box + pad[:, None] * np.array([-1, -1, 1, 1]))[found]
+        hand_score[found, k] = _mean(points[..., 2], ok)[found]
+    has_body = seen.any(axis=1)
+    arms = np.flatnonzero(has_body & (layout > 0) & np.isnan(hand_score).any(axis=1))
+    if len(arms):
+        _hands_from_arms(pose[arms], body[arms], threshold, arms, hand_box, hand_score)
+    hand_seen = ~np.isnan(hand_score)
+    only_hands = ~has_body & hand_seen.any(axis=1)  # only a hand was seen: the person is where the hands are
+    if only_hands.any():
+        hb = hand_box[only_hands]
+        body[only_hands] = np.concatenate([np.nanmin(hb[..., :2], axis=1), np.nanmax(hb[..., 2:], axis=1)], axis=1)
+        score[only_hands] = np.nanmax(hand_score[only_hands], axis=1)
+    score[~has_body & ~only_hands] = 0.0
+    return People(file, body, score, hand_box, hand_score)
+
+
+def _extent(points: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """[P, 4] x1, y1, x2, y2 of the ``ok`` points of each row (NaN where none)."""
+    x, y = points[..., 0], points[..., 1]
+    box = np.stack([np.where(ok, x, np.inf).min(axis=1), np.where(ok, y, np.inf).min(axis=1),
+                    np.where(ok, x, -np.inf).max(axis=1), np.where(ok, y, -np.inf).max(axis=1)], axis=1)
+    box[~ok.any(axis=1)] = np.nan
+    return box
+
+
+def _mean(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    count = ok.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, np.where(ok, values, 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
+
+
+def _hands_from_arms(pose, body, threshold, rows, hand_box, hand_score) -> None:
+    """``hands_from_arms`` for the persons ``rows`` missing a hand: one call of ``perception.hands``."""
+    from pipeline.perception.hands import hand_boxes
+    from pipeline.perception.models import Poses
+    kp = np.zeros((len(rows), 17, 3))
+    for side, (wrist, elbow) in LAYOUTS[25][1].items():   # both layouts put the arms at the same indices
+        kp[:, _COCO17[side][0]] = pose[:, wrist]
+        kp[:, _COCO17[side][1]] = pose[:, elbow]
+    for h in hand_boxes(Poses(kp, body, np.ones(len(rows))), threshold):
+        k = ("left", "right").index(h.side)
+        if np.isnan(hand_score[rows[h.person], k]):
+            hand_box[rows[h.person], k], hand_score[rows[h.person], k] = h.box, h.score
+
+
 def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     folder = Path(args.keypoints)
     files = listed(folder, SUFFIX, "OpenPose keypoints (--write_json)")
-    by_frame: dict[int, Path] = {}
-    for path in files:
+    by_frame: dict[int, int] = {}
+    for k, path in enumerate(files):
         n = frame_number(path)
         if n in by_frame:
-            raise BadInput(f"{path}: file name: frame {n} is also {by_frame[n].name}")
-        by_frame[n] = path
+            raise BadInput(f"{path}: file name: frame {n} is also {files[by_frame[n]].name}")
+        by_frame[n] = k
     objects = object_sources.read(args)
     g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "COCO results" else "")
     num_frames = max(max(by_frame), objects.last) + 1
-    tracker = NearestTracker()
+    people = read_people(files, read_inputs(files, progress), args.keypoint_score)
+    frame_of_file = np.empty(len(files), dtype=np.intp)
+    frame_of_file[list(by_frame.values())] = list(by_frame)
+    kept = np.flatnonzero(~np.isnan(people.body[:, 0]))
+    frame = frame_of_file[people.file[kept]]
+    body = people.body[kept]
+    kept = kept[np.lexsort((body[:, 1], body[:, 0] + body[:, 2], frame))]   # left to right within a frame
+    frame = frame_of_file[people.file[kept]]
+    starts = np.searchsorted(frame, np.arange(num_frames + 1))
+    ids = track(people.body[kept], starts).tolist()
+    bodies = rounded(people.body[kept], 3).tolist()
+    scores = rounded(people.score[kept], 4).tolist()
+    hand_boxes = rounded(people.hand_box[kept], 3).tolist()
+    hand_scores = rounded(people.hand_score[kept], 4).tolist()
+    has_hand = (~np.isnan(people.hand_score[kept])).tolist()
     frames = []
-    for done, index in enumerate(range(num_frames)):
-        people = read_keypoints(by_frame[index], args.keypoint_score) if index in by_frame else []
-        people = sorted((p for p in people if p[0] is not None), key=lambda p: (p[0][0] + p[0][2], p[0][1]))
-        ids = tracker.update(np.array([p[0] for p in people]).reshape(-1, 4))
-        hands = [{"person": int(pid), "side": side, "box": _r(box), "score": round(score, 4)}
-                 for pid, (_, _, found) in zip(ids, people) for side, (box, score) in sorted(found.items())]
-        persons = [{"id": int(pid), "box": _r(body), "score": round(score, 4)}
-                   for pid, (body, score, _) in zip(ids, people)]
+    for index in range(num_frames):
+        a, b = int(starts[index]), int(starts[index + 1])
         objs = objects.frames.get(index, [])
-        if hands or objs or persons:
-            frames.append({"index": index, "hands": hands, "objects": objs, "persons": persons})
-        if index in by_frame:
-            progress(done + 1, num_frames)
+        if a == b and not objs:
+            continue
+        hands = [{"person": ids[i], "side": side, "box": hand_boxes[i][k], "score": hand_scores[i][k]}
+                 for i in range(a, b) for k, side in enumerate(("left", "right")) if has_hand[i][k]]
+        persons = [{"id": ids[i], "box": bodies[i], "score": scores[i]} for i in range(a, b)]
+        frames.append({"index": index, "hands": hands, "objects": objs, "persons": persons})
     name = getattr(args, "name", None) or folder.resolve().name
     return [Imported(clip_header(name, g, num_frames, out), objects.labels, frames,
                      f"OpenPose keypoints {folder} + {objects.kind} {objects.path}")]
-
-
-def _r(box) -> list[float]:
-    return [round(float(v), 3) for v in box]
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

@@ -8,11 +8,31 @@ it; a person's box from OpenPose keypoints stretches and shrinks as an arm
 reaches out and back. Either becomes two tracks, and one stirring or one
 handover becomes two. Matching each box to the nearest last box, by centre distance relative to the box's size, keeps them, and the
 optimal assignment (the same ``tracking.assign``) keeps two neighbours apart.
+
+``track`` runs the tracker over a whole clip at once. Most frames of a clip
+are easy: the same boxes as the frame before, each nearest to its own last
+box. For those the optimal assignment is known without solving it (below),
+so they are decided for all frames in one numpy pass and only the other
+frames (a box appears, vanishes, or two are near each other) go through the
+solver; 18,000 frames take milliseconds, not seconds, with the same ids.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+#: how much nearer a box's own last box must be than any other, and than ``max_shift``, for the
+#: solver's answer to be known without solving (guards against floating-point ties)
+_MARGIN = 1e-9
+
+
+def _cost(boxes: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """Centre distance relative to the larger box's diagonal; ``[..., n, m]`` for ``[..., n, 4]`` × ``[..., m, 4]``."""
+    from pipeline.geometry import centre_distance
+    diag = lambda b: np.hypot(b[..., 2] - b[..., 0], b[..., 3] - b[..., 1])  # noqa: E731
+    shift = centre_distance(boxes[..., :, None, :], last[..., None, :, :])
+    scale = np.maximum(np.maximum(diag(boxes)[..., :, None], diag(last)[..., None, :]), 1e-9)
+    return shift / scale
 
 
 class NearestTracker:
@@ -30,11 +50,7 @@ class NearestTracker:
     def update(self, boxes: np.ndarray) -> list[int]:
         from pipeline.perception.tracking import assign
         boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
-        from pipeline.geometry import centre_distance
-        diag = lambda b: np.hypot(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1])  # noqa: E731
-        shift = centre_distance(boxes[:, None], self.boxes[None])
-        scale = np.maximum(np.maximum(diag(boxes)[:, None], diag(self.boxes)[None]), 1e-9)
-        cost = shift / scale
+        cost = _cost(boxes, self.boxes)
         ids = np.full(len(boxes), -1)
         for d, t in assign(cost, self.max_shift):
             ids[d] = self.ids[t]
@@ -48,3 +64,58 @@ class NearestTracker:
         self.ids = np.concatenate([self.ids[alive], ids[new]])
         self.missed = np.concatenate([self.missed[alive], np.zeros(int(new.sum()), dtype=int)])
         return ids.tolist()
+
+    def carry(self, boxes: np.ndarray, ids: np.ndarray) -> None:
+        """The state ``update`` leaves after a frame whose every box matched a track and every
+        track a box: exactly these boxes, none missed."""
+        self.boxes, self.ids = boxes.copy(), ids.copy()   # ``update`` writes into its own
+        self.missed = np.zeros(len(ids), dtype=int)
+
+
+def easy_matches(boxes: np.ndarray, starts: np.ndarray, max_shift: float) -> np.ndarray:
+    """For each frame (boxes ``starts[f]:starts[f + 1]`` of ``boxes``), the index within the
+    previous frame of each box's match when the frame is easy, else -1 for the whole frame.
+
+    Easy: as many boxes as the frame before, and the nearest previous box of each box
+    (``_cost``) is a different one, nearer than every other by ``_MARGIN`` and within
+    ``max_shift``. Then that matching is the one optimal assignment: its cost is the sum
+    of every row's minimum, which no other matching reaches (each differs in some row,
+    at a higher cost, and leaving a pair unmatched costs ``max_shift``, more than any
+    row's minimum). So ``tracking.assign`` would return it, if the tracks are exactly
+    the previous frame's boxes (``track`` checks that)."""
+    counts = np.diff(starts)
+    out = np.full(len(boxes), -1, dtype=np.intp)
+    same = np.flatnonzero((counts[1:] == counts[:-1]) & (counts[1:] > 0)) + 1   # frames like the one before
+    for n in np.unique(counts[same]):
+        frames = same[counts[same] == n]
+        rows = starts[frames][:, None] + np.arange(n)              # [k, n] box indices of each frame
+        cur, prev = boxes[rows], boxes[rows - n]                   # the previous frame has n boxes too
+        cost = _cost(cur, prev)                                    # [k, n, n]
+        order = np.argsort(cost, axis=2, kind="stable")
+        best = np.take_along_axis(cost, order[..., :1], axis=2)[..., 0]
+        second = (np.take_along_axis(cost, order[..., 1:2], axis=2)[..., 0] if n > 1
+                  else np.full(best.shape, np.inf))
+        match = order[..., 0]
+        distinct = (np.sort(match, axis=1) == np.arange(n)).all(axis=1)
+        easy = distinct & (best < max_shift - _MARGIN).all(axis=1) & (second - best > _MARGIN).all(axis=1)
+        out[rows[easy]] = match[easy]
+    return out
+
+
+def track(boxes: np.ndarray, starts: np.ndarray, tracker: NearestTracker | None = None) -> np.ndarray:
+    """``tracker.update`` over every frame (boxes ``starts[f]:starts[f + 1]``), in order: the
+    same ids, with the easy frames (``easy_matches``) decided without the solver."""
+    tracker = tracker or NearestTracker()
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    easy = easy_matches(boxes, starts, tracker.max_shift)
+    ids = np.empty(len(boxes), dtype=int)
+    clean = False   # the tracker holds exactly the previous frame's boxes, none missed
+    for f in range(len(starts) - 1):
+        a, b = int(starts[f]), int(starts[f + 1])
+        if clean and b > a and easy[a] >= 0:
+            ids[a:b] = ids[a - (b - a) + easy[a:b]]
+            tracker.carry(boxes[a:b], ids[a:b])
+            continue
+        ids[a:b] = tracker.update(boxes[a:b])
+        clean = not tracker.missed.any() and len(tracker.ids) == b - a
+    return ids
