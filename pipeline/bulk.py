@@ -161,7 +161,8 @@ def _schema():
     clip = pa.struct([("name", pa.string()), ("fps", number), ("width", pa.int64()), ("height", pa.int64()),
                       ("num_frames", pa.int64()), ("video", pa.string())])
     return pa.schema([("format", pa.string()), ("version", pa.int64()), ("clip", clip),
-                      ("labels", pa.list_(pa.string())), ("frames", pa.list_(frame))])
+                      ("labels", pa.list_(pa.string())), ("frames", pa.list_(frame)),
+                      ("source", pa.string())])   # what ``collabviz import`` read (a note; the careful path skips it)
 
 
 def gather_arrow(frames, limits: Limits) -> Bulk | None:

@@ -151,12 +151,14 @@ def clip_header(name: str, g: Geometry, num_frames: int, out: Path) -> dict[str,
 
 # ---- reading many small files ----
 
-def listed(folder: Path, pattern: str, what: str) -> list[Path]:
-    """The files of ``folder`` whose names match ``pattern`` (sorted), bounded, or one line."""
+def listed(folder: Path, pattern: str, what: str) -> list[str]:
+    """The files of ``folder`` whose names end with ``pattern``, sorted, as path strings (a
+    ``Path`` per file costs more than reading a small file), bounded, or one line."""
     folder = Path(folder)
     if not folder.is_dir():
         raise BadInput(f"{folder}: not a folder (expected {what})")
     names = []
+    others = 0
     try:
         with os.scandir(folder) as it:
             for entry in it:
@@ -164,11 +166,15 @@ def listed(folder: Path, pattern: str, what: str) -> list[Path]:
                     names.append(entry.name)
                     if len(names) > MAX_FILES:
                         raise BadInput(f"{folder}: more than {MAX_FILES:,} files of {what}; import a clip at a time")
+                else:
+                    others += 1
     except OSError as exc:
         raise BadInput(f"{folder}: cannot list: {exc.strerror or exc}") from None
     if not names:
-        raise BadInput(f"{folder}: no *{pattern} files in this folder (expected {what})")
-    return [folder / n for n in sorted(names)]
+        held = f"its {others:,} files and folders have other names" if others else "it is empty"
+        raise BadInput(f"{folder}: no *{pattern} files in this folder ({held}; expected {what})")
+    root = os.fspath(folder)
+    return [os.path.join(root, n) for n in sorted(names)]
 
 
 def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: float = 1e9) -> float:
@@ -212,14 +218,14 @@ def read_input(path: Path) -> bytes:
         raise BadInput(str(exc)) from None
 
 
-def read_inputs(paths: list[Path], progress: "Progress", what: str = "files") -> list[bytes]:
+def read_inputs(paths: list, progress: "Progress", done_before: int = 0, total: int | None = None) -> list[bytes]:
     """Every file's bytes, in order, with progress; as ``read_input`` refuses a FIFO or device,
     but with one open and one ``fstat`` per file (a folder of 18,000 small files is read
     in a fraction of a second: ``Path.read_bytes`` costs three times that)."""
     out: list[bytes] = []
-    total = len(paths)
+    total = total or len(paths)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
-    for done, path in enumerate(paths, start=1):
+    for done, path in enumerate(paths, start=done_before + 1):
         try:
             fd = os.open(path, flags)
         except OSError as exc:

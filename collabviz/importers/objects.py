@@ -130,8 +130,15 @@ def _int(value, where: str, field: str) -> int:
     return value
 
 
+_TRAILING_NUMBER = re.compile(r"(\d+)$")
+
+
 def _frame_of_name(name: str) -> int | None:
-    m = re.search(r"(\d+)$", Path(name).stem)
+    """The number ``Path(name).stem`` ends with (string operations: a dataset lists 18,000 images)."""
+    base = name.rstrip("/").rsplit("/", 1)[-1]
+    dot = base.rfind(".")
+    stem = base[:dot] if 0 < dot < len(base) - 1 else base
+    m = _TRAILING_NUMBER.search(stem)
     return int(m[1]) if m else None
 
 

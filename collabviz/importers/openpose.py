@@ -25,7 +25,9 @@ Decisions the format leaves open:
 from __future__ import annotations
 
 import argparse
+import os
 import re
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,8 +52,8 @@ _COCO17 = {"left": (9, 7), "right": (10, 8)}
 _FRAME = re.compile(r"(\d+)" + re.escape(SUFFIX) + r"$")
 
 
-def frame_number(path: Path) -> int:
-    m = _FRAME.search(path.name)
+def frame_number(path: str | Path) -> int:
+    m = _FRAME.search(os.path.basename(path))
     if not m:
         raise BadInput(f"{path}: file name: expected NAME_<frame number>{SUFFIX} (OpenPose --write_json)")
     n = int(m[1][-12:]) if len(m[1]) > 12 else int(m[1])
@@ -175,15 +177,25 @@ class People:
         return People(np.array([f for f, _ in rows], dtype=np.intp), body, score, hand_box, hand_score)
 
 
-def read_people(paths: list[Path], datas: list[bytes], threshold: float) -> People:
-    """Every file's people: all files in one pass of Arrow's JSON reader and numpy
-    (``_bulk_people``), or, when anything in them is unusual, file by file through
-    ``read_person``, which names the file, person and field of the problem."""
-    bulk = _bulk_people(datas, threshold)
-    if bulk is not None:
-        return bulk
-    return People.of([(f, person) for f, (path, data) in enumerate(zip(paths, datas))
-                      for person in read_keypoints(path, threshold, data)])
+#: files read and turned into boxes at a time: memory stays that many files' worth, however many a folder holds
+CHUNK = 4096
+
+
+def read_people(paths: list, threshold: float, progress) -> People:
+    """Every file's people, ``CHUNK`` files at a time: each chunk in one pass of Arrow's JSON
+    reader and numpy (``_bulk_people``), or, when anything in it is unusual, file by file
+    through ``read_person``, which names the file, person and field of the problem."""
+    parts = []
+    for start in range(0, len(paths), CHUNK):
+        chunk = paths[start:start + CHUNK]
+        datas = read_inputs(chunk, progress, start, len(paths))
+        part = _bulk_people(datas, threshold)
+        if part is None:
+            part = People.of([(f, person) for f, (path, data) in enumerate(zip(chunk, datas))
+                              for person in read_keypoints(path, threshold, data)])
+        parts.append(dataclasses.replace(part, file=part.file + start))
+    return People(*(np.concatenate([getattr(p, f.name) for p in parts])
+                    for f in dataclasses.fields(People)))
 
 
 _OBJECT_FIRST = re.compile(rb"[ \t\r\n]*\{")
@@ -312,12 +324,12 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     for k, path in enumerate(files):
         n = frame_number(path)
         if n in by_frame:
-            raise BadInput(f"{path}: file name: frame {n} is also {files[by_frame[n]].name}")
+            raise BadInput(f"{path}: file name: frame {n} is also {os.path.basename(files[by_frame[n]])}")
         by_frame[n] = k
     objects = object_sources.read(args)
     g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "COCO results" else "")
     num_frames = max(max(by_frame), objects.last) + 1
-    people = read_people(files, read_inputs(files, progress), args.keypoint_score)
+    people = read_people(files, args.keypoint_score, progress)
     frame_of_file = np.empty(len(files), dtype=np.intp)
     frame_of_file[list(by_frame.values())] = list(by_frame)
     kept = np.flatnonzero(~np.isnan(people.body[:, 0]))

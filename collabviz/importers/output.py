@@ -51,8 +51,8 @@ def folder_name(clip_id: str) -> str:
     return f"{plain[:MAX_NAME - 9]}-{hashlib.sha1(clip_id.encode('utf-8', 'surrogatepass')).hexdigest()[:8]}"
 
 
-#: a clip's files: file name → text; and a check per file name (raises ValueError naming the problem)
-Files = dict[str, str]
+#: a clip's files: file name → text (or its UTF-8 bytes); and a check per file name (raises ValueError naming the problem)
+Files = dict[str, str | bytes]
 Checks = dict[str, Callable[[Path], object]]
 
 
@@ -68,13 +68,23 @@ def write_imported(clips: "list[Imported]", out: Path, importer: str, one_clip: 
     """An importer's clips as v1 files (``detections.document``: the one header), written by
     ``write_clip`` (``out`` is the clip folder) or ``write_clips`` (a folder per clip)."""
     from pipeline.detections import document
-    files = {c.clip["name"]: {"detections.json": json.dumps(
-                 document(c.clip, c.labels, c.frames, source=c.source), separators=(",", ":")) + "\n",
-                 **c.extra} for c in clips}
+    files = {c.clip["name"]: {"detections.json": _json_bytes(document(c.clip, c.labels, c.frames, source=c.source)),
+                              **c.extra} for c in clips}
     if one_clip:
         (name, clip_files), = files.items()
         return {name: write_clip(out, clip_files, checks(), importer, force=force)}
     return write_clips(out, files, checks(), importer)
+
+
+def _json_bytes(doc: dict) -> bytes:
+    """``doc`` as compact JSON: orjson (an 18,000-frame clip in a tenth of a second, where
+    ``json.dumps`` takes a second), or ``json`` for what orjson refuses (a name holding an
+    undecodable byte of a file name, as a lone surrogate)."""
+    import orjson
+    try:
+        return orjson.dumps(doc) + b"\n"
+    except (orjson.JSONEncodeError, TypeError):
+        return (json.dumps(doc, separators=(",", ":")) + "\n").encode("utf-8", "surrogatepass")
 
 
 def write_clips(out: Path, clips: dict[str, Files], checks: Checks, importer: str) -> dict[str, Path]:
@@ -126,7 +136,10 @@ def _refuse_foreign(out: Path, place: Path, checks: Checks) -> None:
 def _stage(out: Path, name: str, files: Files, checks: Checks, importer: str) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=f".{name[:40]}.", suffix=".tmp", dir=out))
     for file_name, text in files.items():
-        (tmp / file_name).write_text(text, encoding="utf-8")
+        if isinstance(text, bytes):
+            (tmp / file_name).write_bytes(text)
+        else:
+            (tmp / file_name).write_text(text, encoding="utf-8")
     marker = {"importer": importer, "files": sorted(files)}   # what a re-import may replace
     (tmp / MARKER).write_text(json.dumps(marker) + "\n")
     for file_name, check in checks.items():

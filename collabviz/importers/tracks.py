@@ -65,6 +65,29 @@ class NearestTracker:
         self.missed = np.concatenate([self.missed[alive], np.zeros(int(new.sum()), dtype=int)])
         return ids.tolist()
 
+    def update_easy(self, boxes: np.ndarray) -> list[int] | None:
+        """``update``'s answer without the solver when every box's nearest track is a different
+        one, nearer than any other by ``_MARGIN`` and within ``max_shift`` (``easy_matches``
+        says why that is the optimal assignment), else None and nothing changed."""
+        n, m = len(boxes), len(self.ids)
+        if not 0 < n <= m:
+            return None
+        cost = _cost(boxes, self.boxes)
+        t = cost.argmin(axis=1)
+        best = cost[np.arange(n), t]
+        if m > 1:
+            second = np.partition(cost, 1, axis=1)[:, 1]
+            if (second - best <= _MARGIN).any():
+                return None
+        if (best >= self.max_shift - _MARGIN).any() or np.bincount(t, minlength=m).max() > 1:
+            return None
+        ids = self.ids[t]
+        self.boxes[t], self.missed[t] = boxes, -1
+        self.missed += 1
+        alive = self.missed <= self.max_age
+        self.boxes, self.ids, self.missed = self.boxes[alive], self.ids[alive], self.missed[alive]
+        return ids.tolist()
+
     def carry(self, boxes: np.ndarray, ids: np.ndarray) -> None:
         """The state ``update`` leaves after a frame whose every box matched a track and every
         track a box: exactly these boxes, none missed."""
@@ -116,6 +139,7 @@ def track(boxes: np.ndarray, starts: np.ndarray, tracker: NearestTracker | None 
             ids[a:b] = ids[a - (b - a) + easy[a:b]]
             tracker.carry(boxes[a:b], ids[a:b])
             continue
-        ids[a:b] = tracker.update(boxes[a:b])
+        found = tracker.update_easy(boxes[a:b])
+        ids[a:b] = tracker.update(boxes[a:b]) if found is None else found
         clean = not tracker.missed.any() and len(tracker.ids) == b - a
     return ids
