@@ -484,10 +484,19 @@ IMPORT_RATIO_TARGET = 2.0
 
 
 def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
-    """``collabviz import openpose`` of the 18,000-frame bench clip re-expressed as OpenPose
+    """``collabviz import openpose`` of an 18,000-frame clip re-expressed as OpenPose
     keypoint files (people shuffled, no person ids) and COCO results (no track ids, a
     detector's top two classes per box), against opening the same clip's v1 file in the
-    same run (``pipeline.load_detections``: the yardstick)."""
+    same run.
+
+    The yardstick is what a user pays to open a v1 file the first time:
+    ``pipeline.load_detections`` (Arrow's JSON reader and the bulk checks), not the
+    detections cache a second open reads (``load_detections_cached``: milliseconds, which
+    would make any import look slow). Its objects stay in their places (``carry=0``): a
+    carried object of ``random_clip`` is back in its place in one frame when the carry
+    ends, so the importer, which finds identities itself, rightly starts a new track
+    there, and the 18,000 frames' ~230 tracks exceed the v1 loader's memory limit; the
+    yardstick's 12 tracks would not be the same clip."""
     import json as json_mod
     import tempfile
     from pathlib import Path
@@ -498,7 +507,7 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
     from .importers.roundtrip import to_openpose_and_coco
     parser = argparse.ArgumentParser(prog="collabviz")
     importers.add_commands(parser.add_subparsers(dest="command"))   # the command's own arguments
-    doc = random_clip(frames, persons=2, objects=12, seed=frames).to_dict()
+    doc = random_clip(frames, persons=2, objects=12, seed=frames, carry=0.0).to_dict()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         v1 = tmp / "v1" / "detections.json"
@@ -515,8 +524,8 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
         if status != 0:
             raise RuntimeError(f"import bench: collabviz import exited {status}")
     ratio = import_s / open_s
-    return [{"name": "import", "frames": frames, "import_s": import_s, "yardstick": "pipeline.load_detections "
-             "of the same clip's v1 file", "yardstick_s": open_s, "vs_yardstick": ratio,
+    return [{"name": "import", "frames": frames, "import_s": import_s, "yardstick": "opening the same clip's v1 "
+             "file the first time (pipeline.load_detections, no detections cache)", "yardstick_s": open_s, "vs_yardstick": ratio,
              "target_vs_yardstick": IMPORT_RATIO_TARGET, "meets_target": ratio <= IMPORT_RATIO_TARGET}]
 
 

@@ -73,7 +73,7 @@ def _at(box: BoxAt, f: int) -> Box:
 def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Sequence[str] | None = None,
                 seed: int = 0, width: int = 1280, height: int = 720, dropout: float = 0.05,
                 hand_pixels: float = 60.0, dwell: tuple[int, int] = (15, 90),
-                contact: bool = False) -> Detections:
+                contact: bool = False, carry: float = 0.3) -> Detections:
     """A plausible random clip: each hand alternates between resting and
     dwelling on (and sometimes carrying) a random object; objects sit on a
     table, jitter, and carried objects follow their hand.
@@ -82,7 +82,11 @@ def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Se
     (``hand_contact``) that is mostly right — P (portable) while it dwells on
     an object, N while it rests — with a fifth of the frames' states wrong or
     missing in runs of a few frames, as a detector errs. The other arrays are
-    the same as without it."""
+    the same as without it.
+
+    ``carry``: the chance that a dwell carries its object, which is back in its
+    place, in one frame, when the dwell ends (a new track for any tracker that
+    finds identities itself). The other draws do not depend on it."""
     rng = np.random.default_rng(seed)
     labels = tuple(labels or ("knife", "spoon", "pot", "bowl", "plate", "meat", "tomato", "oil",
                               "cabbage", "lasagne", "food", "spatula", "cup", "bottle", "fork",
@@ -106,7 +110,7 @@ def random_clip(num_frames: int, persons: int = 2, objects: int = 12, labels: Se
             if rng.random() < 0.7 and T:
                 t = int(rng.integers(T))
                 offset = rng.normal(0, 8, size=2)
-                if rng.random() < 0.3:  # carry it somewhere, hand and object together
+                if rng.random() < carry:  # carry it somewhere, hand and object together
                     path = np.linspace(centre[f, t], rest[h] + rng.normal(0, 80, 2), stop - f)
                     centre[f:stop, t] = path
                 hand_c[f:stop, h] = centre[f:stop, t] + offset

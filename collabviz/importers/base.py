@@ -195,13 +195,16 @@ show = show_value   # a value in a message: the v1 loader's rule (one short line
 
 def rounded(values, digits: int) -> np.ndarray:
     """``round(v, digits)`` of every value, as Python rounds (correctly, half to even on the
-    exact value), at numpy's speed: numpy's scale-and-round agrees except where the scaled
-    value lies within a hair of a half, and those few go through Python's ``round``."""
+    exact value), at numpy's speed. Scaling by ``10 ** digits`` errs by at most half a unit
+    in the last place of the product (about ``|scaled| * 1.1e-16``), so numpy's
+    scale-and-round can only disagree where the scaled value lies that close to a half;
+    the few within ``1e-12 * |scaled|`` of one go through Python's ``round``. (The
+    division back is correctly rounded, as Python's decimal-to-float is.)"""
     a = np.asarray(values, dtype=float)
     scale = 10.0 ** digits
     scaled = a * scale
     out = np.rint(scaled) / scale
-    near_half = np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) < 1e-6 * np.maximum(1.0, np.abs(scaled))
+    near_half = np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) <= 1e-12 * np.maximum(1.0, np.abs(scaled))
     near_half |= ~np.isfinite(scaled) | (np.abs(scaled) >= 2.0 ** 52)
     for i in zip(*np.nonzero(near_half)):
         out[i] = round(float(a[i]), digits)

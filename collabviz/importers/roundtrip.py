@@ -17,6 +17,12 @@ from pathlib import Path
 MARGIN = 0.1
 
 
+def openpose_number(v: float) -> float:
+    """A keypoint value as OpenPose's JSON writer prints it: 6 significant digits
+    (doc/02_output.md: ``582.349,507.866,0.845918``)."""
+    return float(f"{v:.6g}")
+
+
 def hand_points(box, score):
     """21 OpenPose hand keypoints whose extent, widened by MARGIN, is ``box``."""
     x1, y1, x2, y2 = box
@@ -26,7 +32,7 @@ def hand_points(box, score):
     ix1, iy1, ix2, iy2 = x1 + pad, y1 + pad, x2 - pad, y2 - pad
     pts = [(ix1, iy1), (ix2, iy2), (ix1, iy2), (ix2, iy1)]
     pts += [(ix1 + (ix2 - ix1) * (k % 4) / 3, iy1 + (iy2 - iy1) * (k // 4) / 4) for k in range(17)]
-    return [v for x, y in pts for v in (x, y, score)]
+    return [openpose_number(v) for x, y in pts for v in (x, y, score)]
 
 
 def body_points(anchor, hands):
@@ -44,7 +50,7 @@ def body_points(anchor, hands):
             sx, sy = kp[shoulder][:2]
             kp[wrist] = [cx, cy, score]
             kp[elbow] = [(sx + cx) / 2, (sy + cy) / 2 + 10, score]
-    return [v for p in kp for v in p]
+    return [openpose_number(v) for p in kp for v in p]
 
 
 def to_openpose_and_coco(doc: dict, folder: Path, seed: int = 0, top: int | None = None) -> tuple[Path, Path, Path]:

@@ -1,0 +1,159 @@
+"""The import fast paths give what the careful, value-by-value paths give.
+
+``collabviz import openpose`` reads keypoint folders and COCO results in bulk
+(Arrow's JSON reader and numpy), tracks the easy frames of a clip without the
+solver, and rounds in numpy; each has a careful path it must agree with, which
+is also what names a problem. These tests hold each pair together on inputs
+with the awkward cases (duplicates, ties, unmapped classes, gaps, births,
+jumps, values on a rounding half).
+"""
+
+import json
+import random
+
+import numpy as np
+import pytest
+
+from collabviz.importers import objects, openpose
+from collabviz.importers.base import rounded
+from collabviz.importers.roundtrip import to_openpose_and_coco
+from collabviz.importers.tracks import NearestTracker, track
+
+from conftest import ROOT
+from test_importers import BODY_25_FRAME, COCO_18_FRAME
+
+
+def test_rounded_is_pythons_round():
+    rng = np.random.default_rng(0)
+    values = np.concatenate([rng.uniform(-2000, 2000, 50_000), rng.random(50_000),
+                             np.round(rng.uniform(0, 2000, 20_000) * 1e3) / 1e3 + 0.0005,   # halves at 3 digits
+                             [0.0625, 2.675, 1.0005, -0.0, 0.5, 2.5, 1e300, -1e-300]])
+    for digits in (3, 4, 6):
+        mine = rounded(values, digits)
+        python = np.array([round(float(v), digits) for v in values])
+        assert np.array_equal(mine, python) and np.array_equal(np.signbit(mine), np.signbit(python)), digits
+
+
+def _sequential(boxes, starts):
+    tracker = NearestTracker()
+    return np.concatenate([tracker.update(boxes[a:b]) for a, b in zip(starts[:-1], starts[1:])] or [[]])
+
+
+def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids():
+    rng = np.random.default_rng(3)
+    F, K = 600, 6
+    centre = rng.uniform(50, 1000, (K, 2)) + np.cumsum(rng.normal(0, 3, (F, K, 2)), axis=0)
+    centre[300:, 0] += 400                                      # a jump: new tracks
+    size = rng.uniform(20, 80, (K, 2))
+    seen = rng.random((F, K)) > 0.1                             # dropouts
+    seen[100:130, 2] = False                                    # a gap longer than the tracker's age
+    seen[200:, 5] &= False
+    seen[400:410, 1] = seen[400:410, 3] = True
+    centre[400:410, 1] = centre[400:410, 3]                     # two boxes in one place: a tie for the solver
+    rows, starts = [], [0]
+    for f in range(F):
+        order = rng.permutation(K)                              # boxes come in any order
+        rows += [np.r_[centre[f, k] - size[k] / 2, centre[f, k] + size[k] / 2] for k in order if seen[f, k]]
+        starts.append(len(rows))
+    boxes, starts = np.array(rows), np.array(starts)
+    assert np.array_equal(track(boxes, starts), _sequential(boxes, starts))
+
+
+SAMPLE = ROOT / "sample_clips" / "a-stir-and-cut"
+
+
+def _careful_people(paths, datas, threshold):
+    return openpose.People.of([(f, person) for f, (path, data) in enumerate(zip(paths, datas))
+                               for person in openpose.read_keypoints(path, threshold, data)])
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.2, 0.7])
+def test_keypoint_files_in_bulk_give_what_the_careful_path_gives(tmp_path, threshold):
+    doc = json.loads((SAMPLE / "detections.json").read_text())
+    keypoints, _, _ = to_openpose_and_coco(doc, tmp_path / "in")
+    paths = sorted(keypoints.iterdir())[:40]
+    datas = [p.read_bytes() for p in paths] + [BODY_25_FRAME.encode(), COCO_18_FRAME.encode(),
+                                               b'{"version":1.3,"people":[]}']
+    paths += [tmp_path / "body25_keypoints.json", tmp_path / "coco_keypoints.json", tmp_path / "none_keypoints.json"]
+    bulk = openpose._bulk_people(datas, threshold)
+    careful = _careful_people(paths, datas, threshold)
+    assert bulk is not None and len(bulk.file) > 40
+    np.testing.assert_array_equal(bulk.file, careful.file)
+    np.testing.assert_array_equal(bulk.body, careful.body)
+    np.testing.assert_array_equal(bulk.hand_box, careful.hand_box)
+    np.testing.assert_allclose(bulk.score, careful.score, rtol=1e-12)          # a mean: summed in another order
+    np.testing.assert_allclose(bulk.hand_score, careful.hand_score, rtol=1e-12)
+
+
+@pytest.mark.parametrize("data", [b"", b"null", b'{"people": null}', b'{"people": [{"pose_keypoints_2d": [1, 2]}]}',
+                                  b'{"people": [{"pose_keypoints_2d": "x"}]}', b'{"people": [3]}', b"{} {}",
+                                  b'{"people": [{"pose_keypoints_2d": [], "hand_left_keypoints_2d": null}]}',
+                                  '{"people": [], "n": "\u00e9"}'.encode("latin-1")])
+def test_unusual_keypoint_files_go_the_careful_way(data):
+    good = BODY_25_FRAME.encode()
+    assert openpose._bulk_people([good, good], 0.2) is not None
+    assert openpose._bulk_people([good, data, good], 0.2) is None
+
+
+def _coco_case(tmp_path):
+    """Results with a box listed once per class, a class listed twice for one box, tied
+    scores, an unmapped most likely class, -0.0 beside 0.0, and boxes in any order."""
+    rng = random.Random(4)
+    categories = [{"id": 10 * (k + 1), "name": n} for k, n in enumerate(["cup", "spoon", "dog", "pot", "cup"])]
+    images = [{"id": 100 + i, "file_name": f"f/{i:05d}.jpg", "width": 640, "height": 360} for i in range(30)]
+    results = []
+    for im in images:
+        for k in range(4):
+            box = [round(rng.uniform(0, 500), 2), round(rng.uniform(0, 300), 2), 30.5 + k, 20.25]
+            for c in rng.sample(categories, rng.randint(1, 4)):
+                results.append({"image_id": im["id"], "category_id": c["id"], "bbox": box,
+                                "score": rng.choice([0.5, 0.25, rng.random()])})
+        results.append({"image_id": im["id"], "category_id": 20, "bbox": [0.0, 0.0, 5, 5], "score": 0.3})
+        results.append({"image_id": im["id"], "category_id": 40, "bbox": [-0.0, 0.0, 5, 5], "score": 0.3})
+    rng.shuffle(results)
+    dataset = tmp_path / "dataset.json"
+    dataset.write_text(json.dumps({"images": images, "categories": categories}))
+    return json.dumps(results).encode(), dataset
+
+
+@pytest.mark.parametrize("class_map", ["as-is", None])
+def test_coco_results_in_bulk_give_the_objects_of_the_careful_path(tmp_path, class_map):
+    data, dataset = _coco_case(tmp_path)
+    frame_of_image, names, _ = objects.read_categories(dataset, "number")
+    labels = objects.LabelMap(class_map, list(names.values()))
+    bulk = objects._bulk_results(data, frame_of_image, names)
+    careful = objects._careful_results(tmp_path / "r.json", data, frame_of_image, names, dataset)
+    assert bulk is not None
+    for a, b in zip(bulk, careful):
+        np.testing.assert_array_equal(a, b)
+    frame, box, score, probs = objects._per_box(*bulk, labels)
+    # the reference: every box's per-class scores summed in list order, through LabelMap.probs
+    per_box: dict = {}
+    for r in json.loads(data):
+        x, y, w, h = r["bbox"]
+        key = (frame_of_image[r["image_id"]], (x, y, x + w, y + h))
+        classes = per_box.setdefault(key, {})
+        classes[names[r["category_id"]]] = classes.get(names[r["category_id"]], 0.0) + r["score"]
+    expected = [(f, b, *labels.probs(s)) for (f, b), s in per_box.items() if labels.probs(s) is not None]
+    expected.sort(key=lambda e: e[0])                           # frames in order, boxes as first listed
+    got = sorted(zip(frame.tolist(), map(tuple, box.tolist()), score.tolist(), probs.tolist()),
+                 key=lambda e: e[0])
+    assert [(f, b) for f, b, _, _ in got] == [(f, b) for f, b, _, _ in expected]
+    assert [s for _, _, s, _ in got] == [s for _, _, s, _ in expected]
+    assert [p for _, _, _, p in got] == [p for _, _, _, p in expected]
+
+
+@pytest.mark.parametrize("data", [b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3]}]',
+                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4], "score": null}]',
+                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4]}]',   # score: 1.0
+                                  b'[{"image_id": 999, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 1}]',
+                                  b'[{"image_id": 100, "category_id": 11, "bbox": [1, 2, 3, 4], "score": 1}]',
+                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, -3, 4], "score": 1}]',
+                                  b'[{"image_id": true, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 1}]',
+                                  b'[null]', b"[1]", b"[] []"])
+def test_unusual_coco_results_go_the_careful_way(tmp_path, data):
+    _, dataset = _coco_case(tmp_path)
+    frame_of_image, names, _ = objects.read_categories(dataset, "number")
+    good = b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 0.5, "area": 12}]'
+    assert objects._bulk_results(good, frame_of_image, names) is not None
+    assert objects._bulk_results(data, frame_of_image, names) is None
