@@ -25,10 +25,10 @@ from test_importers import BODY_25_FRAME, COCO_18_FRAME
 
 def test_rounded_is_pythons_round():
     rng = np.random.default_rng(0)
-    values = np.concatenate([rng.uniform(-2000, 2000, 50_000), rng.random(50_000),
-                             np.round(rng.uniform(0, 2000, 20_000) * 1e3) / 1e3 + 0.0005,   # halves at 3 digits
-                             [0.0625, 2.675, 1.0005, -0.0, 0.5, 2.5, 1e300, -1e-300]])
     for digits in (3, 4, 6):
+        halves = (rng.integers(0, 2_000_000, 20_000) + 0.5) / 10 ** digits   # a hair above or below a half
+        values = np.concatenate([rng.uniform(-2000, 2000, 50_000), rng.random(50_000), halves, -halves,
+                                 [0.0625, 2.675, 1.0005, -0.0, 0.5, 2.5, 1e300, -1e-300]])
         mine = rounded(values, digits)
         python = np.array([round(float(v), digits) for v in values])
         assert np.array_equal(mine, python) and np.array_equal(np.signbit(mine), np.signbit(python)), digits
@@ -56,7 +56,10 @@ def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids():
         rows += [np.r_[centre[f, k] - size[k] / 2, centre[f, k] + size[k] / 2] for k in order if seen[f, k]]
         starts.append(len(rows))
     boxes, starts = np.array(rows), np.array(starts)
-    assert np.array_equal(track(boxes, starts), _sequential(boxes, starts))
+    expected = _sequential(boxes.copy(), starts)
+    given = boxes.copy()
+    assert np.array_equal(track(boxes, starts), expected)
+    assert np.array_equal(boxes, given)                        # the caller's boxes untouched
 
 
 SAMPLE = ROOT / "sample_clips" / "a-stir-and-cut"

@@ -332,8 +332,7 @@ def _per_box(frame, box, cls, score, class_names: list[str], labels: "LabelMap")
     and class belief ``LabelMap.probs`` of its per-class scores (a class listed twice for
     one box adds up), computed for all boxes at once in the same order of additions; boxes
     whose most likely class is unmapped are dropped. Returns the columns ``_tracked_columns`` reads."""
-    normal = box + 0.0                                       # -0.0 and 0.0 are one box, as in a dict
-    b, first_of_box = _first_seen_groups(frame, *normal.T)
+    b, first_of_box = _first_seen_groups(frame, *box.T)      # -0.0 == 0.0 here too, as in a dict
     c, first_of_class = _first_seen_groups(b, cls)           # one (box, class) per group, first-listed order
     by_class = np.argsort(c, kind="stable")                  # a class's entries in list order
     class_score = np.zeros(len(first_of_class))
