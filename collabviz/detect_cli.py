@@ -49,26 +49,31 @@ def detector_inputs(args) -> dict[str, list[Path]]:
 
 
 class Progress:
-    """One line on stderr: frames done, frames per second; redrawn in place on a terminal."""
+    """One line on stderr: things done and per second; redrawn in place on a terminal,
+    otherwise a line every ``every`` things (None: every tenth of the total) and at the
+    end. ``collabviz detect`` counts frames; ``collabviz import`` counts files."""
 
-    def __init__(self, total: int | None, stream=sys.stderr):
+    def __init__(self, total: int | None, stream=sys.stderr, what: str = "detect", unit: str = "frames",
+                 every: int | None = 50):
         self.total, self.stream = total, stream
+        self.what, self.unit, self.every = what, unit, every
         self.tty = stream.isatty()
         self.last = 0
 
     def __call__(self, done: int, seconds: float) -> None:
-        if not self.tty and done - self.last < 50 and done != self.total:
+        every = self.every or max(1, (self.total or 0) // 10)
+        if not self.tty and done - self.last < every and done != self.total:
             return
         self.last = done
-        fps = done / seconds if seconds > 0 else 0.0
+        rate = done / seconds if seconds > 0 else 0.0
         if self.total:
             width = max(10, min(40, shutil.get_terminal_size((80, 20)).columns - 40))
             filled = int(width * min(done / self.total, 1.0))
             bar = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total}"
         else:
-            bar = f"{done} frames"
+            bar = f"{done} {self.unit}"
         end = "\r" if self.tty else "\n"
-        print(f"detect {bar}  {fps:5.1f} frames/s", end=end, file=self.stream, flush=True)
+        print(f"{self.what} {bar}  {rate:5.1f} {self.unit}/s", end=end, file=self.stream, flush=True)
 
     def close(self) -> None:
         if self.tty and self.last:

@@ -160,3 +160,37 @@ def test_unusual_coco_results_go_the_careful_way(tmp_path, data):
     good = b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 0.5, "area": 12}]'
     assert objects._bulk_results(good, frame_of_image, names) is not None
     assert objects._bulk_results(data, frame_of_image, names) is None
+
+
+# ---- progress: on stderr, a line every tenth when it is not a terminal, none with --quiet ----
+
+def test_progress_off_a_terminal_is_a_line_every_tenth():
+    import io
+    from collabviz.detect_cli import Progress
+    stream = io.StringIO()
+    bar = Progress(None, stream, what="import openpose", unit="files", every=None)
+    bar.total = 18_000
+    for done in range(512, 18_000, 512):
+        bar(done, done / 6000)
+    bar(18_000, 3.0)
+    bar.close()
+    lines = stream.getvalue().splitlines()
+    assert 9 <= len(lines) <= 11 and "\r" not in stream.getvalue()
+    assert lines[-1].startswith("import openpose [") and "18000/18000" in lines[-1] and "6000.0 files/s" in lines[-1]
+
+
+def test_import_reports_progress_on_stderr_only_and_quiet_silences_it(tmp_path):
+    from test_importers import COCO_DATASET, COCO_RESULTS, cli
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    for i in range(3):
+        (kp / f"P01_{i:012d}_keypoints.json").write_text(BODY_25_FRAME)
+    (tmp_path / "r.json").write_text(COCO_RESULTS)
+    (tmp_path / "d.json").write_text(COCO_DATASET)
+    args = ["import", "openpose", kp, "--objects", tmp_path / "r.json", "--categories", tmp_path / "d.json",
+            "--fps", 25, "--out", tmp_path / "clip"]
+    r = cli(*args)
+    assert r.returncode == 0 and r.stdout == f"wrote {tmp_path / 'clip' / 'detections.json'}\n"
+    assert r.stderr.splitlines()[-1].startswith("import openpose [") and "3/3" in r.stderr
+    r = cli(*args, "--quiet")
+    assert r.returncode == 0 and r.stderr == "" and r.stdout.startswith("wrote ")

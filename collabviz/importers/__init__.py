@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import time
 from pathlib import Path
 
-from .base import BadInput, Imported, Importer, StderrProgress
+from ..detect_cli import Progress
+
+from .base import BadInput, Imported, Importer
 from .output import write_imported
 
 MODULES = ("something_else", "openpose", "epic_hoa")
@@ -42,6 +45,7 @@ def add_commands(sub) -> None:
                             help="replace the detections of a clip folder that collabviz import did not write")
         else:
             fp.add_argument("--out", metavar="DIR", required=True, help="where the clip folders go (one per video)")
+        fp.add_argument("--quiet", action="store_true", help="no progress on stderr")
         fp.set_defaults(handler=cmd_import, importer=imp.name)
 
 
@@ -58,11 +62,22 @@ def run_import(imp: Importer, args: argparse.Namespace, progress=None) -> dict[s
 
 def cmd_import(args) -> int:
     imp = BY_NAME[args.importer]
-    progress = StderrProgress(imp.name)
+    bar = None if args.quiet else Progress(None, what=f"import {imp.name}", unit="files", every=None)
+    first: list = []   # (time, count) of the first report: the rate is of the reading, not of what came before
+
+    def progress(done: int, total: int) -> None:   # an importer counts the files or records it read
+        if bar is None:
+            return
+        now = time.perf_counter()
+        first[:] = first or [(now, done)]
+        (t0, done0), = first
+        bar.total = total
+        bar(done, (now - t0) * done / (done - done0) if done > done0 else 0.0)
     try:
         written = run_import(imp, args, progress)
     finally:
-        progress.close()
+        if bar is not None:
+            bar.close()
     if imp.one_clip:
         (folder,) = written.values()
         print(f"wrote {folder / 'detections.json'}")

@@ -9,7 +9,7 @@ the v1 loader checks it before anything lands. An importer never writes.
 
 Shared here, because every format that carries no frame size or rate needs
 them: ``--video`` / ``--size`` / ``--fps`` resolved once (``clip_header``),
-the relative link to the video, and progress on stderr.
+the relative link to the video, and reading many small files.
 """
 
 from __future__ import annotations
@@ -19,8 +19,6 @@ import math
 import os
 import re
 import stat
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -260,26 +258,3 @@ def refuse_special(path: Path) -> None:
         return   # missing: the reader says so
     if problem:
         raise BadInput(f"{path}: {problem}")
-
-
-class StderrProgress:
-    """``read N/M files`` on stderr, redrawn in place on a terminal (nothing when
-    stderr is not one: a log or a test then holds only what went wrong)."""
-
-    def __init__(self, what: str, stream=sys.stderr):
-        self.what, self.stream = what, stream
-        self.tty = stream.isatty()
-        self.last = 0.0
-        self.shown = False
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.monotonic()
-        if not self.tty or (now - self.last < 0.1 and done != total):
-            return
-        self.last, self.shown = now, True
-        print(f"\rimport {self.what}: {done}/{total}", end="", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self.shown:
-            print(file=self.stream, flush=True)
-            self.shown = False
