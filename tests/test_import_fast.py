@@ -9,6 +9,7 @@ jumps, values on a rounding half).
 """
 
 import json
+import os
 import random
 
 import numpy as np
@@ -194,3 +195,55 @@ def test_import_reports_progress_on_stderr_only_and_quiet_silences_it(tmp_path):
     assert r.stderr.splitlines()[-1].startswith("import openpose [") and "3/3" in r.stderr
     r = cli(*args, "--quiet")
     assert r.returncode == 0 and r.stderr == "" and r.stdout.startswith("wrote ")
+
+
+# ---- a folder of 100,000 files: an import, or one line soon; memory a chunk's worth ----
+
+def _files(folder, names, data=b""):
+    folder.mkdir()
+    for name in names:
+        fd = os.open(folder / name, os.O_CREAT | os.O_WRONLY, 0o644)
+        os.write(fd, data)
+        os.close(fd)
+    return folder
+
+
+@pytest.mark.slow   # 200,000 files made: seconds on a loaded machine
+def test_a_folder_of_100000_files_is_one_line_and_writes_nothing(tmp_path):
+    from test_importers import COCO_DATASET, COCO_RESULTS, cli, one_line
+    (tmp_path / "r.json").write_text(COCO_RESULTS)
+    (tmp_path / "d.json").write_text(COCO_DATASET)
+    common = ["--objects", tmp_path / "r.json", "--categories", tmp_path / "d.json", "--fps", 25]
+    others = _files(tmp_path / "others", (f"frame_{i:06d}.jpg" for i in range(100_000)))
+    r = cli("import", "openpose", others, *common, "--out", tmp_path / "a")
+    one_line(r, str(others), "no *_keypoints.json files", "100,000 files and folders have other names")
+    empty = _files(tmp_path / "empty", (f"P01_{i:012d}_keypoints.json" for i in range(100_000)))
+    r = cli("import", "openpose", empty, *common, "--out", tmp_path / "b")
+    one_line(r, "P01_000000000000_keypoints.json", "not JSON")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_reading_a_chunk_at_a_time_gives_the_same_clip(tmp_path, monkeypatch):
+    """A folder is read ``CHUNK`` files at a time (memory stays a chunk's worth): a chunk's
+    people must keep their files' frames, and a chunk the bulk path refuses (here one file
+    without hand lists, which the careful path reads) is read the careful way, alone."""
+    import argparse
+    from collabviz import importers
+    doc = json.loads((SAMPLE / "detections.json").read_text())
+    keypoints, results, dataset = to_openpose_and_coco(doc, tmp_path / "in")
+    no_hands = COCO_18_FRAME.replace('"hand_left_keypoints_2d":[],"hand_right_keypoints_2d":[],', "")
+    assert no_hands != COCO_18_FRAME and openpose._bulk_people([no_hands.encode()], 0.2) is None   # missing: null to Arrow
+    (keypoints / "clip_000000000005_keypoints.json").write_text(no_hands)
+    parser = argparse.ArgumentParser()
+    importers.add_commands(parser.add_subparsers(dest="command"))
+
+    def imported(out, chunk):
+        monkeypatch.setattr(openpose, "CHUNK", chunk)
+        args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
+                                  str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(out), "--quiet"])
+        assert args.handler(args) == 0
+        return json.loads((out / "detections.json").read_text())["frames"]
+
+    whole = imported(tmp_path / "whole", 10_000)
+    assert imported(tmp_path / "chunks", 7) == whole
+    assert [p["box"][0] for f in whole if f["index"] == 5 for p in f["persons"]] == [274.4]   # that file's person
