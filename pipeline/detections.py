@@ -189,16 +189,36 @@ def detections_from_bytes(data: bytes, path: str | Path) -> Detections:
         fast = bulk.read_json(data)
         if fast is not None:
             header, frames = fast
-            v = _Validator(str(path))
-            clip, labels = _parse_header(v, header)
-            v.raise_if_any()
-            checked = bulk.gather_arrow(frames, _limits(clip, labels))
-            if checked is not None:
-                return _placed(v, checked, clip, labels, str(path))
+            det = _bulk_checked(header, lambda limits: bulk.gather_arrow(frames, limits), str(path))
+            if det is not None:
+                return det
         doc = decode_json(data, path)
     except InputFileError as exc:
         raise DetectionsError([str(exc)]) from None
     return parse_detections(doc, source=str(path))
+
+
+def detections_from_columns(header: dict[str, Any], columns: bulk.Bulk, source: str) -> Detections | None:
+    """The fast path's checks on a document that its writer holds as columns (the header
+    as in the file, every entry as ``bulk.Bulk``), without writing and re-reading it:
+    ``collabviz import`` checks an 18,000-frame clip this way before it lands. None when
+    the bulk checks are in doubt (read the written file then: the careful path names
+    the problem); DetectionsError as the loader raises it (a header or size limit)."""
+    def gather(limits):
+        try:
+            return bulk.checked(columns, limits)
+        except (bulk.Doubt, TypeError, ValueError, OverflowError):
+            return None
+    return _bulk_checked(header, gather, source)
+
+
+def _bulk_checked(header: dict[str, Any], gather, source: str) -> Detections | None:
+    """Header checked, then the entries ``gather(limits)`` checks in bulk, placed; None if in doubt."""
+    v = _Validator(source)
+    clip, labels = _parse_header(v, header)
+    v.raise_if_any()
+    checked = gather(_limits(clip, labels))
+    return None if checked is None else _placed(v, checked, clip, labels, source)
 
 
 def parse_detections(doc: Any, source: str = "<memory>") -> Detections:

@@ -180,7 +180,9 @@ def test_progress_off_a_terminal_is_a_line_every_tenth():
     assert lines[-1].startswith("import openpose [") and "18000/18000" in lines[-1] and "6000.0 files/s" in lines[-1]
 
 
-def test_import_reports_progress_on_stderr_only_and_quiet_silences_it(tmp_path):
+def test_import_reports_progress_on_stderr_only_and_quiet_silences_it(tmp_path, monkeypatch, capsys):
+    import argparse
+    from collabviz import importers
     from test_importers import COCO_DATASET, COCO_RESULTS, cli
     kp = tmp_path / "kp"
     kp.mkdir()
@@ -188,13 +190,19 @@ def test_import_reports_progress_on_stderr_only_and_quiet_silences_it(tmp_path):
         (kp / f"P01_{i:012d}_keypoints.json").write_text(BODY_25_FRAME)
     (tmp_path / "r.json").write_text(COCO_RESULTS)
     (tmp_path / "d.json").write_text(COCO_DATASET)
-    args = ["import", "openpose", kp, "--objects", tmp_path / "r.json", "--categories", tmp_path / "d.json",
-            "--fps", 25, "--out", tmp_path / "clip"]
-    r = cli(*args)
-    assert r.returncode == 0 and r.stdout == f"wrote {tmp_path / 'clip' / 'detections.json'}\n"
-    assert r.stderr.splitlines()[-1].startswith("import openpose [") and "3/3" in r.stderr
-    r = cli(*args, "--quiet")
-    assert r.returncode == 0 and r.stderr == "" and r.stdout.startswith("wrote ")
+    argv = ["import", "openpose", str(kp), "--objects", str(tmp_path / "r.json"), "--categories",
+            str(tmp_path / "d.json"), "--fps", "25", "--out", str(tmp_path / "clip")]
+    r = cli(*argv)   # quick: no bar, only what was written
+    assert r.returncode == 0 and r.stderr == "" and r.stdout == f"wrote {tmp_path / 'clip' / 'detections.json'}\n"
+    parser = argparse.ArgumentParser()
+    importers.add_commands(parser.add_subparsers(dest="command"))
+    monkeypatch.setattr(importers, "QUIET_START_S", 0.0)   # as if reading took long
+    for quiet in (False, True):
+        args = parser.parse_args(argv + ["--force"] + ["--quiet"] * quiet)
+        assert args.handler(args) == 0
+        out, err = capsys.readouterr()
+        assert out.startswith("wrote ") and "import openpose" not in out
+        assert (err == "") if quiet else (err.splitlines()[-1].startswith("import openpose [") and "3/3" in err)
 
 
 # ---- a folder of 100,000 files: an import, or one line soon; memory a chunk's worth ----
@@ -247,3 +255,34 @@ def test_reading_a_chunk_at_a_time_gives_the_same_clip(tmp_path, monkeypatch):
     whole = imported(tmp_path / "whole", 10_000)
     assert imported(tmp_path / "chunks", 7) == whole
     assert [p["box"][0] for f in whole if f["index"] == 5 for p in f["persons"]] == [274.4]   # that file's person
+
+
+# ---- the written clip is checked on the importer's columns: they must be the file ----
+
+@pytest.mark.parametrize("sample", sorted(p for p in (ROOT / "sample_clips").iterdir()
+                                          if (p / "detections.json").is_file())[:4], ids=lambda p: p.name[:1])
+def test_the_columns_checked_in_memory_are_the_written_file(tmp_path, sample):
+    import argparse
+    import dataclasses
+    import pipeline
+    from pipeline.detections import detections_from_columns, document
+    from collabviz import importers
+    doc = json.loads((sample / "detections.json").read_text())
+    keypoints, results, dataset = to_openpose_and_coco(doc, tmp_path / "in")
+    parser = argparse.ArgumentParser()
+    importers.add_commands(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
+                              str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(tmp_path / "clip")])
+    (clip,) = openpose.read(args, lambda done, total: None, tmp_path / "clip")
+    assert clip.columns is not None
+    importers.write_imported([clip], tmp_path / "clip", "import openpose", True)
+    written = pipeline.load_detections(tmp_path / "clip" / "detections.json")
+    header = document(clip.clip, clip.labels, [], source=clip.source)
+    in_memory = detections_from_columns(header, clip.columns, str(tmp_path / "clip" / "detections.json"))
+    assert in_memory is not None
+    for f in dataclasses.fields(written):
+        a, b = getattr(written, f.name), getattr(in_memory, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b, f.name

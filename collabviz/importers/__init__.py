@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
 import time
 from pathlib import Path
 
@@ -60,9 +61,13 @@ def run_import(imp: Importer, args: argparse.Namespace, progress=None) -> dict[s
                           force=getattr(args, "force", False))
 
 
+#: progress shows only once reading has taken this long
+QUIET_START_S = 1.0
+
+
 def cmd_import(args) -> int:
     imp = BY_NAME[args.importer]
-    bar = None if args.quiet else Progress(None, what=f"import {imp.name}", unit="files", every=None)
+    bar = None if args.quiet else Progress(None, sys.stderr, what=f"import {imp.name}", unit="files", every=None)
     first: list = []   # (time, count) of the first report: the rate is of the reading, not of what came before
 
     def progress(done: int, total: int) -> None:   # an importer counts the files or records it read
@@ -71,6 +76,8 @@ def cmd_import(args) -> int:
         now = time.perf_counter()
         first[:] = first or [(now, done)]
         (t0, done0), = first
+        if now - t0 < QUIET_START_S:   # a short import, or bad input found at once: one line, no bar
+            return
         bar.total = total
         bar(done, (now - t0) * done / (done - done0) if done > done0 else 0.0)
     try:

@@ -48,6 +48,9 @@ class Imported:
     source: str                   # what it was read from, kept in the file (``source``)
     #: other files of the clip folder: name → text (checked by ``CHECKS`` of the registry)
     extra: dict[str, str] = field(default_factory=dict)
+    #: ``frames`` as ``pipeline.bulk.Bulk`` columns, when the importer made them so: checked in
+    #: memory by the loader's bulk checks (``detections_from_columns``), not by re-reading the file
+    columns: Any = None
 
 
 #: ``progress(done, total)``: files or frames read so far

@@ -47,6 +47,8 @@ class Objects:
     frames: dict[int, list[dict]]    # frame → v1 objects
     last: int                        # the last frame with a box (-1: none)
     size: tuple[int, int] | None     # frame size the file says (COCO images), if any
+    #: the same objects as columns (frame, track, box, score, probs; in ``frames``' order), when read in bulk
+    columns: tuple | None = None
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -204,8 +206,8 @@ def read_coco(path: Path, args: argparse.Namespace) -> Objects:
     results = _bulk_results(data, frame_of_image, names)
     if results is None:
         results = _careful_results(path, data, frame_of_image, names, args.categories)
-    frames = _tracked_columns(*_per_box(*results, labels))
-    return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size)
+    frames, columns = _tracked_columns(*_per_box(*results, labels))
+    return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size, columns)
 
 
 #: a COCO result as ``_per_box`` reads them: (frame, box x1 y1 x2 y2, class name index, score) columns
@@ -470,24 +472,24 @@ def _tracked(per_frame: dict[int, list], first_id: int = 0) -> dict[int, list[di
     return _tracked_columns(np.array([r[0] for r in rows], dtype=np.int64),
                             np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
                             np.array([r[2][0] for r in rows], dtype=float),
-                            [r[2][1] for r in rows], first_id)
+                            [r[2][1] for r in rows], first_id)[0]
 
 
-def _tracked_columns(frame: np.ndarray, box: np.ndarray, score: np.ndarray, probs, first_id: int = 0,
-                     ) -> dict[int, list[dict]]:
-    """frame → v1 objects: track ids for untracked boxes (rows in frame order, as listed within
-    a frame), frame by frame through every frame between (a track survives gaps up to the
-    tracker's age; ``tracks.track``)."""
+def _tracked_columns(frame: np.ndarray, box: np.ndarray, score: np.ndarray, probs, first_id: int = 0):
+    """(frame → v1 objects, the same as columns): track ids for untracked boxes (rows in frame
+    order, as listed within a frame), frame by frame through every frame between (a track
+    survives gaps up to the tracker's age; ``tracks.track``)."""
     order = np.argsort(frame, kind="stable")
     frame, box, score = frame[order], box[order], score[order]
-    probs = [probs[i] for i in order.tolist()] if isinstance(probs, list) else np.asarray(probs)[order].tolist()
+    probs = [probs[i] for i in order.tolist()] if isinstance(probs, list) else np.asarray(probs)[order]
     if not len(frame):
-        return {}
+        return {}, None
     first = int(frame[0])
     starts = np.searchsorted(frame, np.arange(first, int(frame[-1]) + 2))
-    ids = (track(box, starts) + first_id).tolist()
-    boxes, scores = rounded(box, 3).tolist(), rounded(score, 4).tolist()
+    ids = track(box, starts) + first_id
+    box, score = rounded(box, 3), rounded(score, 4)
     out: dict[int, list[dict]] = {}
-    for f, tid, b, s, p in zip(frame.tolist(), ids, boxes, scores, probs):
+    plain = probs if isinstance(probs, list) else probs.tolist()
+    for f, tid, b, s, p in zip(frame.tolist(), ids.tolist(), box.tolist(), score.tolist(), plain):
         out.setdefault(f, []).append({"track": tid, "box": b, "score": s, "probs": p})
-    return out
+    return out, (frame, ids, box, score, None if isinstance(probs, list) else probs)

@@ -338,25 +338,52 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     kept = kept[np.lexsort((body[:, 1], body[:, 0] + body[:, 2], frame))]   # left to right within a frame
     frame = frame_of_file[people.file[kept]]
     starts = np.searchsorted(frame, np.arange(num_frames + 1))
-    ids = track(people.body[kept], starts).tolist()
-    bodies = rounded(people.body[kept], 3).tolist()
-    scores = rounded(people.score[kept], 4).tolist()
-    hand_boxes = rounded(people.hand_box[kept], 3).tolist()
-    hand_scores = rounded(people.hand_score[kept], 4).tolist()
-    has_hand = (~np.isnan(people.hand_score[kept])).tolist()
+    person = Columns(frame, track(people.body[kept], starts), rounded(people.body[kept], 3),
+                     rounded(people.score[kept], 4))
+    has_hand = ~np.isnan(people.hand_score[kept])
+    row, side = np.nonzero(has_hand)                                  # each person's left, then right
+    hand = Columns(frame[row], person.id[row], rounded(people.hand_box[kept][row, side], 3),
+                   rounded(people.hand_score[kept][row, side], 4))
+    ids, bodies, scores = person.id.tolist(), person.box.tolist(), person.score.tolist()
+    hand_dicts = [[] for _ in ids]
+    for i, k, box, score in zip(row.tolist(), side.tolist(), hand.box.tolist(), hand.score.tolist()):
+        hand_dicts[i].append({"person": ids[i], "side": ("left", "right")[k], "box": box, "score": score})
     frames = []
     for index in range(num_frames):
         a, b = int(starts[index]), int(starts[index + 1])
         objs = objects.frames.get(index, [])
         if a == b and not objs:
             continue
-        hands = [{"person": ids[i], "side": side, "box": hand_boxes[i][k], "score": hand_scores[i][k]}
-                 for i in range(a, b) for k, side in enumerate(("left", "right")) if has_hand[i][k]]
-        persons = [{"id": ids[i], "box": bodies[i], "score": scores[i]} for i in range(a, b)]
-        frames.append({"index": index, "hands": hands, "objects": objs, "persons": persons})
+        frames.append({"index": index, "hands": [h for i in range(a, b) for h in hand_dicts[i]], "objects": objs,
+                       "persons": [{"id": ids[i], "box": bodies[i], "score": scores[i]} for i in range(a, b)]})
     name = getattr(args, "name", None) or folder.resolve().name
     return [Imported(clip_header(name, g, num_frames, out), objects.labels, frames,
-                     f"OpenPose keypoints {folder} + {objects.kind} {objects.path}")]
+                     f"OpenPose keypoints {folder} + {objects.kind} {objects.path}",
+                     columns=_bulk(frames, hand, side == 1, person, objects.columns, len(objects.labels)))]
+
+
+@dataclass(frozen=True)
+class Columns:
+    """Entries of one kind (persons, hands) as written: frame, id, rounded box and score."""
+
+    frame: np.ndarray
+    id: np.ndarray
+    box: np.ndarray
+    score: np.ndarray
+
+
+def _bulk(frames: list[dict], hand: Columns, right: np.ndarray, person: Columns, objects, num_labels: int):
+    """The written entries as ``pipeline.bulk.Bulk``, for the loader's checks in memory; None when
+    the objects were not read in bulk (the written file is read back instead)."""
+    from pipeline.bulk import Bulk
+    if objects is None and any(f["objects"] for f in frames):
+        return None
+    o_frame, o_track, o_box, o_score, o_probs = objects or (np.zeros(0), np.zeros(0), np.zeros((0, 4)), np.zeros(0),
+                                                            np.zeros((0, num_labels)))
+    ints = lambda a: np.asarray(a, dtype=np.int64)  # noqa: E731
+    return Bulk(ints([f["index"] for f in frames]), ints(hand.frame), ints(hand.id), right, hand.box, hand.score,
+                ints(o_frame), ints(o_track), o_box, o_score, o_probs,
+                ints(person.frame), ints(person.id), person.box, person.score, np.full(len(hand.frame), np.nan))
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

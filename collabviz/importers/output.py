@@ -70,10 +70,28 @@ def write_imported(clips: "list[Imported]", out: Path, importer: str, one_clip: 
     from pipeline.detections import document
     files = {c.clip["name"]: {"detections.json": _json_bytes(document(c.clip, c.labels, c.frames, source=c.source)),
                               **c.extra} for c in clips}
+    checked = checks()
+    if all(_checked_in_memory(c, importer) for c in clips):
+        checked = {**checked, "detections.json": lambda path: None}   # the same checks, done on the columns
     if one_clip:
         (name, clip_files), = files.items()
-        return {name: write_clip(out, clip_files, checks(), importer, force=force)}
-    return write_clips(out, files, checks(), importer)
+        return {name: write_clip(out, clip_files, checked, importer, force=force)}
+    return write_clips(out, files, checked, importer)
+
+
+def _checked_in_memory(clip: "Imported", importer: str) -> bool:
+    """Whether the v1 loader's bulk checks pass on the clip's columns (``Imported.columns``):
+    True, or False when it has none or they are in doubt (the written file is read back then,
+    and the careful path names the problem); a refusal is raised as ``_stage`` raises it."""
+    from pipeline.detections import DetectionsError, detections_from_columns, document
+    if clip.columns is None:
+        return False
+    header = document(clip.clip, clip.labels, [], source=clip.source)   # what the file's header says
+    try:
+        return detections_from_columns(header, clip.columns, f"{clip.clip['name']}/detections.json") is not None
+    except DetectionsError as exc:
+        raise UserError(f"{importer}: the clip {clip.clip['name']} it would write does not load: "
+                        f"{str(exc).splitlines()[0]}") from None
 
 
 def _json_bytes(doc: dict) -> bytes:
