@@ -518,11 +518,9 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
         t = time.perf_counter()
         args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
                                   str(dataset), "--class-map", "as-is", "--fps", str(doc["clip"]["fps"]),
-                                  "--out", str(tmp / "imported")])
-        status = args.handler(args)
+                                  "--out", str(tmp / "imported"), "--quiet"])
+        importers.run_import(importers.BY_NAME["openpose"], args)   # the command without its "wrote" on stdout
         import_s = time.perf_counter() - t
-        if status != 0:
-            raise RuntimeError(f"import bench: collabviz import exited {status}")
     ratio = import_s / open_s
     return [{"name": "import", "frames": frames, "import_s": import_s, "yardstick": "opening the same clip's v1 "
              "file the first time (pipeline.load_detections, no detections cache)", "yardstick_s": open_s, "vs_yardstick": ratio,
