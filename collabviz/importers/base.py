@@ -178,6 +178,23 @@ def listed(folder: Path, pattern: str, what: str) -> list[str]:
     return [os.path.join(root, n) for n in sorted(names)]
 
 
+def arrow_rows(data: bytes, schema):
+    """JSON objects, one after another, as an Arrow table of the fields ``schema`` names
+    (the others skipped, unread), or None when the bytes are not UTF-8 text or Arrow's
+    reader refuses them: the caller's careful path then says why, in its own words."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+    from pipeline.inputfile import text_problem
+    if text_problem(data) is not None:
+        return None
+    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
+    try:
+        return pj.read_json(pa.BufferReader(data), parse_options=options,
+                            read_options=pj.ReadOptions(block_size=len(data) + 1, use_threads=False))
+    except (pa.ArrowException, ValueError, OverflowError):
+        return None
+
+
 def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: float = 1e9) -> float:
     """``value`` as a finite float within [low, high], or one line naming where."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import BadInput, MAX_FRAME, finite, read_input, refuse_special, rounded, show
+from .base import BadInput, MAX_FRAME, arrow_rows, finite, read_input, refuse_special, rounded, show
 from .tracks import track
 
 AS_IS = "as-is"
@@ -253,21 +253,13 @@ def _bulk_results(data: bytes, frame_of_image: dict, names: dict) -> Results | N
     is unusual (a missing or null field, an unknown image or category, a bad box or
     score, text that is not UTF-8): the careful path then names it."""
     import pyarrow as pa
-    import pyarrow.json as pj
-    from pipeline.inputfile import text_problem
-    if not data.lstrip().startswith(b"[") or text_problem(data) is not None:
+    if not data.lstrip().startswith(b"["):
         return None
     schema = pa.schema([("results", pa.list_(pa.struct([
         ("image_id", pa.int64()), ("category_id", pa.int64()), ("bbox", pa.list_(pa.float64())),
         ("score", pa.float64())])))])
-    wrapped = b'{"results":' + data + b"}"
-    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
-    try:
-        table = pj.read_json(pa.BufferReader(wrapped), parse_options=options,
-                             read_options=pj.ReadOptions(block_size=len(wrapped) + 1, use_threads=False))
-    except (pa.ArrowException, ValueError, OverflowError):
-        return None
-    if table.num_rows != 1:
+    table = arrow_rows(b'{"results":' + data + b"}", schema)   # the list as one row's field
+    if table is None or table.num_rows != 1:
         return None
     column = table.column("results").combine_chunks()
     if column.null_count:

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, clip_header, geometry, listed, read_input,
-                   read_inputs, rounded, show, unit_interval)
+from .base import (BadInput, Imported, Importer, MAX_FRAME, add_clip_arguments, arrow_rows, clip_header, geometry,
+                   listed, read_input, read_inputs, rounded, show, unit_interval)
 from . import objects as object_sources
 from .tracks import track
 
@@ -207,22 +207,11 @@ def _bulk_people(datas: list[bytes], threshold: float) -> People | None:
     must look: the files as rows of one Arrow JSON read (only the fields read here, each a
     list of numbers), then the layouts, values and boxes checked and made in numpy."""
     import pyarrow as pa
-    import pyarrow.json as pj
-    from pipeline.inputfile import text_problem
     if not datas or not all(_OBJECT_FIRST.match(d) for d in datas):
         return None   # an empty file, or one not an object (pyarrow crashes on a top-level null)
-    buffer = b"\n".join(datas)
-    if text_problem(buffer) is not None:
-        return None
     numbers = pa.list_(pa.float64())
-    schema = pa.schema([("people", pa.list_(pa.struct([(f, numbers) for f in _FIELDS])))])
-    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
-    try:
-        table = pj.read_json(pa.BufferReader(buffer), parse_options=options,
-                             read_options=pj.ReadOptions(block_size=len(buffer) + 1, use_threads=False))
-    except (pa.ArrowException, ValueError, OverflowError):
-        return None
-    if table.num_rows != len(datas):
+    table = arrow_rows(b"\n".join(datas), pa.schema([("people", pa.list_(pa.struct([(f, numbers) for f in _FIELDS])))]))
+    if table is None or table.num_rows != len(datas):
         return None
     people = table.column("people").combine_chunks()
     if people.null_count:
