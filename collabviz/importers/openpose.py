@@ -25,9 +25,9 @@ Decisions the format leaves open:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import re
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -12,9 +12,11 @@ optimal assignment (the same ``tracking.assign``) keeps two neighbours apart.
 ``track`` runs the tracker over a whole clip at once. Most frames of a clip
 are easy: the same boxes as the frame before, each nearest to its own last
 box. For those the optimal assignment is known without solving it (below),
-so they are decided for all frames in one numpy pass and only the other
-frames (a box appears, vanishes, or two are near each other) go through the
-solver; 18,000 frames take milliseconds, not seconds, with the same ids.
+so they are decided for all frames in one numpy pass. A frame after a gap
+(a box missed for a frame or two) is decided on its own, still without the
+solver when each box is plainly nearest its own track (``update_easy``); only
+the rest (a box appears, or two are near each other) is solved. The ids are
+the same as frame-by-frame ``update`` (tests/test_import_fast.py).
 """
 
 from __future__ import annotations
