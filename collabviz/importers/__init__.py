@@ -12,9 +12,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import sys
+import time
 from pathlib import Path
 
-from .base import BadInput, Imported, Importer, StderrProgress
+from ..detect_cli import Progress
+
+from .base import BadInput, Imported, Importer
 from .output import write_imported
 
 MODULES = ("something_else", "openpose", "epic_hoa")
@@ -42,6 +46,7 @@ def add_commands(sub) -> None:
                             help="replace the detections of a clip folder that collabviz import did not write")
         else:
             fp.add_argument("--out", metavar="DIR", required=True, help="where the clip folders go (one per video)")
+        fp.add_argument("--quiet", action="store_true", help="no progress on stderr")
         fp.set_defaults(handler=cmd_import, importer=imp.name)
 
 
@@ -56,13 +61,30 @@ def run_import(imp: Importer, args: argparse.Namespace, progress=None) -> dict[s
                           force=getattr(args, "force", False))
 
 
+#: progress shows only once reading has taken this long
+QUIET_START_S = 1.0
+
+
 def cmd_import(args) -> int:
     imp = BY_NAME[args.importer]
-    progress = StderrProgress(imp.name)
+    bar = None if args.quiet else Progress(None, sys.stderr, what=f"import {imp.name}", unit="files", every=None)
+    first: list = []   # (time, count) of the first report: the rate is of the reading, not of what came before
+
+    def progress(done: int, total: int) -> None:   # an importer counts the files or records it read
+        if bar is None:
+            return
+        now = time.perf_counter()
+        first[:] = first or [(now, done)]
+        (t0, done0), = first
+        if now - t0 < QUIET_START_S:   # a short import, or bad input found at once: one line, no bar
+            return
+        bar.total = total
+        bar(done, (now - t0) * done / (done - done0) if done > done0 else 0.0)
     try:
         written = run_import(imp, args, progress)
     finally:
-        progress.close()
+        if bar is not None:
+            bar.close()
     if imp.one_clip:
         (folder,) = written.values()
         print(f"wrote {folder / 'detections.json'}")

@@ -9,7 +9,7 @@ the v1 loader checks it before anything lands. An importer never writes.
 
 Shared here, because every format that carries no frame size or rate needs
 them: ``--video`` / ``--size`` / ``--fps`` resolved once (``clip_header``),
-the relative link to the video, and progress on stderr.
+the relative link to the video, and reading many small files.
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ import argparse
 import math
 import os
 import re
-import sys
-import time
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
+
+import numpy as np
 
 from pipeline.detections import MAX_SIDE
 from pipeline.detections import show_value
@@ -47,6 +48,9 @@ class Imported:
     source: str                   # what it was read from, kept in the file (``source``)
     #: other files of the clip folder: name → text (checked by ``CHECKS`` of the registry)
     extra: dict[str, str] = field(default_factory=dict)
+    #: ``frames`` as ``pipeline.bulk.Bulk`` columns, when the importer made them so: checked in
+    #: memory by the loader's bulk checks (``detections_from_columns``), not by re-reading the file
+    columns: Any = None
 
 
 #: ``progress(done, total)``: files or frames read so far
@@ -148,12 +152,14 @@ def clip_header(name: str, g: Geometry, num_frames: int, out: Path) -> dict[str,
 
 # ---- reading many small files ----
 
-def listed(folder: Path, pattern: str, what: str) -> list[Path]:
-    """The files of ``folder`` whose names match ``pattern`` (sorted), bounded, or one line."""
+def listed(folder: Path, pattern: str, what: str) -> list[str]:
+    """The files of ``folder`` whose names end with ``pattern``, sorted, as path strings (a
+    ``Path`` per file costs more than reading a small file), bounded, or one line."""
     folder = Path(folder)
     if not folder.is_dir():
         raise BadInput(f"{folder}: not a folder (expected {what})")
     names = []
+    others = 0
     try:
         with os.scandir(folder) as it:
             for entry in it:
@@ -161,11 +167,32 @@ def listed(folder: Path, pattern: str, what: str) -> list[Path]:
                     names.append(entry.name)
                     if len(names) > MAX_FILES:
                         raise BadInput(f"{folder}: more than {MAX_FILES:,} files of {what}; import a clip at a time")
+                else:
+                    others += 1
     except OSError as exc:
         raise BadInput(f"{folder}: cannot list: {exc.strerror or exc}") from None
     if not names:
-        raise BadInput(f"{folder}: no *{pattern} files in this folder (expected {what})")
-    return [folder / n for n in sorted(names)]
+        held = f"its {others:,} files and folders have other names" if others else "it is empty"
+        raise BadInput(f"{folder}: no *{pattern} files in this folder ({held}; expected {what})")
+    root = os.fspath(folder)
+    return [os.path.join(root, n) for n in sorted(names)]
+
+
+def arrow_rows(data: bytes, schema):
+    """JSON objects, one after another, as an Arrow table of the fields ``schema`` names
+    (the others skipped, unread), or None when the bytes are not UTF-8 text or Arrow's
+    reader refuses them: the caller's careful path then says why, in its own words."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+    from pipeline.inputfile import text_problem
+    if text_problem(data) is not None:
+        return None
+    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore", newlines_in_values=True)
+    try:
+        return pj.read_json(pa.BufferReader(data), parse_options=options,
+                            read_options=pj.ReadOptions(block_size=len(data) + 1, use_threads=False))
+    except (pa.ArrowException, ValueError, OverflowError):
+        return None
 
 
 def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: float = 1e9) -> float:
@@ -184,6 +211,24 @@ def finite(value: Any, where: str, field_name: str, low: float = -1e9, high: flo
 show = show_value   # a value in a message: the v1 loader's rule (one short line, never a dump)
 
 
+def rounded(values, digits: int) -> np.ndarray:
+    """``round(v, digits)`` of every value, as Python rounds (correctly, half to even on the
+    exact value), at numpy's speed. Scaling by ``10 ** digits`` errs by at most half a unit
+    in the last place of the product (about ``|scaled| * 1.1e-16``), so numpy's
+    scale-and-round can only disagree where the scaled value lies that close to a half;
+    the few within ``1e-12 * |scaled|`` of one go through Python's ``round``. (The
+    division back is correctly rounded, as Python's decimal-to-float is.)"""
+    a = np.asarray(values, dtype=float)
+    scale = 10.0 ** digits
+    scaled = a * scale
+    out = np.rint(scaled) / scale
+    near_half = np.abs(np.abs(scaled - np.floor(scaled)) - 0.5) <= 1e-12 * np.maximum(1.0, np.abs(scaled))
+    near_half |= ~np.isfinite(scaled) | (np.abs(scaled) >= 2.0 ** 52)
+    for i in zip(*np.nonzero(near_half)):
+        out[i] = round(float(a[i]), digits)
+    return out
+
+
 def read_input(path: Path) -> bytes:
     """An input file's bytes, or BadInput in one line: a FIFO or a device (``/dev/zero``)
     is refused before a read that would hang or never end (``inputfile.read_bytes``)."""
@@ -192,6 +237,36 @@ def read_input(path: Path) -> bytes:
         return read_bytes(path)
     except InputFileError as exc:
         raise BadInput(str(exc)) from None
+
+
+def read_inputs(paths: list, progress: "Progress", done_before: int = 0, total: int | None = None) -> list[bytes]:
+    """Every file's bytes, in order, with progress; as ``read_input`` refuses a FIFO or device,
+    but with one open and one ``fstat`` per file (a folder of 18,000 small files is read
+    in a fraction of a second: ``Path.read_bytes`` costs three times that)."""
+    out: list[bytes] = []
+    total = total or len(paths)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    for done, path in enumerate(paths, start=done_before + 1):
+        try:
+            fd = os.open(path, flags)
+        except OSError as exc:
+            raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+        try:
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode):
+                read_input(path)   # its words for a FIFO, a device or a folder
+                raise BadInput(f"{path}: not a regular file; give a file")
+            chunks = [os.read(fd, st.st_size + 1)]
+            while chunks[-1]:      # a file that grew since fstat is read to its end
+                chunks.append(os.read(fd, 1 << 20))
+        except OSError as exc:
+            raise BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
+        finally:
+            os.close(fd)
+        out.append(chunks[0] if len(chunks) == 2 else b"".join(chunks))
+        if done % 512 == 0 or done == total:
+            progress(done, total)
+    return out
 
 
 def refuse_special(path: Path) -> None:
@@ -203,26 +278,3 @@ def refuse_special(path: Path) -> None:
         return   # missing: the reader says so
     if problem:
         raise BadInput(f"{path}: {problem}")
-
-
-class StderrProgress:
-    """``read N/M files`` on stderr, redrawn in place on a terminal (nothing when
-    stderr is not one: a log or a test then holds only what went wrong)."""
-
-    def __init__(self, what: str, stream=sys.stderr):
-        self.what, self.stream = what, stream
-        self.tty = stream.isatty()
-        self.last = 0.0
-        self.shown = False
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.monotonic()
-        if not self.tty or (now - self.last < 0.1 and done != total):
-            return
-        self.last, self.shown = now, True
-        print(f"\rimport {self.what}: {done}/{total}", end="", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self.shown:
-            print(file=self.stream, flush=True)
-            self.shown = False
