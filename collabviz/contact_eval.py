@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.pairing import NONE
+from pipeline.runs import spans
 
 FILE = "contact.json"
 FORMAT, VERSION = "collabviz.contact", 1
@@ -92,12 +93,6 @@ def load_contact(path: Path) -> dict[str, HandContact]:
     return parse_contact(doc, path)
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive (start, end) of each run of True."""
-    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
-
-
 def score_clip(name: str, truth: dict[str, HandContact], result, source: str = "") -> dict:
     """Counts and span timing of one clip (``result``: a pipeline Result)."""
     return score_pairing(name, truth, result.detections, result.pairing, source)
@@ -133,7 +128,7 @@ def score_pairing(name: str, truth: dict[str, HandContact], det, pairing, source
         fn += int((truth_mask & ~predicted & a).sum())
         fp += int((~truth_mask & predicted & a).sum())
         tn += int((~truth_mask & ~predicted & a).sum())
-        runs = _runs(predicted)
+        runs = spans(predicted)
         for span in hand.contact:
             frames = np.flatnonzero(a[span.start:span.end + 1]) + span.start
             if not len(frames):

@@ -41,6 +41,7 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
+from pipeline.boxes import centres, half_sizes
 from pipeline import markup
 from pipeline.atomic import atomic_path
 from pipeline.detections import Detections
@@ -130,7 +131,7 @@ def _boxes_columns(boxes: np.ndarray, present: np.ndarray, labels: np.ndarray, c
     """Boxes of all slots, frame by frame: ``boxes[f, slot]``, kept where ``present``."""
     f_idx, s_idx = np.nonzero(present)
     b = boxes[f_idx, s_idx]
-    cols = rr.Boxes2D.columns(centers=_centres(b), half_sizes=(b[:, 2:] - b[:, :2]) / 2,
+    cols = rr.Boxes2D.columns(centers=centres(b), half_sizes=half_sizes(b),
                               labels=pa.array(labels[f_idx, s_idx], type=pa.string()),  # C, not a Python loop
                               colors=colours[s_idx])
     return cols.partition(present.sum(axis=1))
@@ -284,10 +285,6 @@ def log_box_labels(rec: rr.RecordingStream, det: Detections, layers: Sequence[Bo
                                labels=pa.array(texts[f_idx, s_idx], type=pa.string()), colors=colours[s_idx])
     rec.send_columns("scene/labels", indexes=frame_index(det.num_frames), columns=cols.partition(present.sum(axis=1)))
     rec.log("scene/labels", rr.Points2D.from_fields(radii=0.0, show_labels=True, draw_order=40.0), static=True)
-
-
-def _centres(boxes: np.ndarray) -> np.ndarray:
-    return (boxes[..., :2] + boxes[..., 2:]) / 2
 
 
 def _links_columns(start: np.ndarray, end: np.ndarray, mask: np.ndarray, colours: np.ndarray):

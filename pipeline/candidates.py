@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .detections import Detections
-from .geometry import box_distance, centre_distance, nearest
+from .boxes import box_distance, centre_distance
+from .geometry import nearest
 
 NONE = -1
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from . import bulk
+from .boxes import centres
 from .inputfile import InputFileError, decode_json, read_bytes
 from .types import ACTIONS, CONTACT_STATES, GRASP_TYPES, Hand, Side
 
@@ -112,12 +113,12 @@ class Detections:
     @cached_property
     def hand_centre(self) -> np.ndarray:
         """``[frame, hand, 2]`` box centres (computed once per clip: every link drawn starts here)."""
-        return (self.hand_box[..., :2] + self.hand_box[..., 2:]) / 2
+        return centres(self.hand_box)
 
     @cached_property
     def object_centre(self) -> np.ndarray:
         """``[frame, track, 2]`` box centres."""
-        return (self.object_box[..., :2] + self.object_box[..., 2:]) / 2
+        return centres(self.object_box)
 
     @cached_property
     def object_probs_filled(self) -> np.ndarray:

@@ -37,7 +37,7 @@ import numpy as np
 from .actions import ActionModel
 from .detections import Detections
 from .grammar import Grammar, GrammarInput
-from .interactions import find_interactions
+from .interactions import Found, detect
 from .lru import LRU
 from .memo import PairingMemo
 from .pairing import Pairing, pair
@@ -83,10 +83,11 @@ class Incremental:
     def _pair(self, det: Detections, params: Params) -> Pairing:
         return self.pairings.get_or_make(self.pairing_key(params), lambda: pair(det, params, self.memo))
 
-    def _find(self, det: Detections, pairing: Pairing, params: Params) -> list:
+    def _find(self, det: Detections, pairing: Pairing, params: Params) -> Found:
         found = self.interactions.get_or_make(self.interactions_key(params),
-                                              lambda: find_interactions(det, pairing, params))
-        return list(found)  # each result its own list: the memo's stays as found
+                                              lambda: detect(det, pairing, params))
+        # each result its own list (the memo's stays as found); the decisions are read-only
+        return dataclasses.replace(found, interactions=list(found.interactions))
 
     def _parse(self, s: Sentence, det: Detections, pairing: Pairing, params: Params,
                action_names: tuple[str, ...]) -> Sentence:

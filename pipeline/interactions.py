@@ -23,8 +23,9 @@ from itertools import combinations
 import numpy as np
 
 from .detections import Detections
-from .pairing import NONE, Pairing, run_lengths
+from .pairing import NONE, Pairing
 from .params import Params
+from .runs import run_lengths
 from .types import SentenceKind
 
 
@@ -56,25 +57,89 @@ _KINDS = (SentenceKind.HOLDING, SentenceKind.HANDOVER, SentenceKind.TWO_HANDS, S
 KIND_ORDER = {k: i for i, k in enumerate(_KINDS)}
 
 
+@dataclass(frozen=True, eq=False)
+class Together:
+    """What Alg. 2 saw of two hands ``(a, b)`` over the clip, as it decided:
+    ``key[f]`` the pair of objects (``pair_code``) they interacted through at
+    frame f (NONE: not interacting), ``run[f]`` the length of that run of
+    frames, compared with q1 (``two_persons``) or q2 (one person's hands)."""
+
+    hands: tuple[int, int]
+    two_persons: bool
+    num_tracks: int
+    key: np.ndarray   # [F]
+    run: np.ndarray   # [F]
+
+    def through(self, obj_a: int, obj_b: int) -> np.ndarray:
+        """``[F]`` bool: the frames in which they interacted with a holding ``obj_a``, b ``obj_b``."""
+        return self.key == pair_code(obj_a, obj_b, self.num_tracks)
+
+
+@dataclass(frozen=True, eq=False)
+class FreeActions:
+    """The one-hand rule as decided: ``code[f, h]`` the (tool, target) pair
+    (``pair_code``) hand h acted with while no hand held the target (NONE:
+    none), ``run[f, h]`` the length of that run, compared with K2."""
+
+    num_tracks: int
+    code: np.ndarray  # [F, H]
+    run: np.ndarray   # [F, H]
+
+    def free(self, hand: int, tool: int, target: int) -> np.ndarray:
+        return self.code[:, hand] == pair_code(tool, target, self.num_tracks)
+
+
+@dataclass(frozen=True, eq=False)
+class Found:
+    """Alg. 2's interactions and what it decided them by (``explain`` reads these)."""
+
+    interactions: list[Interaction]
+    together: dict[tuple[int, int], Together]
+    free: FreeActions | None
+
+    def between(self, a: int, b: int) -> tuple[Together, bool] | None:
+        """The record of hands a and b, and whether it lists them as (b, a)."""
+        if (a, b) in self.together:
+            return self.together[(a, b)], False
+        if (b, a) in self.together:
+            return self.together[(b, a)], True
+        return None
+
+
+def pair_code(a, b, num_tracks: int):
+    """One integer for an ordered pair of object slots (what the runs are of)."""
+    return a * max(num_tracks, 1) + b
+
+
 def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:
+    return detect(det, pairing, params).interactions
+
+
+def detect(det: Detections, pairing: Pairing, params: Params) -> Found:
+    """Alg. 2's interactions, with the masks and runs that made them."""
     out: list[Interaction] = []
+    together: dict[tuple[int, int], Together] = {}
     slots_by_person: dict[int, list[int]] = {}
     for i, hand in enumerate(det.hands):
         slots_by_person.setdefault(hand.person, []).append(i)
     persons = sorted(slots_by_person)
+
+    def between(ha: int, hb: int, q: int, two_persons: bool) -> None:
+        found, together[(ha, hb)] = _between(pairing, ha, hb, q, two_persons)
+        out.extend(found)
     for pa, pb in combinations(persons, 2):  # lines 16-32, every pair of persons
         for ha in slots_by_person[pa]:
             for hb in slots_by_person[pb]:
-                out += _between(pairing, ha, hb, params.q1, two_persons=True)
+                between(ha, hb, params.q1, two_persons=True)
     for p in persons:  # lines 34-43
         hands = slots_by_person[p]
         if len(hands) == 2:
-            out += _between(pairing, hands[0], hands[1], params.q2, two_persons=False)
-    out += _one_hand(pairing, params.k2)  # lines 45-51
-    return sorted(out)
+            between(hands[0], hands[1], params.q2, two_persons=False)
+    one_hand, free = _one_hand(pairing, params.k2)  # lines 45-51
+    return Found(sorted(out + one_hand), together, free)
 
 
-def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> list[Interaction]:
+def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> tuple[list[Interaction], Together]:
     oa, ob = pairing.kept_object[:, ha], pairing.kept_object[:, hb]
     ta, tb = pairing.kept_target[:, ha], pairing.kept_target[:, hb]
     both = (oa != NONE) & (ob != NONE)
@@ -85,8 +150,9 @@ def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> l
         same = np.zeros_like(same)  # one person's two hands on one object is no sentence
     active = same | a_on_b | b_on_a
     T = pairing.belief.shape[0]
-    key = np.where(active, oa * max(T, 1) + ob, NONE)
+    key = np.where(active, pair_code(oa, ob, T), NONE)
     lengths = run_lengths(key[:, None])[:, 0]
+    decided = Together((ha, hb), two_persons, T, key, lengths)
     qualifying = (key != NONE) & (lengths >= q)
     out = []
     for k in np.unique(key[qualifying]):
@@ -103,7 +169,7 @@ def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> l
             out.append(Interaction(KIND_ORDER[kind], (ha, hb), (o1, o2), int(frames[0]),
                                    int(frames[-1]), len(frames),
                                    int(a_on_b[frames].sum()), int(b_on_a[frames].sum())))
-    return out
+    return out, decided
 
 
 def handover_order(kept_object: np.ndarray, ha: int, hb: int, obj: int) -> tuple[int, int] | None:
@@ -131,20 +197,21 @@ def owner_change(ha: int, hb: int, first: dict[int, int], last: dict[int, int]) 
     return (start, end) if start != end else None
 
 
-def _one_hand(pairing: Pairing, min_frames: int) -> list[Interaction]:
+def _one_hand(pairing: Pairing, min_frames: int) -> tuple[list[Interaction], FreeActions | None]:
     """A hand's kept (tool, target) pairs while no hand holds the target
     (paper item 4), in runs of at least ``min_frames`` (K2)."""
     F, H = pairing.kept_object.shape
     T = pairing.belief.shape[0]
     if T == 0:
-        return []
+        return [], None
     held = np.zeros((F, T + 1), dtype=bool)
     held[np.arange(F)[:, None], pairing.kept_object + 1] = True
     held = held[:, 1:]
     tool, target = pairing.kept_object, pairing.kept_target
     free = (target != NONE) & ~np.take_along_axis(held, np.maximum(target, 0), axis=1)
-    code = np.where(free, tool * max(T, 1) + target, NONE)
-    qualifying = (code != NONE) & (run_lengths(code) >= min_frames)
+    code = np.where(free, pair_code(tool, target, T), NONE)
+    lengths = run_lengths(code)
+    qualifying = (code != NONE) & (lengths >= min_frames)
     out = []
     for h in range(H):
         for c in np.unique(code[qualifying[:, h], h]):
@@ -152,4 +219,4 @@ def _one_hand(pairing: Pairing, min_frames: int) -> list[Interaction]:
             out.append(Interaction(KIND_ORDER[SentenceKind.ONE_HAND], (h,),
                                    (int(tool[fr[0], h]), int(target[fr[0], h])),
                                    int(fr[0]), int(fr[-1]), len(fr)))
-    return out
+    return out, FreeActions(T, code, lengths)

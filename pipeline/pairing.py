@@ -34,6 +34,7 @@ from .cues import Cells, Pairs
 from .detections import Detections
 from .geometry import nearest
 from .params import Params
+from .runs import run_lengths
 
 if TYPE_CHECKING:
     from .memo import PairingMemo
@@ -64,6 +65,69 @@ class Pairing:
     belief: np.ndarray
     paired_track: np.ndarray
     cues: Mapping[str, np.ndarray] = field(default_factory=dict)
+    #: what each round decided, as the arrays it decided with (``pair`` fills
+    #: them; the literal loops of ``reference.py`` do not): ``explain`` reads them
+    round1: Round | None = None
+    round2: Round | None = None
+
+
+#: ``Round.verdict`` of a (row, object) cell that is no candidate (absent, or the tool itself)
+NO_CANDIDATE = -2
+
+
+@dataclass(frozen=True, eq=False)
+class Round:
+    """One round of Alg. 1 as it was decided: every candidate row's distances, the
+    cues' verdict on each (row, object) cell, the choice per ``[frame, hand]``
+    and the run lengths the K filter kept or dropped it by.
+
+    ``verdict[r, t]``: ``cues.ADMITTED``, ``NO_CANDIDATE``, or the index in
+    ``cues`` of the first active cue that refused the link (a cell beyond the
+    distance threshold's reach is refused by the round's ``gate`` cue, the
+    distance, unmeasured: ``refused_value`` is NaN there, the distance is
+    ``candidates.primary``). ``run[f, h]``: the length of the run of frames
+    in which the hand's link (round 2: its tool and target) stayed the same,
+    the number K is compared with. The thresholds and K it was compared
+    against are the run's ``Params``: a record holds what was measured and
+    decided, and the evidence holds it to the parameters the user set.
+    """
+
+    number: int
+    candidates: Candidates
+    diagonal: float
+    cues: tuple[str, ...]
+    verdict: np.ndarray         # [R, T] int8
+    refused_value: np.ndarray   # [R, T]
+    chosen: np.ndarray          # [F, H] object slot, NONE: none admitted
+    run: np.ndarray             # [F, H]
+
+    def link(self, hand: int, obj: int, anchor: int | None = None) -> "Link":
+        """The round's view of one possible link, over the frames it had a row:
+        hand ``hand`` (round 2: holding tool slot ``anchor``) to object ``obj``."""
+        c = self.candidates
+        rows = c.hand == hand if anchor is None else (c.hand == hand) & (c.anchor == anchor)
+        rows = np.flatnonzero(rows)
+        frames = c.f[rows]
+        return Link(frames, c.primary[rows, obj] / self.diagonal, self.verdict[rows, obj],
+                    self.refused_value[rows, obj], self.chosen[frames, hand] == obj, self.run[frames, hand])
+
+    @property
+    def gate(self) -> int:
+        """The index in ``cues`` of the distance cue (the threshold's own)."""
+        return next(i for i, name in enumerate(self.cues) if cue_registry.BY_NAME[name].gate)
+
+
+@dataclass(frozen=True, eq=False)
+class Link:
+    """One candidate link frame by frame (``Round.link``): NaN distance where
+    either box was missing; ``chosen``: the round picked it there."""
+
+    frames: np.ndarray
+    distance: np.ndarray   # × frame diagonal
+    verdict: np.ndarray
+    refused_value: np.ndarray
+    chosen: np.ndarray
+    run: np.ndarray        # run length of the hand's choice at each frame (compared with K)
 
 
 def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
@@ -82,29 +146,19 @@ def cue_pairs(det: Detections, round: int, hand_ok: np.ndarray, object_ok: np.nd
     return make(det.object_box, object_ok, det.object_box, object_ok, det.clip.diagonal, det.clip.fps)
 
 
-def run_lengths(values: np.ndarray) -> np.ndarray:
-    """For each cell of ``[frame, column]``, the length of its run of equal values."""
-    F, N = values.shape
-    if F == 0 or N == 0:
-        return np.zeros_like(values)
-    flat = values.T.reshape(-1)
-    starts = np.ones(flat.shape, dtype=bool)
-    starts[1:] = flat[1:] != flat[:-1]
-    starts[::F] = True
-    run_id = np.cumsum(starts) - 1
-    return np.bincount(run_id)[run_id].reshape(N, F).T
-
-
-def keep_runs(values: np.ndarray, min_length: int) -> np.ndarray:
-    """``values`` with cells outside runs of at least ``min_length`` set to -1."""
-    return np.where((values != NONE) & (run_lengths(values) >= min_length), values, NONE)
+def keep_runs(values: np.ndarray, min_length: int, lengths: np.ndarray | None = None) -> np.ndarray:
+    """``values`` with cells outside runs of at least ``min_length`` set to -1
+    (``lengths``: their ``run_lengths``, when already counted)."""
+    lengths = run_lengths(values) if lengths is None else lengths
+    return np.where((values != NONE) & (lengths >= min_length), values, NONE)
 
 
 def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params, round: int,
             threshold: float, values: cue_registry.Values, memo: PairingMemo | None):
-    """The nearest admitted object per ``[frame, hand]`` and the nearest distance
-    (admitted or not); registers the cue values of the reported links (the
-    chosen object, else the nearest) in ``values``.
+    """The nearest admitted object per ``[frame, hand]``, the nearest distance
+    (admitted or not) and the cues' verdict on every candidate cell; registers
+    the cue values of the reported links (the chosen object, else the nearest)
+    in ``values``.
 
     The cues run only on cells within reach of the distance threshold (a
     hair beyond it, so that the distance cue itself still decides every
@@ -112,10 +166,16 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
     anyway, and far fewer cells remain for the windowed cues.
     """
     reach = threshold * pairs.diagonal * (1 + 1e-9) + 1e-9
-    r, t = np.nonzero(c.primary <= reach)  # NaN (no candidate) compares False
-    admitted = np.zeros(c.primary.shape, dtype=bool)
-    admitted[r, t] = cue_registry.admit(Cells(pairs, c.f[r], c.anchor[r], t), params, round,
-                                        memo.measure if memo else None)
+    within = c.primary <= reach  # NaN (no candidate) compares False
+    r, t = np.nonzero(within)
+    round_cues = cue_registry.of_round(round)
+    gate = next(i for i, cue in enumerate(round_cues) if cue.gate)
+    verdict = np.where(np.isnan(c.primary), NO_CANDIDATE, gate).astype(np.int8)
+    refused_value = np.full(c.primary.shape, np.nan)
+    verdicts = cue_registry.admit(Cells(pairs, c.f[r], c.anchor[r], t), params, round,
+                                  memo.measure if memo else None)
+    verdict[r, t], refused_value[r, t] = verdicts.refused_by, verdicts.value
+    admitted = verdict == cue_registry.ADMITTED
     # the closest candidate when the cues admit it (the usual case), else the
     # closest admitted one: searched again only in those rows
     first = (admitted[np.arange(len(c)), np.maximum(c.closest, 0)] if admitted.shape[-1]
@@ -131,7 +191,14 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
         values.add(cue, report, (c.f[rep], c.hand[rep]), params)
     out, distance = np.full(shape, NONE), np.full(shape, np.nan)
     out[c.f, c.hand], distance[c.f, c.hand] = chosen, c.distance
-    return out, distance
+    return out, distance, verdict, refused_value
+
+
+def _round(number: int, c: Candidates, diagonal: float, chosen: np.ndarray, decided: list,
+           run: np.ndarray) -> Round:
+    verdict, refused_value = decided
+    return Round(number, c, diagonal, tuple(cue.name for cue in cue_registry.of_round(number)),
+                 verdict, refused_value, chosen, run)
 
 
 def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pairing:
@@ -145,22 +212,26 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     near = (memo.hand_candidates if memo else partial(hand_candidates, det))(params.distance, hand_ok, object_ok)
     make_pairs = memo.pairs if memo else Pairs
     round1 = cue_pairs(det, 1, hand_ok, object_ok, make_pairs)
-    raw_object, hand_distance = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
-                                        values, memo)
-    kept_object = keep_runs(raw_object, params.k1)  # lines 11-16
+    raw_object, hand_distance, *decided1 = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
+                                                   values, memo)
+    object_run = run_lengths(raw_object)
+    kept_object = keep_runs(raw_object, params.k1, object_run)  # lines 11-16
+    first = _round(1, near, det.clip.diagonal, raw_object, decided1, object_run)
 
     # Round 2: nearest admitted other object to each held tool (lines 17-28).
     near = (memo.tool_candidates if memo else partial(tool_candidates, det))(params.distance, object_ok, kept_object)
     round2 = cue_pairs(det, 2, hand_ok, object_ok, make_pairs)
-    raw_target, tool_distance = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
-                                        values, memo)
+    raw_target, tool_distance, *decided2 = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
+                                                   values, memo)
     triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
-    kept_triple = keep_runs(triple, params.k2)  # lines 30-35
+    triple_run = run_lengths(triple)
+    kept_triple = keep_runs(triple, params.k2, triple_run)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)
+    second = _round(2, near, det.clip.diagonal, raw_target, decided2, triple_run)
 
     belief, paired_track = normalise_beliefs(det, kept_object, kept_target)
     return Pairing(raw_object, kept_object, raw_target, kept_target,
-                   hand_distance, tool_distance, belief, paired_track, values)
+                   hand_distance, tool_distance, belief, paired_track, values, first, second)
 
 
 def normalise_beliefs(det: Detections, kept_object: np.ndarray,

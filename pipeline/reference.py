@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from . import cues
-from .cues.base import HandTrack, box_distance_at
+from .boxes import box_distance_at
+from .cues.base import HandTrack
 from .detections import Detections
 from .interactions import KIND_ORDER, Interaction, owner_change
 from .pairing import NONE, Pairing, normalise_beliefs

@@ -17,9 +17,10 @@ import numpy as np
 from .actions import ActionModel
 from .atomic import write_text_atomic
 from .detections import Detections
-from .interactions import Interaction
+from .interactions import Found, Interaction
 from .pairing import NONE, Pairing
 from .params import Params
+from . import runs
 from .sentences import Sentence
 from .types import GRASP_TYPES
 
@@ -43,6 +44,8 @@ class Result:
     sentences: list[Sentence]
     actions: ActionModel
     timings: dict[str, float] = field(default_factory=dict)
+    #: Alg. 2's masks and runs (``interactions.detect``), None from stages that keep none
+    found: Found | None = None
 
     @cached_property
     def holders(self) -> np.ndarray:
@@ -131,9 +134,7 @@ def ownership(det: Detections, kept_object: np.ndarray) -> dict[int, list[Owners
     spans: dict[int, list[OwnershipSpan]] = {}
     for t, track in enumerate(det.tracks):
         for h, hand in enumerate(det.hands):
-            held = np.concatenate([[0], (codes[:, t] >> h) & 1, [0]])
-            edges = np.flatnonzero(np.diff(held))
-            spans_h = [OwnershipSpan(int(s), int(e) - 1, hand.token) for s, e in zip(edges[::2], edges[1::2])]
+            spans_h = [OwnershipSpan(s, e, hand.token) for s, e in runs.spans((codes[:, t] >> h) & 1)]
             if spans_h:
                 spans.setdefault(track, []).extend(spans_h)
     return {t: sorted(v, key=lambda x: (x.start, x.hand)) for t, v in sorted(spans.items())}

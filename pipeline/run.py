@@ -11,7 +11,7 @@ from .detections import Detections
 from .grammar import Grammar, GrammarInput, ParseError
 from .grammar import get as get_grammar
 from .grammars import auto_order
-from .interactions import find_interactions
+from .interactions import Found, detect
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
@@ -36,7 +36,9 @@ def run(detections: Detections, params: Params | None = None,
         pairer: Callable | None = None, parse: Callable | None = None) -> Result:
     """The whole pipeline. ``pairer``/``find``/``parse`` swap in other Alg. 1,
     Alg. 2 and parse stages with the same signatures (``reference.py`` runs
-    the literal loops this way; ``incremental.py`` its memoised stages)."""
+    the literal loops this way; ``incremental.py`` its memoised stages). A
+    ``find`` returns a ``Found`` (interactions and what decided them) or, like
+    the literal loops, the bare list: that result then carries no decisions."""
     params = params or Params()
     model = actions or ActionModel.default()
     timings = StageClock()
@@ -45,13 +47,15 @@ def run(detections: Detections, params: Params | None = None,
     aligned = model.aligned(detections.labels)
     pairing = (pairer or pair)(detections, params)
     lap("pairing")
-    interactions = (find or find_interactions)(detections, pairing, params)
+    found = (find or detect)(detections, pairing, params)
+    interactions = found.interactions if isinstance(found, Found) else list(found)
     lap("interactions")
     sentences = build_sentences(detections, pairing, aligned, interactions)
     lap("sentences")
     sentences = [(parse or parse_sentence)(s, detections, pairing, params, aligned.actions) for s in sentences]
     lap("parsing")
-    return Result(params, detections, pairing, interactions, sentences, model, timings)
+    return Result(params, detections, pairing, interactions, sentences, model, timings,
+                  found if isinstance(found, Found) else None)
 
 
 def parse_sentence(s: Sentence, det: Detections, pairing: Pairing, params: Params,

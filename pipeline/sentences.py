@@ -102,6 +102,20 @@ def kind_of(tokens: Sequence[str]) -> SentenceKind | None:
     return None
 
 
+def parts(tokens: Sequence[str]) -> tuple[SentenceKind, dict[str, str]] | None:
+    """A spelled sentence read back into its form and parts (``actor``,
+    ``partner``, ``tool_label``, ``target_label``, ``action``: those its form
+    has), by ``LAYOUT``; None if it has no known form."""
+    kind = kind_of(tokens)
+    if kind is None:
+        return None
+    named: dict[str, str] = {}
+    for part, token in zip(LAYOUT[kind], tokens):
+        if part not in COLLABORATIONS:
+            named.setdefault(part, token)
+    return kind, named
+
+
 def slots(tokens: Sequence[str], *parts: str) -> list[int]:
     """Positions of the named parts in a spelled sentence ([] if it has no known form)."""
     kind = kind_of(tokens)

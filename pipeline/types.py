@@ -8,6 +8,7 @@ the commands speak, so it is defined once here.
 from __future__ import annotations
 
 import enum
+import re
 from dataclasses import dataclass
 
 #: The ten actions of both papers, in the papers' order.
@@ -22,6 +23,12 @@ GRASP_TYPES: tuple[str, ...] = ("PoS", "PoL", "PoP", "PrS", "PrL", "Rest")
 #: EPIC-KITCHENS publishes): no contact, self, other person, portable object, stationary
 #: (fixed) object. ``Detections.hand_contact`` holds an index into it.
 CONTACT_STATES: tuple[str, ...] = ("N", "S", "O", "P", "F")
+
+#: How a hand is spelled (``Hand.token``): side letter, ``H_P``, person number from 1.
+#: The one definition: tokens are parsed with it, and texts searched for hands.
+HAND_TOKEN = re.compile(r"(?P<side>[LR])H_P(?P<person>\d+)")
+#: ``HAND_TOKEN`` as a word inside a longer text (a sentence, a command list).
+HAND_IN_TEXT = re.compile(rf"\b{HAND_TOKEN.pattern}\b")
 
 #: Collaboration terminals of the collaborative grammar (Fig. 3, rule 5).
 COLLABORATIONS: tuple[str, ...] = ("Holding", "Handover")
@@ -59,12 +66,13 @@ class Hand:
     @classmethod
     def from_token(cls, token: str) -> "Hand":
         """Parse ``LH_P1``-style tokens; raises ValueError on anything else."""
-        if len(token) < 5 or token[1:4] != "H_P" or token[0] not in "LR":
+        m = HAND_TOKEN.fullmatch(token) if isinstance(token, str) else None
+        if m is None:
             raise ValueError(f"not a hand token: {token!r} (expected e.g. LH_P1)")
-        person = int(token[4:]) - 1
+        person = int(m["person"]) - 1
         if person < 0:
             raise ValueError(f"person numbers start at 1: {token!r}")
-        return cls(person, Side.LEFT if token[0] == "L" else Side.RIGHT)
+        return cls(person, Side.LEFT if m["side"] == "L" else Side.RIGHT)
 
     def sort_key(self) -> tuple[int, int]:
         return (self.person, 0 if self.side is Side.LEFT else 1)

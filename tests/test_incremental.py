@@ -38,11 +38,28 @@ changes = st.lists(st.sampled_from([f.name for f in params_mod.fields()]).flatma
     lambda name: st.tuples(st.just(name), knob_values(name))), min_size=1, max_size=12)
 
 
+def assert_same_record(a, b, where: str) -> None:
+    """Two stage records (dataclasses of arrays, dicts and numbers, nested) hold equal values."""
+    if dataclasses.is_dataclass(a):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            assert_same_record(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            assert_same_record(a[k], b[k], f"{where}[{k}]")
+    elif isinstance(a, (list, tuple)) and a and dataclasses.is_dataclass(a[0]):
+        assert a == b, where
+    else:
+        np.testing.assert_array_equal(a, b, err_msg=where)
+
+
 def assert_same(a: pipeline.Result, b: pipeline.Result) -> None:
     assert a.to_dict() == b.to_dict()
     for f in dataclasses.fields(a.pairing):
-        if f.name != "cues":
-            np.testing.assert_array_equal(getattr(a.pairing, f.name), getattr(b.pairing, f.name))
+        if f.name != "cues":  # the rounds' decisions too: the memo's candidates and verdicts equal fresh ones
+            assert_same_record(getattr(a.pairing, f.name), getattr(b.pairing, f.name), f.name)
+    assert_same_record(a.found, b.found, "found")
     assert list(a.pairing.cues) == list(b.pairing.cues)
     for name in a.pairing.cues:  # measured through the memo's remembered cells vs afresh
         np.testing.assert_array_equal(a.pairing.cues[name], b.pairing.cues[name], err_msg=name)

@@ -15,7 +15,6 @@ holds the pot is not part of the plan. Commands are abstracted the same way.
 from __future__ import annotations
 
 import json
-import re
 import string
 from collections import Counter
 from dataclasses import dataclass
@@ -23,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.atomic import atomic_path, write_text_atomic
+from pipeline.types import HAND_IN_TEXT
 
-HAND = re.compile(r"\b[LR]H_P(\d+)\b")
 SEQUENCE_SEP = " ; "
 
 
@@ -56,9 +55,9 @@ def person_letters(texts: list[str]) -> dict[str, str]:
     """Person number → letter, in order of first appearance across ``texts``."""
     letters: dict[str, str] = {}
     for text in texts:
-        for m in HAND.finditer(text):
-            if m.group(1) not in letters:
-                letters[m.group(1)] = _letter(len(letters))
+        for m in HAND_IN_TEXT.finditer(text):
+            if m["person"] not in letters:
+                letters[m["person"]] = _letter(len(letters))
     return letters
 
 
@@ -67,7 +66,7 @@ def _letter(n: int) -> str:
 
 
 def abstract(texts: list[str], letters: dict[str, str]) -> list[str]:
-    return [HAND.sub(lambda m: letters[m.group(1)], t) for t in texts]
+    return [HAND_IN_TEXT.sub(lambda m: letters[m["person"]], t) for t in texts]
 
 
 def plan_of(tokens: list[str], commands: list[str]) -> tuple[str, tuple[str, ...]]:

@@ -33,6 +33,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipeline.boxes import centre_distance_at
 from pipeline.detections import MAX_SIDE
 
 from .base import BadInput, Imported, Importer, read_input, show
@@ -192,15 +193,11 @@ def _tracks(objects: list[tuple[int, list[float], str]], last: dict[int, list[fl
         for k in range(len(boxes)):
             track = oid + k * DUPLICATE_STRIDE
             prev = last.get(track)
-            pick = 0 if prev is None else min(range(len(boxes)), key=lambda i: _centre_gap(boxes[i][0], prev))
+            pick = 0 if prev is None else min(range(len(boxes)), key=lambda i: centre_distance_at(boxes[i][0], prev))
             box, category = boxes.pop(pick)
             last[track] = box
             out.append({"track": track, "box": box, "score": 1.0, "category": category})
     return out
-
-
-def _centre_gap(a: list[float], b: list[float]) -> float:
-    return math.hypot((a[0] + a[2] - b[0] - b[2]) / 2, (a[1] + a[3] - b[1] - b[3]) / 2)
 
 
 def contact_truth(video: str, per_frame: dict[int, dict], phases: Phases) -> dict:

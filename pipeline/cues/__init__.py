@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,9 +42,29 @@ def of_round(round: int) -> tuple[Cue, ...]:
     return tuple(c for c in CUES if c.round == round)
 
 
+#: ``Verdicts.refused_by`` of a cell every active cue admits
+ADMITTED = -1
+
+
+@dataclass(frozen=True, eq=False)
+class Verdicts:
+    """What the cues decided at each of N cells: ``refused_by`` the index (in
+    ``of_round(round)``) of the first active cue that refused it, ``ADMITTED``
+    where none did, and ``value`` what that cue measured there (NaN where
+    admitted). The pairing keeps them, so the evidence says which cue refused
+    a link and what it saw without measuring anything again."""
+
+    refused_by: np.ndarray   # [N] int8
+    value: np.ndarray        # [N] float
+
+    @property
+    def admitted(self) -> np.ndarray:
+        return self.refused_by == ADMITTED
+
+
 def admit(cells: Cells, params, round: int, measure: Callable[[Cue, Cells, object], np.ndarray] | None = None
-          ) -> np.ndarray:
-    """Which cells every active cue of ``round`` admits, ``[N]`` bool.
+          ) -> Verdicts:
+    """Which cells every active cue of ``round`` admits, and which cue refused the others.
 
     Cues run in registry order, each only on the cells the earlier ones left
     (the same answer as measuring everything, at a fraction of the cost).
@@ -51,14 +72,17 @@ def admit(cells: Cells, params, round: int, measure: Callable[[Cue, Cells, objec
     ``pipeline.memo`` remembers values across runs).
     """
     measure = measure or _measure
-    keep = np.ones(len(cells), dtype=bool)
-    for cue in of_round(round):
-        if not cue.active(params) or not keep.any():
+    refused_by = np.full(len(cells), ADMITTED, dtype=np.int8)
+    value = np.full(len(cells), np.nan)
+    alive = np.arange(len(cells))
+    for i, cue in enumerate(of_round(round)):
+        if not cue.active(params) or not len(alive):
             continue
-        alive = np.flatnonzero(keep)
-        ok = np.asarray(cue.admits(measure(cue, cells.subset(alive), params), params), dtype=bool)
-        keep[alive[~ok]] = False
-    return keep
+        measured = np.asarray(measure(cue, cells.subset(alive), params), dtype=float)
+        ok = np.asarray(cue.admits(measured, params), dtype=bool)
+        refused_by[alive[~ok]], value[alive[~ok]] = i, measured[~ok]
+        alive = alive[ok]
+    return Verdicts(refused_by, value)
 
 
 def _measure(cue: Cue, cells: Cells, params) -> np.ndarray:
@@ -103,5 +127,5 @@ class Values(Mapping):
         return len(self._sources)
 
 
-__all__ = ["BY_NAME", "CUES", "Cells", "Cue", "Knob", "MODULES", "Pairs", "Values", "admit", "knobs", "measure",
-           "of_round"]
+__all__ = ["ADMITTED", "BY_NAME", "CUES", "Cells", "Cue", "Knob", "MODULES", "Pairs", "Values", "Verdicts", "admit",
+           "knobs", "measure", "of_round"]

@@ -21,13 +21,13 @@ round 2, so windowed cues follow one physical box over time.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-Box = Sequence[float]
+from ..boxes import Box
+
 #: one track over time for the literal loops: a box per frame, None where absent
 Track = Sequence["Box | None"]
 
@@ -141,6 +141,9 @@ class Cue:
     windowed: bool = False
     #: a categorical cue: its values are indices into these names (shown by name, not as numbers)
     states: tuple[str, ...] | None = None
+    #: the round's distance threshold: the pairing knows its verdict from the candidates'
+    #: distances alone (a cell beyond its reach is refused by it without measuring)
+    gate: bool = False
 
 
 # ---- admission rules: a knob's value as the bound (floats or arrays alike) ----
@@ -162,35 +165,6 @@ def at_least(knob: str, unknown_admits: bool = False):
 
 
 # ---- helpers shared by cues (vectorised and literal versions side by side) ----
-
-def centres(boxes: np.ndarray) -> np.ndarray:
-    return (boxes[..., :2] + boxes[..., 2:]) / 2
-
-
-def box_distance_at(x: Box, y: Box, measure: str) -> float:
-    """``geometry.box_distance`` of one pair of boxes, as plain arithmetic (the
-    literal loops' version; the same operations, so the same floats)."""
-    if measure == "gap":
-        dx = max(0.0, max(x[0], y[0]) - min(x[2], y[2]))
-        dy = max(0.0, max(x[1], y[1]) - min(x[3], y[3]))
-    else:
-        dx = (x[0] + x[2]) / 2 - (y[0] + y[2]) / 2
-        dy = (x[1] + x[3]) / 2 - (y[1] + y[3]) / 2
-    return math.sqrt(dx * dx + dy * dy)
-
-
-def centre_at(box: Box) -> tuple[float, float]:
-    return (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
-
-
-def size(boxes: np.ndarray) -> np.ndarray:
-    """Side of the square of the box's area: a scale for motions."""
-    return np.sqrt((boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1]))
-
-
-def size_at(box: Box) -> float:
-    return float(np.sqrt((box[2] - box[0]) * (box[3] - box[1])))
-
 
 def window_frames(seconds: float, fps: float) -> int:
     """A time window in frames (at least 1 unless ``seconds`` is 0)."""

@@ -21,7 +21,8 @@ import math
 
 import numpy as np
 
-from .base import Cells, Cue, Knob, at_least, size, size_at, window_extent, window_extent_at, window_frames
+from ..boxes import size_at, sizes
+from .base import Cells, Cue, Knob, at_least, window_extent, window_extent_at, window_frames
 
 
 def _hand(a, b):
@@ -37,7 +38,7 @@ def measure(cells: Cells, params):
     moved = window_extent(cells, w, _hand)
     follow = window_extent(cells, w, _object)
     a0, _, ok0 = cells.at(0)
-    evidence = ok0 & (moved >= size(a0) * params.comotion_min_motion) & (moved > 0)
+    evidence = ok0 & (moved >= sizes(a0) * params.comotion_min_motion) & (moved > 0)
     return np.where(evidence, follow / np.where(evidence, moved, 1.0), np.nan)
 
 

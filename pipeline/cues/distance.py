@@ -9,8 +9,8 @@ Its knobs are the papers' own and live in the core of ``Params``.
 
 from __future__ import annotations
 
-from ..geometry import box_distance
-from .base import Cells, Cue, at_most, box_distance_at
+from ..boxes import box_distance, box_distance_at
+from .base import Cells, Cue, at_most
 
 
 def measure(cells: Cells, params):
@@ -24,7 +24,7 @@ def measure_at(a, b, f, params, diagonal, fps):
 
 CUES = (
     Cue("distance", 1, "hand–object box distance, × frame diagonal (the papers' cue)",
-        measure, measure_at, at_most("hand_object_threshold")),
+        measure, measure_at, at_most("hand_object_threshold"), gate=True),
     Cue("tool_distance", 2, "tool–object box distance, × frame diagonal (the papers' cue)",
-        measure, measure_at, at_most("tool_object_threshold")),
+        measure, measure_at, at_most("tool_object_threshold"), gate=True),
 )

@@ -10,25 +10,17 @@ preset leaves it off; see the ablation in docs/pipeline.md.
 
 from __future__ import annotations
 
-import numpy as np
-
+from ..boxes import overlap_fraction, overlap_fraction_at
 from .base import Cells, Cue, Knob, at_least
 
 
 def measure(cells: Cells, params):
     a, b, _ = cells.at(0)
-    ix = np.maximum(0.0, np.minimum(a[..., 2], b[..., 2]) - np.maximum(a[..., 0], b[..., 0]))
-    iy = np.maximum(0.0, np.minimum(a[..., 3], b[..., 3]) - np.maximum(a[..., 1], b[..., 1]))
-    area = (a[..., 2] - a[..., 0]) * (a[..., 3] - a[..., 1])
-    return np.where(area > 0, ix * iy / np.where(area > 0, area, 1.0), 0.0)
+    return overlap_fraction(a, b)
 
 
 def measure_at(a, b, f, params, diagonal, fps):
-    x, y = a[f], b[f]
-    ix = max(0.0, min(x[2], y[2]) - max(x[0], y[0]))
-    iy = max(0.0, min(x[3], y[3]) - max(x[1], y[1]))
-    area = (x[2] - x[0]) * (x[3] - x[1])
-    return ix * iy / area if area > 0 else 0.0
+    return overlap_fraction_at(a[f], b[f])
 
 
 CUES = (Cue("overlap", 1, "fraction of the hand box covered by the object", measure, measure_at,

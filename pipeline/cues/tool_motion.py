@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from .base import (Cells, Cue, Knob, at_least, centre_at, centres, size, size_at, window_extent,
-                   window_extent_at, window_frames)
+from ..boxes import centre_at, centres, size_at, sizes
+from .base import Cells, Cue, Knob, at_least, window_extent, window_extent_at, window_frames
 
 
 def _offsets(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,7 +45,7 @@ def _touching(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def measure(cells: Cells, params):
     extent = window_extent(cells, window_frames(params.tool_motion_window, cells.pairs.fps), _offsets)
     a0, b0, ok0 = cells.at(0)
-    s = size(a0)
+    s = sizes(a0)
     good = ok0 & (s > 0) & ~_touching(a0, b0)
     return np.where(good, extent / np.where(good, s, 1.0), np.nan)
 
