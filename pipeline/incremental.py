@@ -17,9 +17,10 @@ at a time. Most knobs reach only part of the pipeline:
   threshold or K change moves the beliefs of the tracks whose pairs it
   changes, and so re-parses the sentences that name them.
 
-Which knobs a stage *ignores* is listed, not which it reads: a knob added to
-``Params`` later is taken to affect every stage until it is listed here, so
-the memoisation can only be too cautious, never wrong. Every stage is the
+Which knobs a stage *ignores* follows from one declaration, each knob's
+earliest stage (``params.knob(first_read_by=...)``); a knob added to
+``Params`` later without one is taken to affect every stage, so the
+memoisation can only be too cautious, never wrong. Every stage is the
 library's own function, called exactly as ``pipeline.run`` calls it; the
 result equals a fresh ``run`` (``tests/test_incremental.py`` checks it over
 random clips and random parameter sequences).
@@ -41,15 +42,16 @@ from .interactions import Found, detect
 from .lru import LRU
 from .memo import PairingMemo
 from .pairing import Pairing, pair
-from .params import Params
+from .params import Params, ignored_by
 from .result import Result
 from .run import parsed, spell
 from .run import run as pipeline_run
 from .sentences import Sentence
 
-#: knobs each stage does not read (everything else is part of its key)
-PAIRING_IGNORES = frozenset({"q1", "q2", "grammar"})
-INTERACTIONS_IGNORES = frozenset({"grammar"})
+#: knobs each stage does not read (everything else is part of its key), from
+#: each knob's declared first stage (``params.knob(first_read_by=...)``)
+PAIRING_IGNORES = ignored_by("pairing")
+INTERACTIONS_IGNORES = ignored_by("interactions")
 
 #: the Sentence fields ``parse_sentence`` fills in (those with defaults)
 PARSED_FIELDS = tuple(f.name for f in dataclasses.fields(Sentence)

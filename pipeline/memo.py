@@ -32,10 +32,11 @@ from .candidates import Candidates, hand_candidates, held_tools, tool_rows
 from .cues import Cells, Cue, Pairs
 from .detections import Detections
 from .lru import LRU
+from .params import ignored_by
 
 #: knobs no cue's ``measure`` reads (thresholds and K decide admission and runs,
-#: q and the grammar come later); every other knob keys the cue values
-MEASURE_IGNORES = frozenset({"hand_object_threshold", "tool_object_threshold", "k1", "k2", "q1", "q2", "grammar"})
+#: q and the grammar come later: ``params.knob(first_read_by=...)``); every other knob keys the cue values
+MEASURE_IGNORES = ignored_by("measure")
 
 
 def _digest(*arrays: np.ndarray) -> bytes:

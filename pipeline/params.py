@@ -17,11 +17,36 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .atomic import write_text_atomic
+from .cues import knobs
+from .grammars import REGISTRY
+from .inputfile import InputFileError, read_text
+
+
+#: The stages in the order they run, as far as a knob is concerned: ``measure``
+#: (the cues' values, round 1's candidates), ``pairing`` (admission and the K
+#: runs of Alg. 1), ``interactions`` (Alg. 2's runs), ``parsing`` (the trees).
+STAGES = ("measure", "pairing", "interactions", "parsing")
+
 
 def knob(default, *, help: str, unit: str = "", min=None, max=None, step=None,
-         choices: tuple[str, ...] | None = None):
+         choices: tuple[str, ...] | None = None, first_read_by: str = "measure"):
+    """A knob's field. ``first_read_by``: the earliest stage (``STAGES``) whose
+    result the knob can change; every later stage depends on it too. The
+    default is the earliest stage, so a knob nobody declares keys every memo:
+    memoisation can only be too cautious, never wrong."""
+    if first_read_by not in STAGES:
+        raise ValueError(f"first_read_by {first_read_by!r}: one of {', '.join(STAGES)}")
     return field(default=default, metadata={
-        "help": help, "unit": unit, "min": min, "max": max, "step": step, "choices": choices})
+        "help": help, "unit": unit, "min": min, "max": max, "step": step, "choices": choices,
+        "first_read_by": first_read_by})
+
+
+def ignored_by(stage: str) -> frozenset[str]:
+    """The knobs ``stage``'s result cannot depend on: those first read by a later
+    stage (what a memo of that stage leaves out of its key)."""
+    later = STAGES[STAGES.index(stage) + 1:]
+    return frozenset(f.name for f in fields() if f.metadata.get("first_read_by", STAGES[0]) in later)
 
 
 class ParamsError(ValueError):
@@ -70,7 +95,6 @@ class Knobs:
     @classmethod
     def load_toml(cls, path: str | Path, base=None):
         """The file's keys over ``base`` (default: the defaults)."""
-        from .inputfile import InputFileError, read_text
         path = Path(path)
         try:
             doc = tomllib.loads(read_text(path))
@@ -100,13 +124,11 @@ class Knobs:
         return "\n".join(lines) + "\n"
 
     def save_toml(self, path: str | Path) -> None:
-        from .atomic import write_text_atomic
         write_text_atomic(Path(path), self.to_toml())
 
 
 
 def _grammar_names() -> tuple[str, ...]:
-    from .grammars import REGISTRY
     return tuple(REGISTRY)
 
 
@@ -115,36 +137,36 @@ class PaperParams(Knobs):
     """The papers' knobs (Alg. 1, Alg. 2, grammars); ``Params`` adds the cues' own."""
 
     hand_object_threshold: float = knob(
-        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
+        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005, first_read_by="pairing",
         help="round 1: a hand pairs with its nearest object only if closer than this")
     tool_object_threshold: float = knob(
-        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005,
+        0.02, unit="× frame diagonal", min=0.0, max=0.5, step=0.005, first_read_by="pairing",
         help="round 2: a held tool pairs with its nearest other object only if closer than this")
     distance: str = knob(
         "gap", choices=("gap", "centre"),
         help="gap: shortest distance between the boxes (0 when they overlap); "
              "centre: distance between box centres")
-    k1: int = knob(5, unit="frames", min=1, max=300, step=1,
+    k1: int = knob(5, unit="frames", min=1, max=300, step=1, first_read_by="pairing",
                    help="round 1 pairs are kept only inside runs of at least K1 frames")
-    k2: int = knob(5, unit="frames", min=1, max=300, step=1,
+    k2: int = knob(5, unit="frames", min=1, max=300, step=1, first_read_by="pairing",
                    help="round 2 (tool, object) pairs are kept only inside runs of at least K2 frames")
-    q1: int = knob(10, unit="frames", min=1, max=600, step=1,
+    q1: int = knob(10, unit="frames", min=1, max=600, step=1, first_read_by="interactions",
                    help="Holding and Handover need the two persons' interaction for q1 consecutive frames")
-    q2: int = knob(10, unit="frames", min=1, max=600, step=1,
+    q2: int = knob(10, unit="frames", min=1, max=600, step=1, first_read_by="interactions",
                    help="a two-hand action needs both hands' interaction for q2 consecutive frames")
     min_hand_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
                                  help="hands scored below this are ignored")
     min_object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05,
                                    help="objects scored below this are ignored")
     grammar: str = knob(
-        "auto", choices=("auto", *_grammar_names()),
+        "auto", choices=("auto", *_grammar_names()), first_read_by="parsing",
         help="auto: Yang et al.'s grasp grammar for single-person sentences whose hands "
              "carry grasp types, the collaborative grammar otherwise; a grammar's name: "
              "always that one (pipeline/grammars/)")
 
 
 def _cue_fields() -> list[tuple[str, type, dataclasses.Field]]:
-    from .cues import knobs  # the cues declare their knobs beside their code
+    # the cues declare their knobs beside their code
     return [(name, k.type, knob(k.default, help=k.help, unit=k.unit, min=k.min, max=k.max,
                                 step=k.step, choices=k.choices))
             for name, k in knobs().items()]
