@@ -179,7 +179,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_parse(args) -> int:
-    from pipeline.grammar import get
+    from pipeline.grammars import get
     from .report import print_parse
     grammar = get(args.grammar)
     result = grammar.parse(args.tokens, grammar.bare_lexicon(args.tokens))

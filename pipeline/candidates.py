@@ -19,8 +19,8 @@ import numpy as np
 from .detections import Detections
 from .boxes import box_distance, centre_distance
 from .geometry import nearest
+from .types import NONE
 
-NONE = -1
 
 
 @dataclass(frozen=True, eq=False)

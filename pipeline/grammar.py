@@ -288,29 +288,3 @@ def preload() -> None:
 #: held while nltk is first imported: a second thread importing it meanwhile
 #: would be handed its half-made modules (nltk's imports are circular)
 _IMPORTING = threading.Lock()
-
-
-def grammars() -> dict[str, Grammar]:
-    """Every registered grammar by name (``pipeline/grammars/``)."""
-    from .grammars import REGISTRY
-    return REGISTRY
-
-
-def get(name: str) -> Grammar:
-    table = grammars()
-    if name not in table:
-        raise ParseError(f"unknown grammar {name!r}; known: {', '.join(table)}")
-    return table[name]
-
-
-def parse(tokens: Sequence[str], grammar: str, lexicon: Lexicon) -> Parse:
-    """Parse with the grammar named ``grammar``."""
-    return get(grammar).parse(tokens, lexicon)
-
-
-def uniform_lexicon(tokens: Sequence[str], grammar: str) -> dict[str, dict[str, float]]:
-    return get(grammar).bare_lexicon(tokens)
-
-
-def commands(tree: Tree, grammar: str = "collab") -> list[str]:
-    return get(grammar).commands(tree)

@@ -29,12 +29,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import cues as cue_registry
-from .candidates import NONE, Candidates, hand_candidates, tool_candidates
+from .candidates import Candidates, hand_candidates, tool_candidates
 from .cues import Cells, Pairs
 from .detections import Detections
 from .geometry import nearest
 from .params import Params
 from .runs import run_lengths
+from .types import NONE
 
 if TYPE_CHECKING:
     from .memo import PairingMemo

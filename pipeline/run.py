@@ -9,8 +9,8 @@ from typing import Callable
 from .actions import ActionModel
 from .detections import Detections
 from .grammar import Grammar, GrammarInput, ParseError
-from .grammar import get as get_grammar
 from .grammars import auto_order
+from .grammars import get as get_grammar
 from .interactions import Found, detect
 from .pairing import Pairing, pair
 from .params import Params

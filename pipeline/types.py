@@ -30,6 +30,9 @@ HAND_TOKEN = re.compile(r"(?P<side>[LR])H_P(?P<person>\d+)")
 #: ``HAND_TOKEN`` as a word inside a longer text (a sentence, a command list).
 HAND_IN_TEXT = re.compile(rf"\b{HAND_TOKEN.pattern}\b")
 
+#: No object slot: a ``[frame, hand]`` table's entry where a hand holds (or a tool reaches) nothing.
+NONE = -1
+
 #: Collaboration terminals of the collaborative grammar (Fig. 3, rule 5).
 COLLABORATIONS: tuple[str, ...] = ("Holding", "Handover")
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from pipeline.grammar import ParseError, categorize, parse, uniform_lexicon
+from pipeline.grammar import ParseError, categorize
+from pipeline.grammars import parse, uniform_lexicon
 
 # Yang et al. 2015, Table 4: (visual sentence, printed command lines), ground truth and learned.
 YANG_TABLE_4 = [
@@ -64,7 +65,7 @@ def test_holding_trees_are_tied_and_read_back_the_same():
     """Fig. 3 gives a Holding sentence two trees of equal probability (AP inside
     or outside the CP); both must read back as the same commands."""
     from nltk import Tree
-    from pipeline.grammar import commands
+    from pipeline.grammars import commands
     inside = Tree.fromstring("(HP (HP (H LH_P1) (O pot)) (CP (C Holding) (HP (HP (H RH_P2) (O spoon)) (AP (A Stir) (O pot)))))")
     outside = Tree.fromstring("(HP (HP (HP (H LH_P1) (O pot)) (CP (C Holding) (HP (H RH_P2) (O spoon)))) (AP (A Stir) (O pot)))")
     assert commands(inside) == commands(outside)

@@ -8,8 +8,12 @@ and is listed in ``_MODULES``; ``Params.grammar`` and ``collabviz parse
 from __future__ import annotations
 
 from importlib import import_module
+from typing import TYPE_CHECKING, Sequence
 
-from ..grammar import Grammar
+from ..grammar import Grammar, Lexicon, Parse, ParseError
+
+if TYPE_CHECKING:
+    from nltk.tree import Tree
 
 _MODULES = ("collab", "yang")
 
@@ -28,3 +32,27 @@ REGISTRY: dict[str, Grammar] = _load()
 def auto_order() -> list[Grammar]:
     """The order in which ``grammar = "auto"`` tries them."""
     return sorted(REGISTRY.values(), key=lambda g: g.auto_rank)
+
+
+def grammars() -> dict[str, Grammar]:
+    """Every registered grammar by name."""
+    return REGISTRY
+
+
+def get(name: str) -> Grammar:
+    if name not in REGISTRY:
+        raise ParseError(f"unknown grammar {name!r}; known: {', '.join(REGISTRY)}")
+    return REGISTRY[name]
+
+
+def parse(tokens: Sequence[str], grammar: str, lexicon: Lexicon) -> Parse:
+    """Parse with the grammar named ``grammar``."""
+    return get(grammar).parse(tokens, lexicon)
+
+
+def uniform_lexicon(tokens: Sequence[str], grammar: str) -> dict[str, dict[str, float]]:
+    return get(grammar).bare_lexicon(tokens)
+
+
+def commands(tree: Tree, grammar: str = "collab") -> list[str]:
+    return get(grammar).commands(tree)

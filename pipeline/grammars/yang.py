@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..grammar import Grammar, GrammarInput, ParseError, bare_hands, by_category, hand_inventory, rule, uniform
-from ..types import GRASP_TYPES, SentenceKind
+from ..types import GRASP_TYPES, NONE, SentenceKind
 from . import readers as r
 
 
@@ -62,7 +62,6 @@ def grasp_beliefs(s, det, pairing) -> dict[str, np.ndarray] | None:
     """Each hand's grasp beliefs summed over the frames of the sentence in
     which it holds an object, normalised (Yang et al.). None unless this is a
     single-person sentence and every hand of it carries grasp types then."""
-    from ..pairing import NONE  # pairing needs Params, whose choices need this registry
     if det.hand_grasp is None or s.kind not in (SentenceKind.TWO_HANDS, SentenceKind.ONE_HAND):
         return None
     out = {}
