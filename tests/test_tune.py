@@ -1,9 +1,12 @@
 """The tuning panel: a real viser server, a real Rerun web viewer, a real browser."""
 
+import ipaddress
+import socket
 import time
 import urllib.request
 from pathlib import Path
 
+import psutil
 import pytest
 from rerun.chunk import RrdReader
 
@@ -34,10 +37,31 @@ def live(tmp_path_factory):
     viewer.stop()
 
 
+def listening_on(port: int) -> set[str]:
+    """The local addresses of every socket listening on ``port`` (any process, IPv4 and IPv6)."""
+    return {c.laddr.ip for c in psutil.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+
+
+def other_addresses() -> list[str]:
+    """This machine's non-loopback IPv4 addresses (a LAN peer would connect to these)."""
+    return [a.address for addrs in psutil.net_if_addrs().values() for a in addrs
+            if a.family == socket.AF_INET and not ipaddress.ip_address(a.address).is_loopback]
+
+
 def test_servers_bind_loopback_only(live):
+    """The listening sockets themselves are bound to 127.0.0.1 (a 0.0.0.0 or :: bind
+    answers on 127.0.0.1 too, so reaching the URLs proves nothing), and a connection
+    to any other address of the machine is refused."""
     _, _, viewer, url = live
-    assert url.startswith("http://127.0.0.1:") and http_ok(url)
-    assert viewer.grpc_url.startswith("rerun+http://127.0.0.1:") and http_ok(viewer.web_url)
+    assert http_ok(url) and http_ok(viewer.web_url)                         # they do serve
+    ports = {"panel": int(url.rsplit(":", 1)[1]), "viewer data": viewer.grpc_port, "viewer web": viewer.web_port}
+    for name, port in ports.items():
+        assert listening_on(port) == {"127.0.0.1"}, (name, port, listening_on(port))
+        for address in other_addresses():
+            with socket.socket() as s:
+                s.settimeout(2)
+                assert s.connect_ex((address, port)) != 0, f"{name} answers on {address}:{port}"
 
 
 def test_panel_change_reruns_and_changes_the_result(live):
