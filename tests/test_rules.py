@@ -69,16 +69,27 @@ def test_with_nothing_else_to_go_by_the_right_hand_is_the_user(cabbage_side):
 
 
 def test_the_tool_does_not_depend_on_list_order():
+    """The same touching knife and meat, with the knife first in every list (its hand
+    is slot 0, the left; its track slot 0) and then last in every list (the right
+    hand, the higher track): the knife is the tool both times."""
     def scene(knife_first):
         b = ClipBuilder(LABELS, 60)
-        items = [(3, [405, 105, 425, 175], "knife", "left", [400, 100, 440, 140]),
-                 (4, [400, 176, 460, 215], "meat", "right", [420, 170, 460, 210])]
-        for track, box, label, side, hand in (items if knife_first else items[::-1]):
-            b.hand(0, side, ALL, hand).object(track if knife_first else 7 - track, ALL, box, label)
+        knife_side, meat_side = ("left", "right") if knife_first else ("right", "left")
+        knife_track, meat_track = (3, 4) if knife_first else (4, 3)
+        b.hand(0, knife_side, ALL, [400, 100, 440, 140]).object(knife_track, ALL, [405, 105, 425, 175], "knife")
+        b.hand(0, meat_side, ALL, [420, 170, 460, 210]).object(meat_track, ALL, [400, 176, 460, 215], "meat")
         return b.build()
     actions = model(("knife", "meat", onehot("Cut")))
+    for knife_first, knife_slot in ((True, 0), (False, 1)):
+        det = scene(knife_first)
+        result = run(det, P, actions)
+        (it,) = result.interactions
+        assert it.a_on_b > 0 and it.b_on_a > 0          # both directions seen: only the rules decide
+        knife = det.tracks.index(4 if not knife_first else 3)
+        assert knife == knife_slot and it.objects.index(knife) == knife_slot and \
+            det.hands[it.hands[knife_slot]].side.value == ("left" if knife_first else "right")
     assert [only_sentence(scene(k), actions).tokens for k in (True, False)] == \
-        [("LH_P1", "knife", "Cut", "RH_P1", "meat")] * 2
+        [("LH_P1", "knife", "Cut", "RH_P1", "meat"), ("RH_P1", "knife", "Cut", "LH_P1", "meat")]
 
 
 def test_action_ties_go_to_the_earlier_action_of_the_papers_order():
