@@ -182,18 +182,33 @@ def test_mutated_files_in_a_bounded_child(tmp_path_factory, detections, toml):
     check(r.returncode, r.stderr, folder)
 
 
-def test_the_bound_holds_on_the_largest_file_it_accepts(tmp_path):
-    """Just under the memory limit of the detections loader, the child still ends in
-    time and within its address space (or says it is out of memory, in one line)."""
+def largest_accepted(hands: int, tracks: int, labels: int) -> int:
+    """The most frames the loader's memory estimate admits for such a clip (bisected)."""
     from pipeline.detections import MAX_ARRAY_BYTES, estimated_bytes
+    lo, hi = 0, 1
+    while estimated_bytes(hi, hands, tracks, labels) <= MAX_ARRAY_BYTES:
+        hi *= 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if estimated_bytes(mid, hands, tracks, labels) <= MAX_ARRAY_BYTES else (lo, mid)
+    return lo
+
+
+def test_the_bound_holds_on_the_largest_file_it_accepts(tmp_path):
+    """At the loader's memory limit exactly, the child runs to the end (exit 0) in time
+    and within its address space; one frame more and it refuses, in one line naming
+    the file and clip.num_frames (exit 2), before allocating anything."""
     doc = json.loads(json.dumps(VALID))
     hands = len({(h["person"], h["side"]) for f in doc["frames"] for h in f["hands"]})
     tracks = len({o["track"] for f in doc["frames"] for o in f["objects"]})
-    per_frame = estimated_bytes(1, hands, tracks, len(doc["labels"])) - estimated_bytes(0, hands, tracks,
-                                                                                         len(doc["labels"]))
-    doc["clip"]["num_frames"] = MAX_ARRAY_BYTES // per_frame // 8   # an eighth of the limit: seconds, not minutes
-    path = tmp_path / "long.json"
-    path.write_text(json.dumps(doc))
-    r = subprocess.run([sys.executable, "-m", "collabviz", "run", str(path), "--quiet"], capture_output=True,
-                       text=True, cwd=ROOT, preexec_fn=bounded, timeout=TIME_LIMIT)
-    check(r.returncode, r.stderr, path)
+    largest = largest_accepted(hands, tracks, len(doc["labels"]))
+    for frames, status in ((largest, 0), (largest + 1, 2)):
+        doc["clip"]["num_frames"] = frames
+        path = tmp_path / f"long-{frames}.json"
+        path.write_text(json.dumps(doc))
+        r = subprocess.run([sys.executable, "-m", "collabviz", "run", str(path), "--quiet"], capture_output=True,
+                           text=True, cwd=ROOT, preexec_fn=bounded, timeout=TIME_LIMIT)
+        assert r.returncode == status, (frames, r.returncode, r.stderr)
+        check(r.returncode, r.stderr, path)
+        if status == 2:
+            assert r.stderr.count("\n") == 1 and f"{path}: clip.num_frames: {frames} frames" in r.stderr, r.stderr
