@@ -21,7 +21,7 @@ from .interactions import Found, Interaction
 from .pairing import NONE, Pairing
 from .params import Params
 from . import runs
-from .sentences import Sentence
+from .sentences import Sentence, Told
 from .types import GRASP_TYPES
 
 FORMAT = "collabviz.result"
@@ -46,6 +46,8 @@ class Result:
     timings: dict[str, float] = field(default_factory=dict)
     #: Alg. 2's masks and runs (``interactions.detect``), None from stages that keep none
     found: Found | None = None
+    #: what sentence construction made of each interaction (``sentences.compose``)
+    told: list[Told] | None = None
 
     @cached_property
     def holders(self) -> np.ndarray:

@@ -15,7 +15,7 @@ from .interactions import Found, detect
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
-from .sentences import Sentence, build_sentences
+from .sentences import Sentence, compose
 
 
 class StageClock(dict):
@@ -50,12 +50,13 @@ def run(detections: Detections, params: Params | None = None,
     found = (find or detect)(detections, pairing, params)
     interactions = found.interactions if isinstance(found, Found) else list(found)
     lap("interactions")
-    sentences = build_sentences(detections, pairing, aligned, interactions)
+    composed = compose(detections, pairing, aligned, interactions)
+    sentences = composed.sentences
     lap("sentences")
     sentences = [(parse or parse_sentence)(s, detections, pairing, params, aligned.actions) for s in sentences]
     lap("parsing")
     return Result(params, detections, pairing, interactions, sentences, model, timings,
-                  found if isinstance(found, Found) else None)
+                  found if isinstance(found, Found) else None, composed.told)
 
 
 def parse_sentence(s: Sentence, det: Detections, pairing: Pairing, params: Params,

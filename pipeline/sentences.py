@@ -128,26 +128,59 @@ def tool_strength(belief: np.ndarray, labels: tuple[str, ...]) -> float:
 
 
 def orient(det: Detections, pairing: Pairing, actions: AlignedActions,
-           it: Interaction) -> tuple[int, int]:
-    """(index of the tool side, index of the acted-on side) within ``it.hands``."""
+           it: Interaction) -> tuple[int, int, str]:
+    """(index of the tool side, index of the acted-on side) within ``it.hands``,
+    and which rule decided it (in words, for the evidence)."""
     if it.a_on_b and not it.b_on_a:
-        return 0, 1
+        return 0, 1, f"only it was seen acting on the other ({it.a_on_b} frames)"
     if it.b_on_a and not it.a_on_b:
-        return 1, 0
+        return 1, 0, f"only it was seen acting on the other ({it.b_on_a} frames)"
     ba, bb = (pairing.belief[o] for o in it.objects)
     sa, sb = tool_strength(ba, det.labels), tool_strength(bb, det.labels)
     if abs(sa - sb) > 1e-9:
-        return (0, 1) if sa > sb else (1, 0)
+        return (0, 1, f"the more tool-like labels ({sa:.2f} > {sb:.2f})") if sa > sb else \
+            (1, 0, f"the more tool-like labels ({sb:.2f} > {sa:.2f})")
     ca, cb = actions.predict(ba, bb).max(), actions.predict(bb, ba).max()
     if abs(ca - cb) > 1e-9:
-        return (0, 1) if ca > cb else (1, 0)
+        return (0, 1, f"eq. (1) is surer of its action ({ca:.2f} > {cb:.2f})") if ca > cb else \
+            (1, 0, f"eq. (1) is surer of its action ({cb:.2f} > {ca:.2f})")
     a, b = (det.hands[h] for h in it.hands)
     b_is_user = (b.person > a.person) if a.person != b.person else (b.side.value == "right")
-    return (1, 0) if b_is_user else (0, 1)
+    why = "the later person is the user" if a.person != b.person else "the right hand is the user"
+    return (1, 0, why) if b_is_user else (0, 1, why)
+
+
+@dataclass(frozen=True, eq=False)
+class Told:
+    """What sentence construction made of one interaction: ``sentence`` the one it
+    spells, ``outcome`` ``told`` (it is in the result), ``outranked`` (another
+    hand combination of the same interaction lasted longer: ``by``) or
+    ``covered`` (a one-hand action a more specific sentence already tells:
+    ``by``); ``rule`` says which side was taken as the tool, and why."""
+
+    interaction: Interaction
+    sentence: Sentence
+    outcome: str
+    by: Sentence | None = None
+    rule: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class Composed:
+    """The sentences, and what became of every interaction on the way (``Told``)."""
+
+    sentences: list[Sentence]
+    told: list[Told]
 
 
 def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
                     interactions: list[Interaction]) -> list[Sentence]:
+    return compose(det, pairing, actions, interactions).sentences
+
+
+def compose(det: Detections, pairing: Pairing, actions: AlignedActions,
+            interactions: list[Interaction]) -> Composed:
+    """The sentences, and what became of every interaction (``Told``)."""
     def label(obj_slot: int) -> str:  # the normalised belief's top label (Alg. 1, line 38)
         return det.labels[int(np.argmax(pairing.belief[obj_slot]))]
 
@@ -161,11 +194,13 @@ def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
                         probs)
 
     chosen: dict[tuple, tuple[tuple, Sentence]] = {}
-    covered: set[tuple[int, frozenset]] = set()  # (hand slot, {objects}) already told
+    covered: dict[tuple[int, frozenset], Sentence] = {}  # (hand slot, {objects}) already told, by what
     one_hand: list[Interaction] = []
+    offered: list[tuple[tuple, Interaction, Sentence, str]] = []
 
-    def offer(key, it: Interaction, sentence: Sentence):
+    def offer(key, it: Interaction, sentence: Sentence, rule: str = ""):
         rank = (-it.frames, it.start, tuple(det.hands[h].sort_key() for h in it.hands))
+        offered.append((key, it, sentence, rule))
         if key not in chosen or rank < chosen[key][0]:
             chosen[key] = (rank, sentence)
 
@@ -181,21 +216,28 @@ def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
                          None)
             offer(("handover", obj, det.hands[giver].person, det.hands[taker].person), it, s)
             continue
-        t_side, o_side = orient(det, pairing, actions, it)
+        t_side, o_side, rule = orient(det, pairing, actions, it)
         user, holder = it.hands[t_side], it.hands[o_side]
         tool, obj = it.objects[t_side], it.objects[o_side]
-        covered.update({(user, frozenset(it.objects)), (holder, frozenset(it.objects))})
         s = tool_sentence(it, user, holder, tool, obj)
+        for h in (user, holder):
+            covered.setdefault((h, frozenset(it.objects)), s)
+        rule = f"{label(tool)} is the tool: {rule}"
         if it.kind is SentenceKind.HOLDING:
-            offer(("holding", tool, obj, det.hands[holder].person, det.hands[user].person), it, s)
+            offer(("holding", tool, obj, det.hands[holder].person, det.hands[user].person), it, s, rule)
         else:
-            offer(("two_hands", user, holder, tool, obj), it, s)
+            offer(("two_hands", user, holder, tool, obj), it, s, rule)
 
     sentences = [s for _, s in chosen.values()]
+    told = [Told(it, s, "told" if chosen[key][1] is s else "outranked",
+                 None if chosen[key][1] is s else chosen[key][1], rule) for key, it, s, rule in offered]
     for it in one_hand:
         (h,), (tool, obj) = it.hands, it.objects
-        if (h, frozenset(it.objects)) not in covered:
-            sentences.append(tool_sentence(it, h, None, tool, obj))
+        s = tool_sentence(it, h, None, tool, obj)
+        by = covered.get((h, frozenset(it.objects)))
+        if by is None:
+            sentences.append(s)
+        told.append(Told(it, s, "told" if by is None else "covered", by))
     order = {k: i for i, k in enumerate(SentenceKind)}
     sentences.sort(key=lambda s: (s.start, order[s.kind], s.end, s.tokens))
-    return sentences
+    return Composed(sentences, told)

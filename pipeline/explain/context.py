@@ -15,6 +15,7 @@ from ..boxes import centres
 from ..interactions import Found
 from ..pairing import Round
 from ..result import Result
+from ..sentences import Told
 
 #: An object whose centre stays within this fraction of the frame diagonal of
 #: where it was while linked counts as "never moved" (detector jitter is below it).
@@ -52,12 +53,13 @@ class Context(Names):
 
     def __init__(self, result: Result):
         super().__init__(result)
-        if self.p.round1 is None or self.p.round2 is None or result.found is None:
+        if self.p.round1 is None or self.p.round2 is None or result.found is None or result.told is None:
             raise NoDecisions("this result carries no record of its stages' decisions (explain a result of "
                               "pipeline.run or Incremental.run, not of the reference loops)")
         self.round1: Round = self.p.round1
         self.round2: Round = self.p.round2
         self.found: Found = result.found
+        self.told: list[Told] = result.told
         self.diag = self.det.clip.diagonal
         self.cues = self.p.cues  # measured when a sentence's text first reads them, not all up front
         self.aligned = result.actions.aligned(self.det.labels)

@@ -41,6 +41,7 @@ def sentence_evidence(ctx: Context, s: Sentence) -> Iterator[Evidence]:
     if tool is not None:
         yield from tool_object_evidence(ctx, held, tool, target, span)
     yield interaction_evidence(ctx, s, held, span)
+    yield construction_evidence(ctx, s)
     yield from label_evidence(ctx, ((tool, s.tool_label), (target, s.target_label)))
     if s.action_probs is not None:
         order = np.argsort(-s.action_probs, kind="stable")[:3]
@@ -188,6 +189,31 @@ def interaction_evidence(ctx: Context, s: Sentence, held: Sequence[tuple[int, in
     return Evidence(name, f"{ctx.hand_tokens[a]} & {ctx.hand_tokens[b]}: {what} for {int(mask.sum())} "
                     f"frames, longest run {longest} {at_least(longest, q)} {name} = {q}{kind}",
                     longest >= q and not kind, who, None, (first, last), threshold=q)
+
+
+def construction_evidence(ctx: Context, s: Sentence) -> Evidence:
+    """Sentence construction's own record of the interaction this sentence tells."""
+    mine = [t for t in ctx.told if t.outcome == "told" and same_sentence(t.sentence, s)]
+    rivals = [t for t in ctx.told if t.outcome == "outranked" and t.by is not None and same_sentence(t.by, s)]
+    covered = [t for t in ctx.told if t.outcome == "covered" and t.by is not None and same_sentence(t.by, s)]
+    if not mine:
+        return Evidence("sentences", "sentence construction has no record of telling this sentence", False)
+    it = mine[0].interaction
+    notes = [mine[0].rule] if mine[0].rule else []
+    longest_rival = max((t.interaction.frames for t in rivals), default=0)
+    if rivals:
+        notes.append(f"the longest-lasting of {len(rivals) + 1} hand combinations ({it.frames} frames "
+                     f"{at_least(it.frames, longest_rival)} {longest_rival})")
+    if covered:
+        notes.append(f"tells {len(covered)} one-hand action(s) too (the most specific form)")
+    return Evidence("sentences", f"one sentence for the {it.kind.value.replace('_', ' ')} interaction of frames "
+                    f"{it.start}–{it.end}" + ("; " + "; ".join(notes) if notes else ""),
+                    len(mine) == 1 and it.frames >= longest_rival, frames=(it.start, it.end))
+
+
+def same_sentence(a: Sentence, b: Sentence) -> bool:
+    """The same sentence before and after parsing (a parse fills in a copy)."""
+    return (a.tokens, a.start, a.end) == (b.tokens, b.start, b.end)
 
 
 def label_evidence(ctx: Context, named: Sequence[tuple[int | None, str | None]]) -> Iterator[Evidence]:

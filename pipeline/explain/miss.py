@@ -64,6 +64,13 @@ def nearest_miss(ctx: Context, tokens: tuple[str, ...]) -> Miss:
                 return Miss(tokens, "eq1", f"P({want.action} | {ctx.label(tool)}, {ctx.label(target)}) = "
                             f"{mine:.2f} < P({top}) = {probs.max():.2f}", measured=float(mine),
                             threshold=float(probs.max()), passed=False)
+    for t in ctx.told:
+        if t.sentence.tokens == tokens and t.by is not None:
+            how = (f"another hand combination of the same interaction lasted longer (“{' '.join(t.by.tokens)}”, "
+                   f"not {t.interaction.frames} frames): one sentence per interaction" if t.outcome == "outranked"
+                   else f"“{' '.join(t.by.tokens)}” already tells it in its more specific form")
+            return Miss(tokens, "sentences", f"frames {t.interaction.start}–{t.interaction.end}: {how}",
+                        (t.interaction.start, t.interaction.end))
     made = [" ".join(s.tokens) for s in ctx.r.sentences if {h.token for h in s.hands} & set(want.hands)]
     return Miss(tokens, "sentences", "every stage passed; sentence construction reported these hands as "
                 + ("; ".join(f"“{m}”" for m in made) if made else "nothing")
