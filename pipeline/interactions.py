@@ -23,7 +23,7 @@ from itertools import combinations
 import numpy as np
 
 from .detections import Detections
-from .pairing import NONE, Pairing
+from .pairing import NONE, Pairing, pair_code
 from .params import Params
 from .runs import run_lengths
 from .types import SentenceKind
@@ -97,18 +97,9 @@ class Found:
     together: dict[tuple[int, int], Together]
     free: FreeActions | None
 
-    def between(self, a: int, b: int) -> tuple[Together, bool] | None:
-        """The record of hands a and b, and whether it lists them as (b, a)."""
-        if (a, b) in self.together:
-            return self.together[(a, b)], False
-        if (b, a) in self.together:
-            return self.together[(b, a)], True
-        return None
-
-
-def pair_code(a, b, num_tracks: int):
-    """One integer for an ordered pair of object slots (what the runs are of)."""
-    return a * max(num_tracks, 1) + b
+    def between(self, a: int, b: int) -> Together | None:
+        """The record of hands a and b (listed in either order), if Alg. 2 examined them."""
+        return self.together.get((a, b)) or self.together.get((b, a))
 
 
 def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:

@@ -147,6 +147,11 @@ def cue_pairs(det: Detections, round: int, hand_ok: np.ndarray, object_ok: np.nd
     return make(det.object_box, object_ok, det.object_box, object_ok, det.clip.diagonal, det.clip.fps)
 
 
+def pair_code(a, b, num_tracks: int):
+    """One integer for an ordered pair of object slots: what the K2 and q runs are runs of."""
+    return a * max(num_tracks, 1) + b
+
+
 def keep_runs(values: np.ndarray, min_length: int, lengths: np.ndarray | None = None) -> np.ndarray:
     """``values`` with cells outside runs of at least ``min_length`` set to -1
     (``lengths``: their ``run_lengths``, when already counted)."""
@@ -224,7 +229,7 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     round2 = cue_pairs(det, 2, hand_ok, object_ok, make_pairs)
     raw_target, tool_distance, *decided2 = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
                                                    values, memo)
-    triple = np.where(raw_target != NONE, kept_object * max(T, 1) + raw_target, NONE)
+    triple = np.where(raw_target != NONE, pair_code(kept_object, raw_target, T), NONE)
     triple_run = run_lengths(triple)
     kept_triple = keep_runs(triple, params.k2, triple_run)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)

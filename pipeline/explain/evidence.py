@@ -177,11 +177,10 @@ def interaction_evidence(ctx: Context, s: Sentence, held: Sequence[tuple[int, in
     who = f"{ctx.hand_tokens[a]}+{ctx.hand_tokens[b]}"
     two_persons = s.kind in (SentenceKind.HOLDING, SentenceKind.HANDOVER)
     name, q = ctx.q(two_persons)
-    record = ctx.found.between(a, b)
-    if record is None:
+    rec = ctx.found.between(a, b)
+    if rec is None:
         return Evidence(name, f"{ctx.hand_tokens[a]} & {ctx.hand_tokens[b]} were never examined together",
                         False, who, None, (first, last))
-    rec, _ = record
     mask = rec.through(slot[rec.hands[0]], slot[rec.hands[1]]) & window
     longest = int(rec.run[mask].max(initial=0))
     kind = "" if rec.two_persons == two_persons else \

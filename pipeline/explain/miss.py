@@ -208,12 +208,11 @@ def check_interaction(ctx: Context, want: Want, chosen: dict) -> Miss | None:
     two_persons = want.kind in (SentenceKind.HOLDING, SentenceKind.HANDOVER)
     name, q = ctx.q(two_persons)
     slot = {ctx.hand_tokens.index(hand): chosen[(hand, label)] for hand, label in want.holds}
-    record = ctx.found.between(a, b)
-    if record is None or record[0].two_persons != two_persons:
+    rec = ctx.found.between(a, b)
+    if rec is None or rec.two_persons != two_persons:
         return Miss((), name, f"{a_tok} and {b_tok} are not hands Alg. 2 examines for a "
                     f"{want.kind.value.replace('_', ' ')} sentence ("
                     + ("two persons" if two_persons else "one person's two hands") + ")", measured=0, threshold=q)
-    rec, _ = record
     objs = (slot[rec.hands[0]], slot[rec.hands[1]])
     mask = rec.through(*objs)
     longest = int(rec.run[mask].max(initial=0))
