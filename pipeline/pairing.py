@@ -110,7 +110,7 @@ class Round:
         rows = np.flatnonzero(rows)
         frames = c.f[rows]
         return Link(frames, c.primary[rows, obj] / self.diagonal, self.verdict[rows, obj],
-                    self.refused_value[rows, obj], self.chosen[frames, hand] == obj, self.run[frames, hand])
+                    self.refused_value[rows, obj], self.chosen[frames, hand] == obj)
 
     @property
     def gate(self) -> int:
@@ -128,7 +128,6 @@ class Link:
     verdict: np.ndarray
     refused_value: np.ndarray
     chosen: np.ndarray
-    run: np.ndarray        # run length of the hand's choice at each frame (compared with K)
 
 
 def usable(det: Detections, params: Params) -> tuple[np.ndarray, np.ndarray]:
