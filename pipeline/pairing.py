@@ -85,8 +85,9 @@ class Round:
     ``verdict[r, t]``: ``cues.ADMITTED``, ``NO_CANDIDATE``, or the index in
     ``cues`` of the first active cue that refused the link (a cell beyond the
     distance threshold's reach is refused by the round's ``gate`` cue, the
-    distance, unmeasured: ``refused_value`` is NaN there, the distance is
-    ``candidates.primary``). ``run[f, h]``: the length of the run of frames
+    distance, unmeasured: the distance is ``candidates.primary``). What a cue
+    measured where it refused, ``refused_value``, is kept for those cells only
+    (``refused_at``: flat ``r * T + t``, ascending), not as a second table. ``run[f, h]``: the length of the run of frames
     in which the hand's link (round 2: its tool and target) stayed the same,
     the number K is compared with. The thresholds and K it was compared
     against are the run's ``Params``: a record holds what was measured and
@@ -98,7 +99,8 @@ class Round:
     diagonal: float
     cues: tuple[str, ...]
     verdict: np.ndarray         # [R, T] int8
-    refused_value: np.ndarray   # [R, T]
+    refused_at: np.ndarray      # [M] flat cells a measured cue refused, ascending
+    refused_value: np.ndarray   # [M] what it measured there
     chosen: np.ndarray          # [F, H] object slot, NONE: none admitted
     run: np.ndarray             # [F, H]
 
@@ -109,8 +111,12 @@ class Round:
         rows = c.hand == hand if anchor is None else (c.hand == hand) & (c.anchor == anchor)
         rows = np.flatnonzero(rows)
         frames = c.f[rows]
-        return Link(frames, c.primary[rows, obj] / self.diagonal, self.verdict[rows, obj],
-                    self.refused_value[rows, obj], self.chosen[frames, hand] == obj)
+        cells = rows.astype(np.int64) * self.verdict.shape[1] + obj
+        at = np.minimum(np.searchsorted(self.refused_at, cells), max(len(self.refused_at) - 1, 0))
+        measured = self.refused_at[at] == cells if len(self.refused_at) else np.zeros(len(cells), dtype=bool)
+        value = np.where(measured, self.refused_value[at] if len(self.refused_at) else np.nan, np.nan)
+        return Link(frames, c.primary[rows, obj] / self.diagonal, self.verdict[rows, obj], value,
+                    self.chosen[frames, hand] == obj)
 
     @property
     def gate(self) -> int:
@@ -176,10 +182,11 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
     round_cues = cue_registry.of_round(round)
     gate = next(i for i, cue in enumerate(round_cues) if cue.gate)
     verdict = np.where(np.isnan(c.primary), NO_CANDIDATE, gate).astype(np.int8)
-    refused_value = np.full(c.primary.shape, np.nan)
     verdicts = cue_registry.admit(Cells(pairs, c.f[r], c.anchor[r], t), params, round,
                                   memo.measure if memo else None)
-    verdict[r, t], refused_value[r, t] = verdicts.refused_by, verdicts.value
+    verdict[r, t] = verdicts.refused_by
+    refused = np.flatnonzero(verdicts.refused_by != cue_registry.ADMITTED)  # np.nonzero's order: ascending cells
+    refused_at, refused_value = r[refused].astype(np.int64) * c.primary.shape[1] + t[refused], verdicts.value[refused]
     admitted = verdict == cue_registry.ADMITTED
     # the closest candidate when the cues admit it (the usual case), else the
     # closest admitted one: searched again only in those rows
@@ -196,14 +203,14 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
         values.add(cue, report, (c.f[rep], c.hand[rep]), params)
     out, distance = np.full(shape, NONE), np.full(shape, np.nan)
     out[c.f, c.hand], distance[c.f, c.hand] = chosen, c.distance
-    return out, distance, verdict, refused_value
+    return out, distance, verdict, refused_at, refused_value
 
 
 def _round(number: int, c: Candidates, diagonal: float, chosen: np.ndarray, decided: list,
            run: np.ndarray) -> Round:
-    verdict, refused_value = decided
+    verdict, refused_at, refused_value = decided
     return Round(number, c, diagonal, tuple(cue.name for cue in cue_registry.of_round(number)),
-                 verdict, refused_value, chosen, run)
+                 verdict, refused_at, refused_value, chosen, run)
 
 
 def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pairing:
