@@ -17,9 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .detections import Detections
-from .geometry import box_distance, centre_distance, nearest
+from .boxes import box_distance, centre_distance
+from .geometry import nearest
+from .types import NONE
 
-NONE = -1
 
 
 @dataclass(frozen=True, eq=False)

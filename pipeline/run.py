@@ -9,13 +9,13 @@ from typing import Callable
 from .actions import ActionModel, AlignedActions
 from .detections import Detections
 from .grammar import Grammar, GrammarInput, ParseError
-from .grammar import get as get_grammar
 from .grammars import auto_order
-from .interactions import find_interactions
+from .grammars import get as get_grammar
+from .interactions import Found, detect
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
-from .sentences import Sentence, build_sentences
+from .sentences import Sentence, compose
 
 
 class StageClock(dict):
@@ -38,7 +38,9 @@ def run(detections: Detections, params: Params | None = None,
     """The whole pipeline. ``pairer``/``find``/``parse`` swap in other Alg. 1,
     Alg. 2 and parse stages with the same signatures (``reference.py`` runs
     the literal loops this way; ``incremental.py`` its memoised stages;
-    ``collabviz.sweep`` a memoised pairing and no parse). ``aligned``: the
+    ``collabviz.sweep`` a memoised pairing and no parse). A ``find`` returns a
+    ``Found`` (interactions and what decided them) or, like the literal loops,
+    the bare list: that result then carries no decisions. ``aligned``: the
     model's table over these detections' labels, when the caller keeps it
     (a sweep runs one clip thousands of times)."""
     params = params or Params()
@@ -49,13 +51,16 @@ def run(detections: Detections, params: Params | None = None,
     aligned = aligned if aligned is not None else model.aligned(detections.labels)
     pairing = (pairer or pair)(detections, params)
     lap("pairing")
-    interactions = (find or find_interactions)(detections, pairing, params)
+    found = (find or detect)(detections, pairing, params)
+    interactions = found.interactions if isinstance(found, Found) else list(found)
     lap("interactions")
-    sentences = build_sentences(detections, pairing, aligned, interactions)
+    composed = compose(detections, pairing, aligned, interactions)
+    sentences = composed.sentences
     lap("sentences")
     sentences = [(parse or parse_sentence)(s, detections, pairing, params, aligned.actions) for s in sentences]
     lap("parsing")
-    return Result(params, detections, pairing, interactions, sentences, model, timings)
+    return Result(params, detections, pairing, interactions, sentences, model, timings,
+                  found if isinstance(found, Found) else None, composed.told)
 
 
 def parse_sentence(s: Sentence, det: Detections, pairing: Pairing, params: Params,
