@@ -6,13 +6,13 @@ lives in ``TuningSession``.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Callable
 
 from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
+from .controls import Control, controls
 from .panel_fit import FitRunner
 from .session import Outcome, TuningSession
 
@@ -97,8 +97,8 @@ class Panel:
                                        hint="a named rule set; sets every parameter below (docs/pipeline.md)")
         self.preset.on_update(lambda _event: self.apply(self.presets[self.preset.value]))
         with gui.add_folder("parameters"):
-            for f in params_mod.fields():
-                self.controls[f.name] = self._control(gui, f)
+            for c in controls():
+                self.controls[c.name] = self._control(gui, c)
         with gui.add_folder("actions"):
             export = gui.add_button("export .rrd", icon="download")
             save = gui.add_button("save parameters (TOML)", icon="device-floppy")
@@ -128,13 +128,10 @@ class Panel:
         fit.on_click(lambda _e: self._report(self.fit))
 
     @staticmethod
-    def _control(gui, f: dataclasses.Field):
-        meta, label = f.metadata, f.name
-        hint = f"{meta['help']}" + (f" [{meta['unit']}]" if meta["unit"] else "")
-        if meta["choices"]:
-            return gui.add_dropdown(label, list(meta["choices"]), initial_value=f.default, hint=hint)
-        return gui.add_slider(label, min=meta["min"], max=meta["max"], step=meta["step"],
-                              initial_value=f.default, hint=hint)
+    def _control(gui, c: Control):
+        if c.is_choice:
+            return gui.add_dropdown(c.name, list(c.choices), initial_value=c.default, hint=c.hint)
+        return gui.add_slider(c.name, min=c.min, max=c.max, step=c.step, initial_value=c.default, hint=c.hint)
 
     def params(self) -> Params:
         return Params.from_dict({name: h.value for name, h in self.controls.items()}, source="panel")
