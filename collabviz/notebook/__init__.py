@@ -25,7 +25,16 @@ from importlib.util import find_spec
 NEEDS = {"pandas": "pandas", "ipywidgets": "ipywidgets", "anywidget": "anywidget",
          "rerun_notebook": "rerun-notebook"}
 
-_missing = [dist for module, dist in NEEDS.items() if find_spec(module) is None]
+
+
+def _installed(module: str) -> bool:
+    try:
+        return find_spec(module) is not None
+    except ValueError:   # sys.modules holds None for it: its import is blocked
+        return False
+
+
+_missing = [dist for module, dist in NEEDS.items() if not _installed(module)]
 if _missing:
     raise ImportError(f"collabviz.notebook needs the notebook extra ({', '.join(_missing)} missing): "
                       f"pip install 'collabviz[notebook]'")

@@ -56,7 +56,8 @@ class Panel:
         self._numbers: dict[str, int] = {}
         self._clip_bands: dict = {}      # the newest request's bands so far, per knob
         self._set_bands: dict = {}       # and, with "all sample clips", the clips correct
-        self.show_params(session.params)
+        self.worker = BandWorker(self._bands_ready)
+        self.show_params(session.params)   # and the first bands
         rows = [w.VBox([self.inputs[n], self.bands[n]], layout=w.Layout(margin="0 0 2px 0")) for n in self.inputs]
         self.widget = w.HBox([
             w.VBox([self.preset, self.all_clips, self.legend, *rows, self.status],
@@ -67,8 +68,6 @@ class Panel:
         self.all_clips.observe(lambda _change: self._request_bands(self.params()), names="value")
         for widget in self.inputs.values():
             widget.observe(self._changed, names="value")
-        self.worker = BandWorker(self._bands_ready)
-        self._request_bands(session.params)
 
     # --- from the user ------------------------------------------------------------
     def params(self) -> Params | None:
