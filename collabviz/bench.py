@@ -260,6 +260,55 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
     return cases
 
 
+def notebook_cases(changes: int = 20) -> list[dict]:
+    """``s.set(...)`` in a notebook session (``collabviz.notebook``, its viewer widget
+    shown) on the 18,000-frame clip, beside its yardstick: the same changes as panel
+    changes (``TuningSession.request`` to views sent to a real viewer, as ``tune``
+    above), in the same run. The notebook adds nothing but its wrapper: target 1.1x.
+    With no frontend here the widget queues what it is sent (the kernel's comm send
+    is not measured)."""
+    import os
+    import statistics
+    import tempfile
+    from pathlib import Path
+    from unittest import mock
+    import pipeline
+    from pipeline.synthetic import random_clip
+    from .session import TuningSession
+    from .viewer import RerunWebViewer
+    try:
+        import collabviz.notebook as cv
+    except ImportError as exc:
+        return [{"name": "notebook", "skipped": str(exc)}]
+    with tempfile.TemporaryDirectory() as tmp, mock.patch.dict(os.environ, {"COLLABVIZ_CACHE_DIR": f"{tmp}/cache"}):
+        path = Path(tmp) / "long.json"
+        path.write_text(json.dumps(random_clip(LONG_FRAMES, persons=2, objects=12, seed=LONG_FRAMES).to_dict()))
+        sequence = long_clip_changes(changes)
+        with RerunWebViewer() as viewer:
+            session = TuningSession({"long": path}, viewer.grpc_url)
+            try:
+                session.request("long", pipeline.Params())
+                session.wait_idle(300)
+                panel = []
+                for params in sequence:
+                    session.request("long", params)
+                    panel.append(session.wait_idle(60).latency_s)
+            finally:
+                session.close()
+        with cv.open(path) as s:
+            s.viewer()
+            notebook = []
+            for params in sequence:
+                t = time.perf_counter()
+                s.set(**params.to_dict())
+                notebook.append(time.perf_counter() - t)
+    median, yardstick = statistics.median(notebook), statistics.median(panel)
+    return [{"name": "notebook", "frames": LONG_FRAMES, "fast_s": median, "max_s": max(notebook),
+             "changes": len(notebook), "yardstick": "panel change (TuningSession.request to views sent), this run",
+             "yardstick_s": yardstick, "vs_yardstick": median / yardstick, "target_vs_yardstick": 1.1,
+             "meets_target": median / yardstick <= 1.1}]
+
+
 def pipeline_stage_cases(det, model) -> list[dict]:
     """``Incremental.run`` after one kind of change, at 18,000 frames: q1/q2 or the
     grammar (target 50 ms) and a threshold (target 100 ms); medians of 5."""
@@ -539,7 +588,7 @@ def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, m
               fit: bool = False, imports: bool = False) -> int:
     cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
              + sweep_cases(quick)
-             + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
+             + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory) + notebook_cases())
              + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else []) + (import_cases() if imports else []))
     if as_json:
         print(json.dumps({"cases": cases}))
