@@ -267,8 +267,10 @@ def notebook_cases(changes: int = 20) -> list[dict]:
     above), in the same run. The notebook adds nothing but its wrapper: target 1.1x.
     With no frontend here the widget queues what it is sent (the kernel's comm send
     is not measured)."""
+    import contextlib
     import os
     import statistics
+    import sys
     import tempfile
     from pathlib import Path
     from unittest import mock
@@ -296,7 +298,8 @@ def notebook_cases(changes: int = 20) -> list[dict]:
             finally:
                 session.close()
         with cv.open(path) as s:
-            s.viewer()
+            with contextlib.redirect_stdout(sys.stderr):  # rerun-notebook announces its asset server
+                s.viewer()
             notebook = []
             for params in sequence:
                 t = time.perf_counter()

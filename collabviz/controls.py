@@ -54,3 +54,10 @@ def control(f: dataclasses.Field) -> Control:
 def controls() -> list[Control]:
     """Every knob's control, in ``Params`` field order."""
     return [control(f) for f in params_mod.fields()]
+
+
+def changes(before, after) -> list[tuple[str, Any, Any]]:
+    """(knob, before, after) of every knob whose value differs between two ``Params``
+    (what a panel reports as changed; against ``Params()``: the knobs off their defaults)."""
+    return [(f.name, getattr(before, f.name), getattr(after, f.name)) for f in params_mod.fields()
+            if getattr(before, f.name) != getattr(after, f.name)]

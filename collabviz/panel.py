@@ -12,7 +12,7 @@ from typing import Callable
 from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
-from .controls import Control, controls
+from .controls import Control, changes, controls
 from .panel_fit import FitRunner
 from .session import Outcome, TuningSession
 
@@ -60,20 +60,13 @@ def results_markdown(outcome: Outcome, previous: Outcome | None) -> str:
     if previous is not None and previous.clip == outcome.clip:
         before = {" ".join(s.tokens) for s in previous.result.sentences}
         after = {" ".join(s.tokens) for s in r.sentences}
-        changed = [f"{k}: {a} → {b}" for k, a, b in _param_changes(previous.params, outcome.params)]
+        changed = [f"{k}: {a} → {b}" for k, a, b in changes(previous.params, outcome.params)]
         lines += ["", "**since the previous run**" + (f" ({markup.text(', '.join(changed))})" if changed else "")]
         lines += _listed(sorted(after - before), "- added ")
         lines += _listed(sorted(before - after), "- removed ")
         if before == after:
             lines.append("- same sentences")
     return "\n".join(lines)
-
-
-def _param_changes(a: Params, b: Params):
-    for f in params_mod.fields():
-        x, y = getattr(a, f.name), getattr(b, f.name)
-        if x != y:
-            yield f.name, x, y
 
 
 class Panel:

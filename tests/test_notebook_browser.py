@@ -90,7 +90,7 @@ ERRORS = """() => [...window.jupyterapp.shell.currentWidget.content.model.cells]
 ALL_RAN = f"""() => {{
   const panel = window.jupyterapp.shell.currentWidget;
   const cells = [...panel.content.model.cells];
-  return panel.sessionContext.session.kernel.status === 'idle'
+  return panel.sessionContext.session?.kernel?.status === 'idle'
     && (cells.every(c => c.type !== 'code' || c.executionCount) || ({ERRORS})().length > 0);
 }}"""
 
@@ -112,7 +112,7 @@ def test_the_tour_runs_in_jupyterlab_with_the_viewer_and_a_live_slider(lab):
             page.goto(f"{base}/lab/tree/tour.ipynb?token={token}")
             page.wait_for_function("window.jupyterapp && document.querySelector('.jp-Notebook')", timeout=90_000)
             page.wait_for_function(  # the kernel is up
-                "document.querySelector('.jp-Notebook-ExecutionIndicator')?.getAttribute('data-status') === 'idle'",
+                "window.jupyterapp.shell.currentWidget?.sessionContext?.session?.kernel?.status === 'idle'",
                 timeout=90_000)
             page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
             page.wait_for_function(ALL_RAN, timeout=300_000)
@@ -138,7 +138,7 @@ def test_the_tour_runs_in_jupyterlab_with_the_viewer_and_a_live_slider(lab):
     assert requested
     outside = sorted({u for u in requested if urlparse(u).scheme not in ("data", "blob")
                       and urlparse(u).hostname not in LOOPBACK})
-    assert outside == []
+    assert outside == []                   # the viewer's update check (assets.UPDATE_CHECK) included
     assert any(urlparse(u).path.endswith("/widget.js") for u in requested)   # the viewer's code, served here
     assert not (root / "l-not-touching-the-bowl").exists() and sorted(p.name for p in root.iterdir() if not
                                                                       p.name.startswith(".")) == ["tour.ipynb"]

@@ -25,6 +25,7 @@ import pipeline
 from pipeline import Params, ParamsError
 from pipeline import params as params_mod
 
+from ..controls import changes
 from ..session import Outcome, TuningSession
 from . import html, tables
 
@@ -79,12 +80,6 @@ class ExplainView:
     def __repr__(self) -> str:
         from pipeline.explain import text
         return text(self.explanation, self.index)
-
-
-def changed_knobs(params: Params) -> list[tuple[str, Any, Any]]:
-    """(knob, default, value) of every knob away from its default."""
-    return [(f.name, f.default, getattr(params, f.name)) for f in params_mod.fields()
-            if getattr(params, f.name) != f.default]
 
 
 class Session:
@@ -161,7 +156,7 @@ class Session:
 
     # --- showing -----------------------------------------------------------------
     def _repr_html_(self) -> str:
-        return html.run_html(self.name, self.latest, changed_knobs(self.params))
+        return html.run_html(self.name, self.latest, changes(Params(), self.params))
 
     def __repr__(self) -> str:
         o = self.latest
@@ -173,12 +168,13 @@ class Session:
     def viewer(self, height: int = 640):
         """The Rerun viewer inline (rerun-notebook), fed by this session's live
         recording: each later run sends what it changed. One widget per session
-        (shown again if asked again)."""
+        (shown again if asked again); its code is served from this machine and its
+        update check is off (``assets.py``)."""
         if self._viewer is None:
-            from .assets import viewer_widget_module
+            from .assets import InlineViewer, viewer_widget_module
             notebook = viewer_widget_module()
-            self._viewer = notebook.Viewer(width="auto", height=height, use_global_recording=False)
-            self.tuning.connect = lambda rec: self._viewer.add_recording(rec)
+            self._viewer = InlineViewer(notebook.Viewer(width="auto", height=height, use_global_recording=False))
+            self.tuning.connect = lambda rec: self._viewer.viewer.add_recording(rec)
             self._run(self.params)   # a fresh run: it opens the clip's recording in the widget
         return self._viewer
 

@@ -18,7 +18,7 @@ from pipeline import Params, ParamsError, markup
 from pipeline import params as params_mod
 
 from ..bands import BandWorker, Ready, band_html
-from ..controls import Control, controls
+from ..controls import Control, changes, controls
 from ..samples import bundled_clips
 from . import html
 
@@ -120,8 +120,7 @@ class Panel:
         if isinstance(outcome, BaseException):
             self.status.value = html.error_html(f"the run failed: {outcome}")
             return
-        from .session import changed_knobs
-        self.results.value = html.run_html(self.session.name, outcome, changed_knobs(outcome.params))
+        self.results.value = html.run_html(self.session.name, outcome, changes(Params(), outcome.params))
 
     def _bands_ready(self, msg: Ready) -> None:
         if msg.error:
