@@ -41,12 +41,14 @@ def test_without_the_extra_the_import_names_the_pip_install():
                     "pip install 'collabviz[notebook]'")
 
 
-def test_the_command_line_imports_nothing_of_the_notebook():
+def test_the_command_line_imports_nothing_of_the_notebook(tmp_path):
+    """(pandas is no test: pyarrow, which reads detections, may load it on a cold cache)"""
     code = ("import sys, json; from collabviz.cli import main; "
             "main(['run', 'sample_clips/quickstart.json', '--quiet']); "
             "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('pandas', 'ipywidgets', 'anywidget', 'rerun_notebook', 'matplotlib') or m == 'collabviz.notebook')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+            "('ipywidgets', 'anywidget', 'rerun_notebook', 'matplotlib') or m.startswith('collabviz.notebook'))))")
+    env = dict(os.environ, COLLABVIZ_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True, env=env)
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
 
 
