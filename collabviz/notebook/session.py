@@ -14,7 +14,6 @@ clip's recording in it.
 from __future__ import annotations
 
 import tempfile
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -90,7 +89,6 @@ class Session:
         self._export_dir = export_dir
         self._listeners: list = []       # the panels: .show(each outcome), .show_params(s.set's), .close()
         self._failure: BaseException | None = None
-        self._failed = threading.Event()
         self._viewer = None
         self._explained: tuple[int, Any] | None = None
         self.tuning = TuningSession({name: path}, on_outcome=self._outcome)
@@ -106,7 +104,6 @@ class Session:
         """The session's worker thread: every run's outcome, or what a run raised."""
         if isinstance(outcome, BaseException):
             self._failure = outcome
-            self._failed.set()
         for listener in list(self._listeners):
             listener.show(outcome)
 
