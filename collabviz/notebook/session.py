@@ -254,7 +254,7 @@ def open(clip: str | Path, preset: str | None = None, params: str | Path | None 
     (``collabviz detect`` makes them). ``preset``, a ``params`` TOML file and knobs
     set the first run's parameters (in that order)."""
     from ..samples import resolve
-    from ..tune import clip_name
+    from ..app import clip_name
     path = resolve(clip)
     return Session(clip_name(path), path, _params(preset, params, knobs),
                    Path(export_dir) if export_dir is not None else None)
