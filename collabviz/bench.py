@@ -1,37 +1,46 @@
-"""``collabviz bench``: the speed targets, measured.
+"""``collabviz bench``: the speed targets, measured against yardsticks of the same run.
 
-Long-clip cases (``long_clip_cases``): an 18,000-frame clip in a tuning
-session with a real viewer: ``open`` (first and cached), ``tune`` (median and
-max of 20 changes, and the old full re-run path in the same run), the
-incremental pipeline per kind of change; ``--memory`` adds resident memory over
-1,000 changes.
+Every case is built by ``bench_case.measured``: its seconds ("on this machine")
+beside a yardstick measured in the same run, and a target written as a ratio to
+that yardstick (``vs_yardstick`` = seconds / yardstick seconds, met when at most
+``target_vs_yardstick``), so a target is met or missed by the code, not by the
+machine. Yardsticks: one ``pipeline.run`` from scratch of the same clip (tune,
+incremental, sweep, bands, record), the literal reference loops (pipeline),
+``json.loads`` of the same file (open), each model alone (detect), one worker on
+one inference thread (batch), one worker (fit).
 
-Pipeline cases: synthetic clips (2 persons, 4 hands, 12 objects) of 100 and
-18,000 frames, full ``pipeline.run`` with the vectorised stages and with the
-literal reference loops. Targets: 100 frames <= 20 ms, 18,000 frames <= 1.5 s,
->= 20x faster than the reference at 18,000 frames.
+Long-clip cases (``long_clip_cases``): an 18,000-frame clip in a tuning session
+with a real viewer: ``open`` (first, from the clip picker, in a new session),
+``tune`` (median and max of 20 changes, the old full re-run path in the same
+run), the incremental pipeline per kind of change; ``--memory`` adds resident
+memory over N changes.
+
+Where the issue sets no ratio, the target is about twice the ratio measured on a
+quiet machine when the case was written (it catches a regression, not a slow
+machine); the millisecond targets these replace are in the README's history.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import statistics
 import time
-from typing import Callable
 
+from .bench_case import best_of, checked, interleaved, measured, skipped, timed
 from .samples import sample_clips_dir
 
 CASES = (100, 18_000)
-TARGETS = {100: 0.020, 18_000: 1.5}
-RATIO_TARGET = 20.0
+#: the vectorised pipeline against the literal reference loops: >= 4x faster on a
+#: short clip (overheads dominate), >= 20x on 18,000 frames
+PIPELINE_TARGETS = {100: 0.25, 1000: 0.25, 18_000: 0.05}
+RUN_YARDSTICK = "one pipeline.run from scratch of the same clip"
 
 
-def best_of(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+def pipeline_run(det, params=None, model=None):
+    """The yardstick most cases use: the whole pipeline, no memo, on ``det``."""
+    import pipeline
+    return lambda: pipeline.run(det, params or pipeline.Params(), model)
 
 
 def pipeline_cases(quick: bool = False) -> list[dict]:
@@ -43,16 +52,11 @@ def pipeline_cases(quick: bool = False) -> list[dict]:
     for frames in ((100, 1000) if quick else CASES):
         det = random_clip(frames, persons=2, objects=12, seed=frames)
         run(det, params, model)  # warm caches (aligned tables, nltk)
-        fast = best_of(lambda: run(det, params, model), 20 if frames <= 1000 else 3)
-        ref = best_of(lambda: run(det, params, model, pairer=reference.pair,
-                                  find=reference.find_interactions), 3 if frames <= 1000 else 1)
-        case = {"name": "pipeline", "frames": frames, "fast_s": fast, "reference_s": ref,
-                "ratio": ref / fast}
-        if frames in TARGETS:
-            case["target_s"] = TARGETS[frames]
-            case["meets_target"] = fast <= TARGETS[frames] and (
-                frames != 18_000 or ref / fast >= RATIO_TARGET)
-        cases.append(case)
+        fast, ref = interleaved(pipeline_run(det, params, model),
+                                lambda: run(det, params, model, pairer=reference.pair,
+                                            find=reference.find_interactions), 2 if frames > 1000 else 10)
+        cases.append(measured("pipeline", fast, "the literal reference loops (pipeline.reference) on the same clip",
+                              ref, PIPELINE_TARGETS[frames], frames=frames))
     return cases
 
 
@@ -66,16 +70,15 @@ def preset_cases(quick: bool = False) -> list[dict]:
     det = random_clip(frames, persons=2, objects=12, seed=frames)
     paper, contact = Params.preset("paper"), Params.preset("contact")
     run(det, contact, model)
-    t_paper = best_of(lambda: run(det, paper, model), 3)
-    t_contact = best_of(lambda: run(det, contact, model), 3)
-    ratio = t_contact / t_paper
-    return [{"name": "preset", "preset": "contact", "frames": frames, "fast_s": t_contact,
-             "paper_s": t_paper, "ratio_to_paper": ratio, "target_ratio": 2.0,
-             "meets_target": ratio <= 2.0}]
+    t_contact, t_paper = interleaved(pipeline_run(det, contact, model), pipeline_run(det, paper, model), 3)
+    return [measured("preset", t_contact, "pipeline.run of the same clip with preset paper", t_paper, 2.0,
+                     preset="contact", frames=frames)]
 
 
 def action_cases() -> list[dict]:
-    """Eq. (1) over full belief vectors of every object the shipped table knows."""
+    """Eq. (1) over full belief vectors of every object the shipped table knows,
+    against the same sum written as one direct contraction (``einsum`` over the
+    [L, L, A] table): >= 2x faster."""
     import numpy as np
     from pipeline import ActionModel
     model = ActionModel.default()
@@ -83,14 +86,16 @@ def action_cases() -> list[dict]:
     rng = np.random.default_rng(0)
     first, second = rng.dirichlet(np.ones(len(model.objects)), size=2)
     n = 2000
-    per_call = best_of(lambda: [aligned.predict(first, second) for _ in range(n)], 3) / n
-    return [{"name": "eq1", "labels": len(model.objects), "fast_s": per_call,
-             "target_s": 1e-4, "meets_target": per_call <= 1e-4}]
+    fast, direct = interleaved(lambda: [aligned.predict(first, second) for _ in range(n)],
+                               lambda: [np.einsum("i,j,ija->a", first, second, aligned.table) for _ in range(n)], 3)
+    return [measured("eq1", fast / n, "np.einsum('i,j,ija->a') of the same beliefs and table", direct / n, 0.5,
+                     labels=len(model.objects))]
 
 
 def recording_cases(quick: bool) -> list[dict]:
     """Result → .rrd on disk (headless), imports excluded: the shipped 100-frame
-    sample clip (with its H.264 video) and a synthetic 18,000-frame clip."""
+    sample clip (run + record, with its H.264 video; target 30x one run) and a
+    synthetic 18,000-frame clip (record only; target 15x one run)."""
     import tempfile
     from pathlib import Path
     from pipeline import Params, run
@@ -109,22 +114,22 @@ def recording_cases(quick: bool) -> list[dict]:
                 result = run(clip.detections, Params())
                 write_rrd(result, out, clip.video, verdict(clip, result))
             sample()
-            t = best_of(sample, 3)
-            cases.append({"name": "record", "frames": clip.detections.num_frames, "fast_s": t,
-                          "target_s": 1.0, "meets_target": t <= 1.0, "bytes": out.stat().st_size})
+            t, yard = interleaved(sample, pipeline_run(clip.detections), 3)
+            cases.append(measured("record", t, RUN_YARDSTICK, yard, 30.0, frames=clip.detections.num_frames,
+                                  what="run + record with video", bytes=out.stat().st_size))
         frames = 2000 if quick else 18_000
-        result = run(random_clip(frames, seed=frames), Params())
-        t = best_of(lambda: write_rrd(result, out), 1 if frames > 2000 else 2)
-        case = {"name": "record", "frames": frames, "fast_s": t, "bytes": out.stat().st_size}
-        if frames == 18_000:
-            case.update(target_s=10.0, meets_target=t <= 10.0)
-        cases.append(case)
+        det = random_clip(frames, seed=frames)
+        result = run(det, Params())
+        t, yard = interleaved(lambda: write_rrd(result, out), pipeline_run(det), 1 if frames > 2000 else 2)
+        cases.append(measured("record", t, RUN_YARDSTICK, yard, 15.0, frames=frames, what="record",
+                              bytes=out.stat().st_size))
     return cases
 
 
 def tune_cases() -> list[dict]:
-    """Panel change → new recording sent to a real Rerun web viewer (debounce included)."""
-    import statistics
+    """Panel change → new recording sent to a real Rerun web viewer (debounce
+    included), on the 100-frame demo clip; one pipeline.run of the clip between
+    changes is the yardstick (medians of both); target 25x."""
     from pathlib import Path
     from pipeline import Params
     from .session import TuningSession
@@ -132,27 +137,30 @@ def tune_cases() -> list[dict]:
     from .viewer import RerunWebViewer
     clip = SAMPLE_CLIPS / DEMO_CLIP
     if not clip.exists():
-        return []
+        return [skipped("tune", f"{clip} is absent")]
     with RerunWebViewer() as viewer:
         session = TuningSession({DEMO_CLIP: Path(clip)}, viewer.grpc_url)
         try:
             session.request(DEMO_CLIP, Params())
             session.wait_idle(30)
-            latencies = []
+            yardstick = pipeline_run(session.clip(DEMO_CLIP).detections, None, session.model)
+            latencies, runs = [], []
             for k1 in list(range(2, 12)) * 2:
+                runs.append(timed(yardstick))
                 session.request(DEMO_CLIP, Params(k1=k1))
                 latencies.append(session.wait_idle(30).latency_s)
         finally:
             session.close()
-    median = statistics.median(latencies)
-    return [{"name": "tune", "frames": 100, "fast_s": median, "max_s": max(latencies),
-             "target_s": 0.150, "meets_target": median <= 0.150}]
-
+    return [measured("tune", statistics.median(latencies), RUN_YARDSTICK + " (medians)", statistics.median(runs),
+                     25.0, frames=100, stat="median", max_s=max(latencies))]
 
 
 LONG_FRAMES = 18_000
-TUNE_MAX_S = 0.300
-OPEN_TARGET_S, REOPEN_TARGET_S = 3.0, 1.0
+#: the issue's targets: a change's median <= 0.35x one pipeline.run of the clip, its max <= 0.7x
+TUNE_MEDIAN_TARGET, TUNE_MAX_TARGET = 0.35, 0.7
+#: first open <= 1.5x json.loads of the file; reopened (the clip picker) <= 0.1x; a new
+#: session (only the detections cache on disk helps) <= 0.5x: the arrays, one run, the send
+OPEN_TARGET, REOPEN_TARGET, NEW_SESSION_TARGET = 1.5, 0.1, 0.5
 
 
 def long_clip_changes(n: int = 20):
@@ -191,12 +199,12 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
     """An 18,000-frame clip (``random_clip(18000, persons=2, objects=12)`` saved
     as a detections file) in a ``TuningSession`` with a real Rerun web viewer:
     opening it (first time; again from the clip picker after another clip; in a
-    new session, where only the detections cache on disk helps), ``changes``
-    panel changes through the incremental path, and the same changes through the
-    old full path, in the same run. ``memory_changes`` > 0 adds that many more
-    changes and the resident memory of this process and the viewer before/after."""
-    import os
-    import statistics
+    new session, where only the detections cache on disk helps), each against
+    ``json.loads`` of the file (best of three, one before each open);
+    ``changes`` panel changes through the incremental path, each after one
+    ``pipeline.run`` of the clip (the yardstick), and the old full path in the
+    same run. ``memory_changes`` > 0 adds that many more changes and the
+    resident memory of this process and the viewer before/after."""
     import tempfile
     from pathlib import Path
     import pipeline
@@ -213,6 +221,10 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
             other = Path(tmp) / "short.json"
             other.write_text(json.dumps(random_clip(100, seed=1).to_dict()))
             clips = {"long": path, "short": other}
+            loads = []
+
+            def json_loads():
+                loads.append(timed(lambda: json.loads(path.read_bytes())))
             with RerunWebViewer() as viewer:
                 def open_in(session, name: str) -> float:
                     t = time.perf_counter()
@@ -220,36 +232,40 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
                     session.wait_idle(300)
                     return time.perf_counter() - t
                 session = TuningSession(clips, viewer.grpc_url)
+                json_loads()
                 first = open_in(session, "long")          # nothing cached: JSON, validation, first run
                 open_in(session, "short")
+                json_loads()
                 again = open_in(session, "long")          # the panel's clip picker, back to the long clip
                 session.close()
                 session = TuningSession(clips, viewer.grpc_url)
+                json_loads()
                 fresh = open_in(session, "long")          # a new session: only the detections cache helps
-                cases.append({"name": "open", "frames": LONG_FRAMES, "fast_s": first, "cached_s": again,
-                              "new_session_s": fresh, "target_s": OPEN_TARGET_S,
-                              "cached_target_s": REOPEN_TARGET_S,
-                              "meets_target": first <= OPEN_TARGET_S and again <= REOPEN_TARGET_S})
+                loads_s, what = min(loads), "json.loads of the same file (best of 3, between the opens)"
+                size = {"frames": LONG_FRAMES, "bytes": path.stat().st_size}
+                cases += [measured("open", first, what, loads_s, OPEN_TARGET, **size, stat="first"),
+                          measured("open", again, what, loads_s, REOPEN_TARGET, **size, stat="reopened"),
+                          measured("open", fresh, what, loads_s, NEW_SESSION_TARGET, **size, stat="new session")]
                 try:
-                    sequence = long_clip_changes(changes)
-                    fast = []
-                    for params in sequence:
+                    clip, model = session.clip("long"), session.model
+                    yardstick = pipeline_run(clip.detections, None, model)
+                    fast, runs = [], []
+                    for params in long_clip_changes(changes):
+                        runs.append(timed(yardstick))
                         session.request("long", params)
                         fast.append(session.wait_idle(60).latency_s)
-                    clip, model = session.clip("long"), session.model
-                    full = []
-                    for i, params in enumerate(sequence[: max(3, changes // 4)]):
-                        t = time.perf_counter()
-                        full_rerun(viewer.grpc_url, clip, params, model, f"long full #{i}")
-                        full.append(time.perf_counter() - t)
-                    median = statistics.median(fast)
-                    cases.append({"name": "tune", "frames": LONG_FRAMES, "fast_s": median, "max_s": max(fast),
-                                  "full_s": statistics.median(full), "changes": len(fast), "full_changes": len(full),
-                                  "target_s": 0.150, "max_target_s": TUNE_MAX_S,
-                                  "meets_target": median <= 0.150 and max(fast) <= TUNE_MAX_S})
-                    cases += pipeline_stage_cases(session.clip("long").detections, model)
+                    full = [timed(lambda: full_rerun(viewer.grpc_url, clip, params, model, f"long full #{i}"))
+                            for i, params in enumerate(long_clip_changes(changes)[: max(3, changes // 4)])]
+                    run_s = statistics.median(runs)
+                    also = dict(frames=LONG_FRAMES, changes=len(fast), full_s=statistics.median(full),
+                                full_changes=len(full))
+                    cases += [measured("tune", statistics.median(fast), RUN_YARDSTICK + " (medians)", run_s,
+                                       TUNE_MEDIAN_TARGET, stat="median", **also),
+                              measured("tune", max(fast), RUN_YARDSTICK + " (median)", run_s,
+                                       TUNE_MAX_TARGET, stat="max", **also)]
+                    cases += pipeline_stage_cases(clip.detections, model)
                     if memory_changes:
-                        cases.append(memory_case(session, viewer, memory_changes))
+                        cases += memory_cases(session, viewer, memory_changes)
                 finally:
                     session.close()
         finally:
@@ -262,26 +278,26 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
 
 def pipeline_stage_cases(det, model) -> list[dict]:
     """``Incremental.run`` after one kind of change, at 18,000 frames: q1/q2 or the
-    grammar (target 50 ms) and a threshold (target 100 ms); medians of 5."""
-    import statistics
+    grammar (target 0.35x one pipeline.run of the clip) and a threshold (0.7x, as a
+    panel change's max); medians of 5, each after one pipeline.run (their median
+    is the yardstick)."""
     from pipeline import Params
     from pipeline.incremental import Incremental
     inc = Incremental(det, model)
     inc.run(Params())
+    yardstick = pipeline_run(det, None, model)
     cases = []
-    for kind, target, make in (("q", 0.050, lambda i: Params(q1=11 + i, q2=11 + i)),
-                               ("grammar", 0.050, lambda i: Params(q1=11 + i, q2=11 + i, grammar="collab")),
-                               ("threshold", 0.100, lambda i: Params(q1=11 + i, q2=11 + i,
-                                                                     hand_object_threshold=0.021 + 0.001 * i))):
-        times = []
+    for kind, target, make in (("q", 0.35, lambda i: Params(q1=11 + i, q2=11 + i)),
+                               ("grammar", 0.35, lambda i: Params(q1=11 + i, q2=11 + i, grammar="collab")),
+                               ("threshold", 0.7, lambda i: Params(q1=11 + i, q2=11 + i,
+                                                                   hand_object_threshold=0.021 + 0.001 * i))):
+        times, runs = [], []
         for i in range(5):
+            runs.append(timed(yardstick))
             params = make(i)
-            t = time.perf_counter()
-            inc.run(params)
-            times.append(time.perf_counter() - t)
-        median = statistics.median(times)
-        cases.append({"name": f"incremental {kind}", "frames": det.num_frames, "fast_s": median,
-                      "target_s": target, "meets_target": median <= target})
+            times.append(timed(lambda: inc.run(params)))
+        cases.append(measured(f"incremental {kind}", statistics.median(times), RUN_YARDSTICK + " (medians)",
+                              statistics.median(runs), target, frames=det.num_frames))
     return cases
 
 
@@ -293,24 +309,36 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def memory_case(session, viewer, changes: int) -> dict:
+#: resident memory after N more changes <= 1.3x before them (the issue's "memory flat")
+MEMORY_TARGET = 1.3
+
+
+def memory_cases(session, viewer, changes: int) -> list[dict]:
     """Resident memory of this process (the panel's) and of the viewer child
-    before and after ``changes`` more changes on the long clip."""
-    import os
+    before and after ``changes`` more changes on the long clip. The one bench
+    case whose figures are not seconds: ``seconds`` and ``yardstick_s`` hold MB
+    (``unit``), the rule is the same."""
     from pipeline import Params
     before = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
     for i in range(changes):
         session.request("long", Params(k1=1 + i % 40, q1=1 + i % 37))
         session.wait_idle(60)
     after = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
-    return {"name": "memory", "frames": LONG_FRAMES, "changes": changes,
-            "panel_mb_before": before[0], "panel_mb_after": after[0],
-            "viewer_mb_before": before[1], "viewer_mb_after": after[1]}
+    return [measured("memory", after[k], f"the {who}'s resident memory before the changes", before[k],
+                     MEMORY_TARGET, process=who, unit="MB", frames=LONG_FRAMES, changes=changes)
+            for k, who in enumerate(("panel", "viewer"))]
+
+
+#: end to end >= 0.9x the frames/s of the slower of its two models alone, written as
+#: seconds per frame: <= 1 / 0.9 of the slower model's
+DETECT_TARGET = 1 / 0.9
 
 
 def perception_cases(quick: bool) -> list[dict]:
-    """Frames per second per backend on 640×360 frames of the real street video
-    in ../shared (skipped when it is absent), and end to end (objects + poses)."""
+    """Detection on 640×360 frames of the real street video in ../shared
+    (skipped when it is absent): end to end (objects + poses + tracking) against
+    the slower of its two models alone, measured in rounds (each model alone,
+    then end to end; best of each); Yolo-Fastest alone is reported beside."""
     import cv2
     from pathlib import Path
     from pipeline.perception.detect import Detector, DetectSettings
@@ -319,7 +347,7 @@ def perception_cases(quick: bool) -> list[dict]:
     shared = Path(__file__).resolve().parent.parent.parent / "shared"
     video, models = shared / "videos" / "street-people.mp4", shared / "models"
     if not video.exists():
-        return [{"name": "detect", "skipped": f"{video} is absent"}]
+        return [skipped("detect", f"{video} is absent")]
     cap = cv2.VideoCapture(str(video))
     frames = []
     while len(frames) < (20 if quick else 60):
@@ -328,74 +356,109 @@ def perception_cases(quick: bool) -> list[dict]:
             break
         frames.append(cv2.resize(frame, (640, 360), interpolation=cv2.INTER_AREA))
     cap.release()
-    backends = {"yolox-nano (onnxruntime)": lambda: load_object_detector(models / "yolox_nano.onnx"),
-                "yolo-fastest (opencv dnn)": lambda: load_object_detector(models / "yolo-fastest-1.1.cfg"),
-                "movenet multipose (onnxruntime)": lambda: OnnxPoseModel(models / "movenet-multipose.onnx")}
-    cases = []
-    for name, load in backends.items():
-        model = load()
-        model(frames[0], 0.3)
-        t = best_of(lambda: [model(f, 0.3) for f in frames], 2)
-        cases.append({"name": "detect", "backend": name, "frames": len(frames), "fps": len(frames) / t,
-                      "fast_s": t / len(frames)})
+    alone = {"yolox-nano (onnxruntime)": load_object_detector(models / "yolox_nano.onnx"),
+             "movenet multipose (onnxruntime)": OnnxPoseModel(models / "movenet-multipose.onnx"),
+             "yolo-fastest (opencv dnn)": load_object_detector(models / "yolo-fastest-1.1.cfg")}
     detector = Detector(DetectSettings(objects=str(models / "yolox_nano.onnx"),
                                        poses=str(models / "movenet-multipose.onnx")))
-    t = best_of(lambda: [detector.frame(f, IoUTracker(), IoUTracker()) for f in frames], 2)
-    fps = len(frames) / t
-    cases.append({"name": "detect", "backend": "end to end: yolox-nano + movenet + tracking",
-                  "frames": len(frames), "fps": fps, "fast_s": t / len(frames),
-                  "target_fps": 10.0, "meets_target": fps >= 10.0})
-    return cases
+    for model in alone.values():
+        model(frames[0], 0.3)
+    seconds = {name: [] for name in alone}
+    end_to_end = []
+    for _ in range(2):
+        for name, model in alone.items():
+            seconds[name].append(timed(lambda: [model(f, 0.3) for f in frames]) / len(frames))
+        end_to_end.append(timed(lambda: [detector.frame(f, IoUTracker(), IoUTracker()) for f in frames]) / len(frames))
+    per_frame = {name: min(s) for name, s in seconds.items()}
+    slower = max(("yolox-nano (onnxruntime)", "movenet multipose (onnxruntime)"), key=per_frame.get)
+    t = min(end_to_end)
+    return [measured("detect", t, f"{slower} alone (seconds per frame; the slower of the two models)",
+                     per_frame[slower], DETECT_TARGET, backend="end to end: yolox-nano + movenet + tracking",
+                     frames=len(frames), unit="s/frame", fps=1 / t,
+                     alone_fps={name: 1 / s for name, s in per_frame.items()})]
+
+
+#: the 30-value sweep over the 12 sample clips <= 15x one pipeline.run of each clip;
+#: one clip's bands <= 50x one pipeline.run of it (the issue's target)
+SWEEP_TARGET, BANDS_TARGET = 15.0, 50.0
 
 
 def sweep_cases(quick: bool = False) -> list[dict]:
     """``collabviz sweep``: 30 values of one parameter over the 12 sample clips
-    (as the command runs it: one core at this size; and forced over two); the
-    panel's bands: every slider of one 100-frame clip (one core). Cold memos
-    each time: nothing carried over."""
-    from pathlib import Path
+    (as the command runs it: one core at this size; and forced over two) against
+    one pipeline.run of each clip; the panel's bands: every slider of one
+    100-frame clip (one core) against one pipeline.run of it. Cold memos each
+    time: nothing carried over; interleaved with the yardsticks."""
     from pipeline import Params
-    import os
     from .sweep import ClipEvaluator, axis, clip_bands, load_clips, sweep
     root = sample_clips_dir()
     if root is None:
-        return []
+        return [skipped("sweep", "the sample clips are absent")]
     clips = load_clips(root)
 
     def fresh():
         return [ClipEvaluator(c.name, c.detections, c.truth, c.model) for c in clips]
+
+    def every_clip():
+        for c in clips:
+            pipeline_run(c.detections, None, c.model)()
     values = axis("tool_object_threshold", range_="0:0.145:30")
     repeat = 1 if quick else 3
-    t = best_of(lambda: sweep(fresh(), [values]), repeat)             # as the command runs it
-    two = best_of(lambda: sweep(fresh(), [values], jobs=2), repeat)   # forced over both cores
+    t, yard = interleaved(lambda: sweep(fresh(), [values]), every_clip, repeat)   # as the command runs it
+    two = best_of(lambda: sweep(fresh(), [values], jobs=2), repeat)              # forced over both cores
     clip = next(c for c in clips if c.name == "l-not-touching-the-bowl")
-    bands = best_of(lambda: clip_bands(fresh()[clips.index(clip)], Params()), repeat)
-    return [{"name": "sweep", "frames": 100, "clips": len(clips), "values": 30, "fast_s": t,
-             "two_cores_s": two, "target_s": 1.0, "meets_target": t <= 1.0,
-             "load_average": round(os.getloadavg()[0], 1)},
-            {"name": "bands", "frames": clip.frames, "fast_s": bands, "target_s": 1.0,
-             "meets_target": bands <= 1.0}]
+    bands, run_s = interleaved(lambda: clip_bands(fresh()[clips.index(clip)], Params()),
+                               pipeline_run(clip.detections, None, clip.model), repeat)
+    return [measured("sweep", t, "one pipeline.run from scratch of each of the same clips", yard, SWEEP_TARGET,
+                     frames=100, clips=len(clips), values=30, two_cores_s=two,
+                     load_average=round(os.getloadavg()[0], 1)),
+            measured("bands", bands, RUN_YARDSTICK, run_s, BANDS_TARGET, frames=clip.frames)]
 
 
-BATCH_INPUTS, BATCH_FRAMES, BATCH_RATIO_TARGET = 4, 50, 1.6
+BATCH_INPUTS, BATCH_FRAMES = 4, 50
+#: the default configuration's frames/s >= 0.85 x 2 x one worker on one thread's, on 2
+#: cores; written as seconds per frame: <= 1 / (0.85 x 2) of the yardstick's
+BATCH_TARGET = 1 / (0.85 * 2)
+
+
+def two_process_speedup(seconds: float = 0.5) -> float:
+    """What the machine gives right now: a pure-Python loop in one process, then
+    the same loop in two processes at once; the work done per second, two over one."""
+    import subprocess
+    import sys
+    loop = "import sys\nn = int(sys.argv[1])\nwhile n: n -= 1"
+    n = 2_000_000
+    one = timed(lambda: subprocess.run([sys.executable, "-c", loop, str(n)], check=True))
+    n = max(n, int(n * seconds / one))  # about ``seconds`` a process
+    one = timed(lambda: subprocess.run([sys.executable, "-c", loop, str(n)], check=True))
+
+    def two():
+        procs = [subprocess.Popen([sys.executable, "-c", loop, str(n)]) for _ in range(2)]
+        for p in procs:
+            p.wait()
+    return 2 * one / timed(two)
 
 
 def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
-    """``collabviz batch`` frames per second with 1 and 2 workers on the same four
-    short inputs (the street video, 50 frames each, detected afresh: each input
-    is its own link, so its own cache), with the workers started and warm
-    (Ray's start-up and the workers' imports excluded; model loading included).
-    1 worker gets every core's thread, 2 workers one each, as the command does."""
+    """``collabviz batch`` frames per second in the configuration the command picks
+    by default (``batch.command.default_layout``) against one worker on one
+    inference thread (the yardstick), on the same four short inputs (the street
+    video, 50 frames each, detected afresh: each input is its own link, so its own
+    cache), interleaved (yardstick, default, twice; best of each), with the workers
+    started and warm (Ray's start-up and the workers' imports excluded; model
+    loading included). Beside it, two plain Python processes' speedup over one,
+    measured just before: what the machine gives."""
     import tempfile
     from pathlib import Path
     from pipeline import Params
     from pipeline.perception.detect import DetectSettings
+    from .batch.command import default_layout
     from .batch.engines import LocalEngine, Outcome, RayEngine, cores
     from .batch.work import Task, WorkerConfig
     shared = Path(__file__).resolve().parent.parent.parent / "shared"
     video, models = shared / "videos" / "street-people.mp4", shared / "models"
     if not video.exists():
-        return [{"name": "batch", "skipped": f"{video} is absent"}]
+        return [skipped("batch", f"{video} is absent")]
     warmup = sample_clips_dir() / "quickstart.json"  # the checkout's, or the wheel's
     settings = DetectSettings(objects=str(models / "yolox_nano.onnx"), poses=str(models / "movenet-multipose.onnx"),
                               max_frames=BATCH_FRAMES)
@@ -405,17 +468,16 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
             try:
                 import ray  # noqa: F401
             except ImportError:
-                cases.append({"name": "batch", "engine": "ray",
-                              "skipped": "ray is not installed (pip install 'collabviz[ray]')"})
+                cases.append(skipped("batch", "ray is not installed (pip install 'collabviz[ray]')", engine="ray"))
                 continue
-        fps = {}
-        for workers in (1, 2):
-            threads = max(1, cores() // workers)
+        default = default_layout(engine_name, None, None, cores(), BATCH_INPUTS)
+
+        def seconds_per_frame(workers: int | None, threads: int) -> tuple[float, int]:
             config = WorkerConfig(settings, Params(), threads=threads)
-            engine = (RayEngine(config, workers, None, threads) if engine_name == "ray"
+            engine = (RayEngine(config, workers, None, threads, most=BATCH_INPUTS) if engine_name == "ray"
                       else LocalEngine(config, workers))
             try:
-                list(engine.run([Task(i, str(warmup), f"w{i}", None) for i in range(workers)]))
+                list(engine.run([Task(i, str(warmup), f"w{i}", None) for i in range(engine.workers)]))
                 with tempfile.TemporaryDirectory() as tmp:
                     tasks = []
                     for i in range(BATCH_INPUTS):
@@ -424,41 +486,49 @@ def batch_cases(engines: tuple[str, ...] = ("local", "ray")) -> list[dict]:
                     t = time.perf_counter()
                     done = [e for e in engine.run(tasks) if isinstance(e, Outcome)]
                     seconds = time.perf_counter() - t
+                started = engine.workers
             finally:
                 engine.close()
             failed = [o.error for o in done if o.status != "ok"]
             if failed:
                 raise RuntimeError(f"batch bench: {failed[0]}")
-            fps[workers] = sum(o.frames for o in done) / seconds
-        ratio = fps[2] / fps[1]
-        import os
-        cases.append({"name": "batch", "engine": engine_name, "inputs": BATCH_INPUTS, "cores": cores(),
-                      "load_average": round(os.getloadavg()[0], 1),
-                      "frames": BATCH_INPUTS * BATCH_FRAMES, "fps_1": fps[1], "fps_2": fps[2], "ratio": ratio,
-                      "target_ratio": BATCH_RATIO_TARGET, "meets_target": ratio >= BATCH_RATIO_TARGET})
+            return seconds / sum(o.frames for o in done), started
+        python_speedup = two_process_speedup()
+        yard, picked = [], []
+        for _ in range(2):
+            yard.append(seconds_per_frame(1, 1)[0])
+            s, workers = seconds_per_frame(*default)
+            picked.append(s)
+        t, y = min(picked), min(yard)
+        cases.append(measured("batch", t, "one worker on one inference thread (seconds per frame)", y, BATCH_TARGET,
+                              engine=engine_name, workers=workers, threads=default[1], cores=cores(),
+                              inputs=BATCH_INPUTS, frames=BATCH_INPUTS * BATCH_FRAMES, unit="s/frame",
+                              fps=1 / t, yardstick_fps=1 / y, speedup=y / t,
+                              python_two_process_speedup=python_speedup,
+                              load_average=round(os.getloadavg()[0], 1)))
     return cases
 
 
 FIT_TRIALS = 200
-FIT_SPEEDUP_TARGET = 1.6
+#: two workers >= 1.6x one: seconds <= 1 / 1.6 of one worker's
+FIT_TARGET = 1 / 1.6
 
 
 def fit_cases() -> list[dict]:
     """``collabviz fit``'s search: 200 trials over the 32 Something-Else videos, on one
     worker (in this process) and on two (the local pool, started and warm), one run."""
-    import os
     import tempfile
     from pathlib import Path
     try:
         import optuna  # noqa: F401
     except ImportError:
-        return [{"name": "fit", "skipped": "optuna is not installed (pip install 'collabviz[fit]')"}]
+        return [skipped("fit", "optuna is not installed (pip install 'collabviz[fit]')")]
     from pipeline import Params
     from .fit import clips_for, load_clips, make_pool, search, space
     from .importers.something_else import import_something_else
     data = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "something-else"
     if not data.exists():
-        return [{"name": "fit", "skipped": f"{data} is absent"}]
+        return [skipped("fit", f"{data} is absent")]
     seconds = {}
     with tempfile.TemporaryDirectory() as tmp:
         import_something_else(data / "annots_dev.json", data / "phases_dev.csv", Path(tmp) / "se")
@@ -473,10 +543,9 @@ def fit_cases() -> list[dict]:
                 seconds[workers] = time.perf_counter() - t
             finally:
                 pool.close()
-    speedup = seconds[1] / seconds[2]
-    return [{"name": "fit", "trials": FIT_TRIALS, "clips": len(chosen), "seconds_1": seconds[1],
-             "seconds_2": seconds[2], "speedup": speedup, "target_speedup": FIT_SPEEDUP_TARGET,
-             "load_average": round(os.getloadavg()[0], 1), "meets_target": speedup >= FIT_SPEEDUP_TARGET}]
+    return [measured("fit", seconds[2], "the same search on one worker", seconds[1], FIT_TARGET, workers=2,
+                     trials=FIT_TRIALS, clips=len(chosen), speedup=seconds[1] / seconds[2],
+                     load_average=round(os.getloadavg()[0], 1))]
 
 
 IMPORT_FRAMES = 18_000
@@ -514,74 +583,55 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
         import_s = time.perf_counter() - t
         if status != 0:
             raise RuntimeError(f"import bench: collabviz import exited {status}")
-    ratio = import_s / open_s
-    return [{"name": "import", "frames": frames, "import_s": import_s, "yardstick": "pipeline.load_detections "
-             "of the same clip's v1 file", "yardstick_s": open_s, "vs_yardstick": ratio,
-             "target_vs_yardstick": IMPORT_RATIO_TARGET, "meets_target": ratio <= IMPORT_RATIO_TARGET}]
+    return [measured("import", import_s, "pipeline.load_detections of the same clip's v1 file", open_s,
+                     IMPORT_RATIO_TARGET, frames=frames, what="openpose + COCO")]
 
 
-#: how the cases measured against another figure of the same run print (their verdict follows)
-SCALING_LINES = {
-    "import": lambda c: (f"{'import':<12} {c['frames']:>6} frames  openpose + COCO {c['import_s']:.2f} s, opening "
-                         f"the v1 file {c['yardstick_s']:.2f} s: {c['vs_yardstick']:.2f}x  target <= "
-                         f"{c['target_vs_yardstick']}x"),
-    "fit": lambda c: (f"{'fit':<12} {c['trials']} trials × {c['clips']} clips: 1 worker {c['seconds_1']:.1f} s, "
-                      f"2 workers {c['seconds_2']:.1f} s, {c['speedup']:.2f}x  target >= {c['target_speedup']}x "
-                      f"(load average {c['load_average']})"),
-    "batch": lambda c: (f"{c['name']:<12} {c['engine']:<6} {c['inputs']} inputs × {c['frames'] // c['inputs']} "
-                        f"frames: 1 worker {c['fps_1']:5.1f}, 2 workers {c['fps_2']:5.1f} frames/s, ratio "
-                        f"{c['ratio']:.2f}x  target >= {c['target_ratio']}x (load average {c['load_average']} "
-                        f"on {c['cores']} cores)"),
-}
+def size_of(c: dict) -> str:
+    """What a case measured, in a few words: its clip, model, engine or kind."""
+    parts = [f"{c['frames']:,} frames" if "frames" in c else f"{c['labels']} labels" if "labels" in c else ""]
+    parts += [str(c[k]) for k in ("stat", "process", "what", "preset", "backend", "engine") if k in c]
+    return ", ".join(p for p in parts if p)
+
+
+def amount(value: float, unit: str) -> str:
+    if unit == "MB":
+        return f"{value:,.0f} MB"
+    per = "/frame" if unit == "s/frame" else ""
+    if value >= 1:
+        return f"{value:.2f} s{per}"
+    return f"{value * 1e3:.1f} ms{per}" if value >= 1e-3 else f"{value * 1e6:.1f} µs{per}"
+
+
+def line(c: dict) -> str:
+    """One case as a person reads it: the ratio against its target (the verdict),
+    the seconds as what this machine took."""
+    if "skipped" in c:
+        return f"{c['name']:<20} skipped: {c['skipped']}"
+    unit = c.get("unit", "s")
+    rate = f", {c['fps']:.1f} frames/s" if "fps" in c else ""
+    return (f"{c['name']:<20} {size_of(c)}: {c['vs_yardstick']:.3g}x {c['yardstick']}  target <= "
+            f"{c['target_vs_yardstick']:.3g}x  {'ok' if c['meets_target'] else 'MISSED'}  (on this machine: "
+            f"{amount(c['seconds'], unit)}{rate} against {amount(c['yardstick_s'], unit)}; load average "
+            f"{os.getloadavg()[0]:.1f})")
 
 
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
               fit: bool = False, imports: bool = False) -> int:
-    cases = (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
-             + sweep_cases(quick)
-             + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
-             + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else []) + (import_cases() if imports else []))
+    cases = [checked(c) for c in collect(quick, batch, memory, fit, imports)]
     if as_json:
         print(json.dumps({"cases": cases}))
         return 0
     for c in cases:
-        if "skipped" in c:
-            print(f"{c['name']:<12} skipped: {c['skipped']}")
-            continue
-        if c["name"] in SCALING_LINES:
-            print(SCALING_LINES[c["name"]](c) + ("  ok" if c["meets_target"] else "  MISSED"))
-            continue
-        if "fps" in c:
-            target = f"  target >= {c['target_fps']:.0f} frames/s" if "target_fps" in c else ""
-            ok = ("  ok" if c["meets_target"] else "  MISSED") if "meets_target" in c else ""
-            print(f"{c['name']:<12} {c['backend']:<45} {c['fps']:6.1f} frames/s (640x360){target}{ok}")
-            continue
-        verdict = "" if "meets_target" not in c else ("  ok" if c["meets_target"] else "  MISSED")
-        if c["name"] == "memory":
-            print(f"{'memory':<12} {c['frames']:>6} frames  {c['changes']} changes: panel "
-                  f"{c['panel_mb_before']:.0f} -> {c['panel_mb_after']:.0f} MB, viewer "
-                  f"{c['viewer_mb_before']:.0f} -> {c['viewer_mb_after']:.0f} MB")
-            continue
-        if c["name"] == "open":
-            print(f"{'open':<12} {c['frames']:>6} frames  first {c['fast_s']:.2f} s  target {c['target_s']:.0f} s;"
-                  f"  reopened {c['cached_s']:.2f} s  target {c['cached_target_s']:.0f} s{verdict}"
-                  f"  (new session, detections cache only: {c['new_session_s']:.2f} s)")
-            continue
-        if "full_s" in c:
-            print(f"{c['name']:<12} {c['frames']:>6} frames  median {c['fast_s'] * 1e3:.0f} ms  max "
-                  f"{c['max_s'] * 1e3:.0f} ms  (full re-run {c['full_s'] * 1e3:.0f} ms, "
-                  f"{c['full_s'] / c['fast_s']:.1f}x)  target {c['target_s'] * 1e3:.0f} ms median, "
-                  f"{c['max_target_s'] * 1e3:.0f} ms max{verdict}")
-            continue
-        ref = (f"  reference {c['reference_s'] * 1e3:9.1f} ms  ratio {c['ratio']:6.1f}x"
-               if "reference_s" in c else "")
-        if "paper_s" in c:
-            ref = f"  (contact; paper {c['paper_s'] * 1e3:.1f} ms, {c['ratio_to_paper']:.2f}x; target <= 2x)"
-        size = f"{c['frames']:>6} frames" if "frames" in c else f"{c['labels']:>6} labels"
-        fast = f"{c['fast_s'] * 1e3:8.2f} ms" if c["fast_s"] >= 1e-3 else f"{c['fast_s'] * 1e6:8.1f} µs"
-        target = ""
-        if "target_s" in c:
-            t = c["target_s"]
-            target = f"  target {t * 1e3:.0f} ms" if t >= 1e-3 else f"  target {t * 1e6:.0f} µs"
-        print(f"{c['name']:<12} {size}  fast {fast}{ref}{target}{verdict}")
+        print(line(c))
     return 0
+
+
+def collect(quick: bool = False, batch: bool = False, memory: int = 0, fit: bool = False,
+            imports: bool = False) -> list[dict]:
+    """Every case the options ask for, in the order they print."""
+    return (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
+            + sweep_cases(quick)
+            + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))
+            + perception_cases(quick) + (batch_cases() if batch else []) + (fit_cases() if fit else [])
+            + (import_cases() if imports else []))

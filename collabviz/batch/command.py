@@ -270,6 +270,20 @@ def make_engine(args, config: WorkerConfig, workers: int | None, threads: int, t
     return LocalEngine(config, workers)
 
 
+def default_layout(engine: str, workers: int | None, threads: int | None, cores: int,
+                   inputs: int) -> tuple[int | None, int]:
+    """(workers, inference threads per worker) where the flags leave them open: one
+    single-threaded worker per core, at most one per input (``None`` workers on Ray:
+    its engine fills the cluster's CPUs). One thread each because processes scale
+    better than onnxruntime's threads (``collabviz bench --batch`` measures the
+    default against one worker on one thread). Only one input left: its worker
+    gets every core. ``collabviz bench`` reads the same pick."""
+    if engine == "ray":
+        return workers, threads or 1
+    workers = min(workers or cores, inputs)
+    return workers, threads or max(1, cores // workers)
+
+
 def cmd_batch(args) -> int:
     from ..detect_cli import settings_from
     from .engines import cores
@@ -296,11 +310,7 @@ def cmd_batch(args) -> int:
     # this machine's cores bound both, except on a Ray cluster (RayEngine checks its CPUs)
     here = cores() if args.address is None else None
     workers, threads = at_most("--workers", args.workers, here), at_most("--threads", args.threads, here)
-    if args.engine == "ray":
-        threads = threads or 1
-    else:
-        workers = min(workers or cores(), len(tasks))
-        threads = threads or max(1, cores() // workers)
+    workers, threads = default_layout(args.engine, workers, threads, cores(), len(tasks))
     config = WorkerConfig(settings, params, args.actions_table, args.rrd, threads)
     progress = Progress(len(tasks), [frames_to_detect(Path(t.input), settings) if t.previous_key is None else 0
                                      for t in tasks], enabled=not args.quiet)
