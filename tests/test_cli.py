@@ -41,7 +41,9 @@ def test_params_prints_loadable_toml(tmp_path):
 def test_bench_quick_json():
     d = json.loads(cli("bench", "--quick", "--json").stdout)
     case = d["cases"][0]
-    assert case["frames"] == 100 and case["fast_s"] > 0 and case["ratio"] > 1
+    assert case["frames"] == 100 and case["seconds"] > 0 and case["yardstick_s"] > case["seconds"]
+    for c in d["cases"]:  # every case the quick bench printed, with its verdict read from its ratio
+        assert "skipped" in c or c["meets_target"] == (c["vs_yardstick"] <= c["target_vs_yardstick"]), c
 
 
 def test_parse_with_a_terminal_the_grammar_lacks_is_one_line():
