@@ -648,6 +648,9 @@ def line(c: dict) -> str:
         return f"{c['name']:<20} skipped: {c['skipped']}"
     unit = c.get("unit", "s")
     rate = f", {c['fps']:.1f} frames/s" if "fps" in c else ""
+    if "python_two_process_speedup" in c:
+        rate += (f" ({c['speedup']:.2f}x one worker on one thread; two plain Python processes gave "
+                 f"{c['python_two_process_speedup']:.2f}x one)")
     return (f"{c['name']:<20} {size_of(c)}: {c['vs_yardstick']:.3g}x {c['yardstick']}  target <= "
             f"{c['target_vs_yardstick']:.3g}x  {'ok' if c['meets_target'] else 'MISSED'}  (on this machine: "
             f"{amount(c['seconds'], unit)}{rate} against {amount(c['yardstick_s'], unit)}; load average "
