@@ -653,18 +653,19 @@ def line(c: dict) -> str:
                  f"{c['python_two_process_speedup']:.2f}x one)")
     return (f"{c['name']:<20} {size_of(c)}: {c['vs_yardstick']:.3g}x {c['yardstick']}  target <= "
             f"{c['target_vs_yardstick']:.3g}x  {'ok' if c['meets_target'] else 'MISSED'}  (on this machine: "
-            f"{amount(c['seconds'], unit)}{rate} against {amount(c['yardstick_s'], unit)}; load average "
-            f"{os.getloadavg()[0]:.1f})")
+            f"{amount(c['seconds'], unit)}{rate} against {amount(c['yardstick_s'], unit)})")
 
 
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
               fit: bool = False, imports: bool = False) -> int:
     cases = [checked(c) for c in collect(quick, batch, memory, fit, imports)]
+    load = [round(x, 2) for x in os.getloadavg()]  # how busy the machine was, over 1, 5 and 15 minutes
     if as_json:
-        print(json.dumps({"cases": cases}))
+        print(json.dumps({"cases": cases, "load_average": load}))
         return 0
     for c in cases:
         print(line(c))
+    print(f"load average at the end (1, 5, 15 min): {', '.join(map(str, load))} on {os.cpu_count()} cores")
     return 0
 
 

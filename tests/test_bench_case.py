@@ -81,7 +81,7 @@ def test_run_bench_checks_every_case_it_prints(monkeypatch, capsys):
             skipped("fit", "optuna is not installed")]
     monkeypatch.setattr(bench, "collect", lambda *a, **k: made)
     assert bench.run_bench(as_json=True) == 0
-    assert json.loads(capsys.readouterr().out) == {"cases": made}
+    assert json.loads(capsys.readouterr().out)["cases"] == made
     bench.run_bench()
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("tune                 100 frames, median: 0.25x one pipeline.run  target <= 0.35x  ok")
