@@ -223,7 +223,7 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
     as a detections file) in a ``TuningSession`` with a real Rerun web viewer:
     opening it (first time; again from the clip picker after another clip; in a
     new session, where only the detections cache on disk helps), each against
-    ``json.loads`` of the file (best of three, one before each open);
+    ``json.loads`` of the file (the median of three, one before each open);
     ``changes`` panel changes through the incremental path, each after one
     ``pipeline.run`` of the clip once the viewer is idle (the yardstick; medians
     of both), and the old full path in the
@@ -265,7 +265,8 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
                 session = TuningSession(clips, viewer.grpc_url)
                 json_loads()
                 fresh = open_in(session, "long")          # a new session: only the detections cache helps
-                loads_s, what = min(loads), "json.loads of the same file (best of 3, between the opens)"
+                # each open is one sample, so its yardstick is a typical sample too: the median
+                loads_s, what = statistics.median(loads), "json.loads of the same file (median of 3, between the opens)"
                 size = {"frames": LONG_FRAMES, "bytes": path.stat().st_size}
                 cases += [measured("open", first, what, loads_s, OPEN_TARGET, **size, stat="first"),
                           measured("open", again, what, loads_s, REOPEN_TARGET, **size, stat="reopened"),

@@ -76,11 +76,28 @@ def best_of(fn: Callable[[], object], repeat: int) -> float:
 def interleaved(case: Callable[[], object], yardstick: Callable[[], object], repeat: int,
                 stat: Callable[[list[float]], float] = min) -> tuple[float, float]:
     """(case seconds, yardstick seconds): the two run alternately ``repeat`` times, so
-    load that comes and goes falls on both; ``stat`` of each (best of, by default)."""
+    load that comes and goes falls on both; ``stat`` of each (best of, by default).
+
+    A yardstick much shorter than its case (one 4 ms ``pipeline.run`` against an
+    80 ms recording) is run back to back until it lasts about as long as the case
+    and reported per run: a best-of over short runs finds the quiet moments of a
+    loaded machine that a long case cannot, and the ratio would drift with the load."""
     case_s, yard_s = [], []
-    for _ in range(repeat):
-        yard_s.append(timed(yardstick))
+    times = 1
+
+    def sample() -> float:
+        return timed(lambda: [yardstick() for _ in range(times)]) / times
+    for i in range(repeat):
+        y = sample()
         case_s.append(timed(case))
+        if i == 0:  # the first round calibrates: how many yardstick runs last as long as the case
+            times = max(1, min(MATCH_MOST, round(case_s[0] / max(y, 1e-9))))
+        if i > 0 or times == 1:
+            yard_s.append(y)
+    if not yard_s:
+        yard_s.append(sample())
     return stat(case_s), stat(yard_s)
 
 
+#: at most this many yardstick runs back to back in one sample
+MATCH_MOST = 1000

@@ -94,3 +94,26 @@ def test_a_real_case_carries_the_fields():
     """The one case cheap enough to run here (eq. (1), well under a second)."""
     (case,) = bench.action_cases()
     assert checked(case) is case and case["yardstick_s"] > 0 and case["labels"] > 0
+
+
+def test_a_short_yardstick_runs_as_long_as_its_case(monkeypatch):
+    """A clock that moves only when the case (10 ms) or the yardstick (1 ms) runs: after
+    the first round, each yardstick sample is ten runs back to back, reported per run."""
+    from collabviz import bench_case
+    clock, calls = [0.0], {"case": 0, "yardstick": 0}
+    monkeypatch.setattr(bench_case.time, "perf_counter", lambda: clock[0])
+
+    def step(name, seconds):
+        def run():
+            calls[name] += 1
+            clock[0] += seconds
+        return run
+    case_s, yard_s = bench_case.interleaved(step("case", 0.010), step("yardstick", 0.001), 3)
+    assert (case_s, yard_s) == (pytest.approx(0.010), pytest.approx(0.001))
+    assert calls == {"case": 3, "yardstick": 1 + 10 + 10}
+    calls.update(case=0, yardstick=0)
+    bench_case.interleaved(step("case", 0.010), step("yardstick", 0.001), 1)  # one round: one more, matched
+    assert calls == {"case": 1, "yardstick": 1 + 10}
+    calls.update(case=0, yardstick=0)
+    bench_case.interleaved(step("case", 0.001), step("yardstick", 0.010), 2)  # a longer yardstick: once a round
+    assert calls == {"case": 2, "yardstick": 2}
