@@ -15,7 +15,7 @@ with a real viewer: ``open`` (first, from the clip picker, in a new session),
 run), the incremental pipeline per kind of change; ``--memory`` adds resident
 memory over N changes.
 
-Where the issue sets no ratio, the target is about twice the ratio measured on a
+Where the issue sets no ratio, the target is two to three times the ratio measured on a
 quiet machine when the case was written (it catches a regression, not a slow
 machine); the millisecond targets these replace are in the README's history.
 """
