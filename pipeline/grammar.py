@@ -26,7 +26,9 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
+from .lru import LRU
 from .types import COLLABORATIONS, GRASP_TYPES, Hand, Side, is_hand_token
+from .viterbi import Chart, replayable
 
 if TYPE_CHECKING:  # nltk's package import costs ~0.5 s: loaded on the first parse only
     from nltk import PCFG
@@ -136,8 +138,11 @@ class Grammar:
         # ViterbiParser never reads left corners; computing them was a third of the cost
         return PCFG(Nonterminal(self.start), productions, calculate_leftcorners=False)
 
-    def parse(self, tokens: Sequence[str], lexicon: Lexicon) -> Parse:
-        """The Viterbi tree of ``tokens`` and the commands read back from it."""
+    def parse(self, tokens: Sequence[str], lexicon: Lexicon, charts: LRU | None = None) -> Parse:
+        """The Viterbi tree of ``tokens`` and the commands read back from it.
+        ``charts``: a memo of ``viterbi.Chart`` by rule set and tokens; given, a
+        sentence whose tokens were parsed before under other beliefs is re-scored,
+        not parsed again (the same tree and probabilities as nltk's)."""
         with _IMPORTING:
             from nltk.parse import ViterbiParser
         lexicon = {k: _restrict(v, tokens) for k, v in lexicon.items()}
@@ -146,11 +151,25 @@ class Grammar:
         if unknown:  # nltk would raise a bare ValueError from its coverage check
             raise ParseError(f"the {self.name} grammar has no terminal for "
                              f"{', '.join(map(repr, unknown))} in: {' '.join(tokens)}")
-        trees = list(ViterbiParser(self.pcfg(lexicon)).parse(list(tokens)))
-        if not trees:
+        if charts is not None and replayable([(r.lhs, r.rhs) for r in self.rules]):
+            tree = self._replayed(tokens, lexicon, charts)
+        else:
+            trees = list(ViterbiParser(self.pcfg(lexicon)).parse(list(tokens)))
+            tree = trees[0] if trees else None
+        if tree is None:
             raise ParseError(f"the {self.name} grammar has no parse for: {' '.join(tokens)}")
-        tree = trees[0]
         return Parse(self.name, tree, math.log(tree.prob()), tuple(self.commands(tree)))
+
+    def _replayed(self, tokens: Sequence[str], lexicon: Lexicon, charts: LRU):
+        """``ViterbiParser(self.pcfg(lexicon)).parse(tokens)``'s tree, from a memoised chart."""
+        rules = [(r.lhs, r.rhs, False, r.prob) for r in self.rules]
+        for preterminal, dist in lexicon.items():
+            rules += [(preterminal, (tok,), True, p) for tok, p in _lexical_rules(dist)]
+        _check_sums((lhs, p) for lhs, _, _, p in rules)
+        productions = tuple(r[:3] for r in rules)
+        chart = charts.get_or_make((productions, tuple(tokens)),
+                                   lambda: Chart.of(productions, tokens, self.start))
+        return chart.best([r[3] for r in rules])
 
     def commands(self, tree: Tree) -> list[str]:
         """The tree's post-order commands, stably grouped grasp → collaborate → act."""
@@ -185,22 +204,40 @@ def bracket(tree: Tree | str) -> str:
     return f"({tree.label()} {' '.join(bracket(k) for k in tree)})"
 
 
-def _lexical(preterminal: str, dist: Distribution):
-    from nltk import Nonterminal
-    from nltk.grammar import ProbabilisticProduction
-    lhs = Nonterminal(preterminal)
+def _lexical_rules(dist: Distribution) -> list[tuple[str, float]]:
+    """A preterminal's lexical rules as (terminal, probability): every token of
+    ``dist`` (floored), the rest of the mass on ``<other>``, summing to 1."""
     probs = {tok: max(float(p), _FLOOR) for tok, p in dist.items()}
     total = sum(probs.values())
     rest = 1.0 - total
     if total > 1.0:  # floors pushed it over: renormalise the spelled-out tokens
         probs = {tok: p / total for tok, p in probs.items()}
         rest = 0.0
-    out = [ProbabilisticProduction(lhs, [tok], prob=p) for tok, p in probs.items()]
+    out = list(probs.items())
     if rest > 1e-12:
-        out.append(ProbabilisticProduction(lhs, [OTHER], prob=rest))
+        out.append((OTHER, rest))
     elif out:  # absorb rounding so nltk's sum check passes exactly
-        out[-1] = ProbabilisticProduction(lhs, out[-1].rhs(), prob=out[-1].prob() + rest)
+        out[-1] = (out[-1][0], out[-1][1] + rest)
     return out
+
+
+def _lexical(preterminal: str, dist: Distribution):
+    from nltk import Nonterminal
+    from nltk.grammar import ProbabilisticProduction
+    lhs = Nonterminal(preterminal)
+    return [ProbabilisticProduction(lhs, [tok], prob=p) for tok, p in _lexical_rules(dist)]
+
+
+def _check_sums(rules) -> None:
+    """nltk's PCFG check (each left side's rules sum to 1 within its EPSILON), raised
+    as nltk raises it, for a parse that builds no PCFG."""
+    from nltk import PCFG
+    sums: dict[str, float] = {}
+    for lhs, p in rules:
+        sums[lhs] = sums.get(lhs, 0) + p
+    for lhs, p in sums.items():
+        if not ((1 - PCFG.EPSILON) < p < (1 + PCFG.EPSILON)):
+            raise ValueError(f"Productions for {lhs!r} do not sum to 1")
 
 
 def _restrict(dist: Distribution, tokens: Sequence[str]) -> dict[str, float]:

@@ -15,7 +15,9 @@ at a time. Most knobs reach only part of the pipeline:
   survive a q1/q2 change that does not move them, and a grammar switch that
   picks the same grammar), so each parse is looked up, not redone. A
   threshold or K change moves the beliefs of the tracks whose pairs it
-  changes, and so re-parses the sentences that name them.
+  changes: the sentences that name them keep their tokens, so their
+  charts (``pipeline.viterbi``, memoised by tokens) are re-scored with the
+  new beliefs instead of parsed again.
 
 Which knobs a stage *ignores* is listed, not which it reads: a knob added to
 ``Params`` later is taken to affect every stage until it is listed here, so
@@ -60,13 +62,14 @@ class Incremental:
     """Memoised runs over one clip's detections (the detections never change)."""
 
     def __init__(self, detections: Detections, actions: ActionModel | None = None,
-                 pairings: int = 4, interactions: int = 8, parses: int = 4096):
+                 pairings: int = 4, interactions: int = 8, parses: int = 4096, charts: int = 4096):
         self.detections = detections
         self.model = actions or ActionModel.default()
         self.pairings = LRU(pairings)
         self.memo = PairingMemo(detections)
         self.interactions = LRU(interactions)
         self.parses = LRU(parses)
+        self.charts = LRU(charts)   # a sentence's chart by its tokens: new beliefs re-score it
 
     def pairing_key(self, params: Params) -> tuple:
         """Equal for two parameter sets exactly when their pairings are equal."""
@@ -93,7 +96,7 @@ class Incremental:
         spelled = spell(s, det, pairing, params, action_names)
 
         def fresh() -> dict:
-            done = parsed(s, params, spelled)
+            done = parsed(s, params, spelled, self.charts)
             return {name: getattr(done, name) for name in PARSED_FIELDS}
         key = parse_key(spelled) if spelled is not None else ("unspelled", params.grammar, s.kind)
         return dataclasses.replace(s, **self.parses.get_or_make(key, fresh))

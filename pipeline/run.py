@@ -12,6 +12,7 @@ from .grammar import Grammar, GrammarInput, ParseError
 from .grammar import get as get_grammar
 from .grammars import auto_order
 from .interactions import find_interactions
+from .lru import LRU
 from .pairing import Pairing, pair
 from .params import Params
 from .result import Result
@@ -80,14 +81,17 @@ def spell(s: Sentence, det: Detections, pairing: Pairing, params: Params,
     return None
 
 
-def parsed(s: Sentence, params: Params, spelled: tuple[Grammar, GrammarInput] | None) -> Sentence:
-    """``s`` parsed from its spelling (``spell``): what ``parse_sentence`` fills in."""
+def parsed(s: Sentence, params: Params, spelled: tuple[Grammar, GrammarInput] | None,
+           charts: LRU | None = None) -> Sentence:
+    """``s`` parsed from its spelling (``spell``): what ``parse_sentence`` fills in.
+    ``charts``: ``Grammar.parse``'s memo of charts by tokens (a caller that parses
+    the same sentences again under other beliefs keeps one)."""
     if spelled is None:
         return replace(s, parse_error=f"the {params.grammar} grammar cannot express a "
                                       f"{s.kind.value.replace('_', ' ')} sentence")
     grammar, spelled = spelled
     s = replace(s, parse_tokens=spelled.tokens, grasps=spelled.grasps or {})
     try:
-        return replace(s, parse=grammar.parse(spelled.tokens, spelled.lexicon))
+        return replace(s, parse=grammar.parse(spelled.tokens, spelled.lexicon, charts))
     except ParseError as exc:  # a sentence the grammar cannot derive is reported, not fatal
         return replace(s, parse_error=str(exc))
