@@ -22,6 +22,7 @@ pairs.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import threading
@@ -32,10 +33,20 @@ from .candidates import Candidates, hand_candidates, held_tools, tool_rows
 from .cues import Cells, Cue, Pairs
 from .detections import Detections
 from .lru import LRU
+from .params import Params
 
 #: knobs no cue's ``measure`` reads (thresholds and K decide admission and runs,
 #: q and the grammar come later); every other knob keys the cue values
 MEASURE_IGNORES = frozenset({"hand_object_threshold", "tool_object_threshold", "k1", "k2", "q1", "q2", "grammar"})
+
+
+def measured_knobs(params) -> tuple:
+    """``params.key(MEASURE_IGNORES)``, each knob read by ``getattr`` on ``params``
+    itself, so that a caller recording which knobs a stage read (the sweep's memo
+    hands ``pair`` such a stand-in) sees the knobs remembered cue values depend
+    on even when no cue is measured again."""
+    return tuple((f.name, getattr(params, f.name)) for f in dataclasses.fields(Params)
+                 if f.name not in MEASURE_IGNORES)
 
 
 def _digest(*arrays: np.ndarray) -> bytes:
@@ -162,6 +173,6 @@ class PairingMemo:
         if not cue.windowed:
             return cue.measure(cells, params)
         anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
-        store = self._cells.get_or_make((cue.name, params.key(MEASURE_IGNORES)),
+        store = self._cells.get_or_make((cue.name, measured_knobs(params)),
                                         lambda: CellValues(anchors, objects, self.max_cells))
         return store.get(cue, cells, params)

@@ -385,3 +385,22 @@ def test_imported_something_else_clips_are_swept_on_contact(tmp_path):
     assert best["contact"]["recall"] > 0.5 and best["values"]["k1"] < 37   # not "suppress everything"
     r = cli("eval", "se")
     assert r.returncode == 0 and "0/0 clips correct" not in r.stdout and "contact: recall" in r.stdout
+
+
+def test_a_remembered_cue_value_still_keys_the_sweep_memo_on_its_knobs(evaluators):
+    """The evaluator pairs through a ``PairingMemo``: a K change re-uses the
+    windowed cues' values without measuring them, and the sweep's memo must still key
+    that pairing on the knobs only the cue reads (``tool_motion_window``), or a later
+    window change would be answered with the pairing of the old window."""
+    base = next(ev for ev in evaluators if ev.name == L)
+
+    def generated(ev, k2, window):
+        return ev.score(Params(k2=k2, tool_min_motion=0.5, tool_motion_window=window)).generated
+    windows = (1.0, 3.0)
+    fresh = {w: generated(S.ClipEvaluator(base.name, base.detections, base.truth, base.model), 4, w)
+             for w in windows}
+    assert fresh[1.0] != fresh[3.0], "the window must change this clip's sentences for the test to mean anything"
+    ev = S.ClipEvaluator(base.name, base.detections, base.truth, base.model)
+    for w in windows:
+        generated(ev, 3, w)                           # measures the cue at this window
+        assert generated(ev, 4, w) == fresh[w], w     # a K change re-uses those values: keyed on the window still

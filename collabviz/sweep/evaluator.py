@@ -12,6 +12,7 @@ import numpy as np
 
 import pipeline
 from pipeline import Params, ParamsError
+from pipeline.memo import PairingMemo
 from pipeline.pairing import pair
 
 from .. import contact_eval
@@ -100,6 +101,7 @@ class ClipEvaluator:
         self._aligned = self.model.aligned(self.detections.labels)
         self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
         self._pairings = _Memo()
+        self._pairing_memo = PairingMemo(self.detections)  # round 1 and cue values across thresholds and K
         self._scores = _Memo()
         self._contact_scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
@@ -125,7 +127,7 @@ class ClipEvaluator:
 
     def _pair(self, params, _none) -> _Upstream:
         self.runs += 1
-        return _Upstream(pair(self.detections, params))
+        return _Upstream(pair(self.detections, params, self._pairing_memo))
 
     def _finish(self, params, pairing) -> ClipScore:
         """The verdict: ``pipeline.run`` from the memoised pairing (``pairing`` records which
