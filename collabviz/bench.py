@@ -290,7 +290,7 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
                                        TUNE_MAX_TARGET, stat="max", **also)]
                     cases += pipeline_stage_cases(clip.detections, model)
                     if memory_changes:
-                        cases += memory_cases(session, viewer, memory_changes)
+                        cases += memory_cases(session, viewer, memory_changes, LONG_FRAMES)
                 finally:
                     session.close()
         finally:
@@ -299,6 +299,62 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
             else:
                 os.environ["COLLABVIZ_CACHE_DIR"] = old_cache
     return cases
+
+
+HOUR_FRAMES = 108_000
+#: the issue's hour targets, against the same case at 18,000 frames in the same run
+HOUR_TUNE_TARGET, HOUR_OPEN_TARGET, HOUR_MEMORY_TARGET = 2.0, 6.5, 6.0
+HOUR_CHANGES = 8
+
+
+def clip_in_session(frames: int, changes: int) -> dict:
+    """One synthetic clip of ``frames`` frames (generated like the 18k bench clip) in a
+    new ``TuningSession`` with a real viewer, in this process: its first open (no
+    detections cache), the median of ``changes`` panel changes (each once the viewer
+    is idle), and this process's resident memory after them (MB)."""
+    import tempfile
+    from pathlib import Path
+    import pipeline
+    from pipeline.synthetic import random_clip
+    from .session import TuningSession
+    from .viewer import RerunWebViewer
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["COLLABVIZ_CACHE_DIR"] = str(Path(tmp) / "cache")
+        path = Path(tmp) / "clip.json"
+        path.write_text(json.dumps(random_clip(frames, persons=2, objects=12, seed=frames).to_dict()))
+        with RerunWebViewer() as viewer:
+            session = TuningSession({"clip": path}, viewer.grpc_url)
+            try:
+                t = time.perf_counter()
+                session.request("clip", pipeline.Params())
+                session.wait_idle(600)
+                opened = time.perf_counter() - t
+                latencies = []
+                for params in long_clip_changes(changes):
+                    settled(viewer.proc.pid)
+                    session.request("clip", params)
+                    latencies.append(session.wait_idle(300).latency_s)
+            finally:
+                session.close()
+            return {"open_s": opened, "change_s": statistics.median(latencies), "max_change_s": max(latencies),
+                    "panel_mb": rss_mb(os.getpid()), "viewer_mb": rss_mb(viewer.proc.pid)}
+
+
+def hour_cases(changes: int = HOUR_CHANGES) -> list[dict]:
+    """An hour at 30 fps (108,000 frames) against the 18,000-frame clip, each in a
+    fresh process (so neither's memory is the other's): the median panel change
+    (target <= 2x the 18k change), the first open (<= 6.5x) and the panel's resident
+    memory after the changes (<= 6x). ``collabviz bench --hour``; not in the suite."""
+    import multiprocessing
+    with multiprocessing.get_context("spawn").Pool(1, maxtasksperchild=1) as pool:
+        short = pool.apply(clip_in_session, (LONG_FRAMES, changes))
+        hour = pool.apply(clip_in_session, (HOUR_FRAMES, changes))
+    what = f"the same case on the {LONG_FRAMES:,}-frame clip"
+    also = dict(frames=HOUR_FRAMES, changes=changes, short=short, hour=hour)
+    return [measured("tune", hour["change_s"], what, short["change_s"], HOUR_TUNE_TARGET, stat="median", **also),
+            measured("open", hour["open_s"], what, short["open_s"], HOUR_OPEN_TARGET, stat="first", **also),
+            measured("memory", hour["panel_mb"], what, short["panel_mb"], HOUR_MEMORY_TARGET, process="panel",
+                     unit="MB", **also)]
 
 
 def pipeline_stage_cases(det, model) -> list[dict]:
@@ -338,19 +394,28 @@ def rss_mb(pid: int) -> float:
 MEMORY_TARGET = 1.3
 
 
-def memory_cases(session, viewer, changes: int) -> list[dict]:
-    """Resident memory of this process (the panel's) and of the viewer child
-    before and after ``changes`` more changes on the long clip. The one bench
-    case whose figures are not seconds: ``seconds`` and ``yardstick_s`` hold MB
-    (``unit``), the rule is the same."""
+#: the changes after which the memory case reads its yardstick (the issue's "after 100")
+MEMORY_FIRST = 100
+
+
+def memory_cases(session, viewer, changes: int, frames: int = 18_000) -> list[dict]:
+    """Resident memory of this process (the panel's) and of the viewer child after
+    ``MEMORY_FIRST`` changes on the long clip (the yardstick) and after ``changes``
+    (the issue's 100 and 1,000: fields ``panel_mb_100``, ``panel_mb_1000``, …). The
+    one bench case whose figures are not seconds: ``seconds`` and ``yardstick_s``
+    hold MB (``unit``), the rule is the same."""
     from pipeline import Params
-    before = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
+    first = min(MEMORY_FIRST, changes)
+    seen = {}
     for i in range(changes):
         session.request("long", Params(k1=1 + i % 40, q1=1 + i % 37))
         session.wait_idle(60)
-    after = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
-    return [measured("memory", after[k], f"the {who}'s resident memory before the changes", before[k],
-                     MEMORY_TARGET, process=who, unit="MB", frames=LONG_FRAMES, changes=changes)
+        if i + 1 in (first, changes):
+            seen[i + 1] = rss_mb(os.getpid()), rss_mb(viewer.proc.pid)
+    fields = {f"{who}_mb_{n}": seen[n][k] for n in (first, changes) for k, who in enumerate(("panel", "viewer"))}
+    return [measured("memory", seen[changes][k], f"the {who}'s resident memory after {first} changes",
+                     seen[first][k], MEMORY_TARGET, process=who, unit="MB", frames=frames, changes=changes,
+                     viewer_memory_limit=viewer.memory_limit, **fields)
             for k, who in enumerate(("panel", "viewer"))]
 
 
@@ -657,8 +722,8 @@ def line(c: dict) -> str:
 
 
 def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, memory: int = 0,
-              fit: bool = False, imports: bool = False) -> int:
-    cases = [checked(c) for c in collect(quick, batch, memory, fit, imports)]
+              fit: bool = False, imports: bool = False, hour: bool = False) -> int:
+    cases = [checked(c) for c in collect(quick, batch, memory, fit, imports, hour)]
     load = [round(x, 2) for x in os.getloadavg()]  # how busy the machine was, over 1, 5 and 15 minutes
     if as_json:
         print(json.dumps({"cases": cases, "load_average": load}))
@@ -670,8 +735,10 @@ def run_bench(as_json: bool = False, quick: bool = False, batch: bool = False, m
 
 
 def collect(quick: bool = False, batch: bool = False, memory: int = 0, fit: bool = False,
-            imports: bool = False) -> list[dict]:
-    """Every case the options ask for, in the order they print."""
+            imports: bool = False, hour: bool = False) -> list[dict]:
+    """Every case the options ask for, in the order they print (``hour``: the hour alone)."""
+    if hour:
+        return hour_cases()
     return (pipeline_cases(quick) + preset_cases(quick) + action_cases() + recording_cases(quick)
             + sweep_cases(quick)
             + ([] if quick else tune_cases() + long_clip_cases(memory_changes=memory))

@@ -126,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(about a minute)")
     p.add_argument("--fit", action="store_true", help="also `fit`'s search, 200 trials on 1 vs 2 workers "
                    "(the Something-Else videos of ../shared; a few minutes)")
+    p.add_argument("--hour", action="store_true",
+                   help="only the hour: a 108,000-frame clip against the 18,000-frame one (change, open, "
+                   "memory; a few minutes)")
     p.add_argument("--import", dest="imports", action="store_true",
                    help="also `import openpose` of 18,000 frames against opening their v1 file")
     p.set_defaults(handler=cmd_bench)
@@ -199,7 +202,7 @@ def cmd_params(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import run_bench
     return run_bench(as_json=args.json, quick=args.quick, batch=args.batch, memory=args.memory, fit=args.fit,
-                     imports=args.imports)
+                     imports=args.imports, hour=args.hour)
 
 
 if __name__ == "__main__":

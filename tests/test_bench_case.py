@@ -94,3 +94,20 @@ def test_a_real_case_carries_the_fields():
     """The one case cheap enough to run here (eq. (1), well under a second)."""
     (case,) = bench.action_cases()
     assert checked(case) is case and case["yardstick_s"] > 0 and case["labels"] > 0
+
+
+def test_the_memory_case_reads_after_100_and_after_all_changes(monkeypatch):
+    """``bench --memory 1000``: the issue's fields, the figure after 100 changes as the
+    yardstick, the one after 1,000 as the case (each process's own reading)."""
+    from types import SimpleNamespace
+    readings = iter([100.0, 200.0, 120.0, 300.0])   # panel, viewer after 100; panel, viewer after 1000
+    monkeypatch.setattr(bench, "rss_mb", lambda pid: next(readings))
+    asked = []
+    session = SimpleNamespace(request=lambda clip, params: asked.append(params), wait_idle=lambda timeout: None)
+    viewer = SimpleNamespace(proc=SimpleNamespace(pid=1), memory_limit="1GiB")
+    panel, shown = (checked(c) for c in bench.memory_cases(session, viewer, 1000))
+    assert len(asked) == 1000
+    assert (panel["panel_mb_100"], panel["viewer_mb_100"], panel["panel_mb_1000"], panel["viewer_mb_1000"]) == \
+        (100.0, 200.0, 120.0, 300.0)
+    assert (panel["seconds"], panel["yardstick_s"], panel["meets_target"]) == (120.0, 100.0, True)
+    assert (shown["seconds"], shown["yardstick_s"], shown["meets_target"]) == (300.0, 200.0, False)
