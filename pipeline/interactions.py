@@ -102,10 +102,6 @@ class Found:
         return self.together.get((a, b)) or self.together.get((b, a))
 
 
-def find_interactions(det: Detections, pairing: Pairing, params: Params) -> list[Interaction]:
-    return detect(det, pairing, params).interactions
-
-
 def detect(det: Detections, pairing: Pairing, params: Params) -> Found:
     """Alg. 2's interactions, with the masks and runs that made them."""
     out: list[Interaction] = []

@@ -173,11 +173,6 @@ class Composed:
     told: list[Told]
 
 
-def build_sentences(det: Detections, pairing: Pairing, actions: AlignedActions,
-                    interactions: list[Interaction]) -> list[Sentence]:
-    return compose(det, pairing, actions, interactions).sentences
-
-
 def compose(det: Detections, pairing: Pairing, actions: AlignedActions,
             interactions: list[Interaction]) -> Composed:
     """The sentences, and what became of every interaction (``Told``)."""
