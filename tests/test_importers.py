@@ -208,6 +208,14 @@ def body_25(**changes) -> str:
      COCO_RESULTS, COCO_DATASET, "hand_right_keypoints_2d: keypoint 0: expected finite numbers"),
     ({"P01_000000000000_keypoints.json": body_25(pose_keypoints_2d=["a"] * 75)}, COCO_RESULTS, COCO_DATASET,
      "pose_keypoints_2d: expected numbers"),
+    ({"P01_000000000000_keypoints.json": body_25(hand_right_keypoints_2d=[1.0] * 4 + [float("nan")] + [1.0] * 58)},
+     COCO_RESULTS, COCO_DATASET, "hand_right_keypoints_2d: keypoint 1: expected finite numbers"),
+    ({"P01_000000000000_keypoints.json": body_25(hand_left_keypoints_2d=[1.0] * 62 + [1e999])},
+     COCO_RESULTS, COCO_DATASET, "hand_left_keypoints_2d: keypoint 20: expected finite numbers"),
+    ({"P01_000000000000_keypoints.json": body_25(pose_keypoints_2d=[1.0] * 74 + [True])}, COCO_RESULTS, COCO_DATASET,
+     "pose_keypoints_2d: expected numbers, got True"),
+    ({"P01_000000000000_keypoints.json": body_25(pose_keypoints_2d=[1.0] * 74 + ["1.0"])}, COCO_RESULTS, COCO_DATASET,
+     "pose_keypoints_2d: expected numbers, got '1.0'"),
     ({"P01_000000000000_keypoints.json": '{"version": 1.3}'}, COCO_RESULTS, COCO_DATASET, "people"),
     ({"P01_000000000000_keypoints.json": '{"version": 1.3, "people": [{}]}'}, COCO_RESULTS, COCO_DATASET,
      "people[0]: pose_keypoints_2d: missing"),
@@ -221,7 +229,8 @@ def body_25(**changes) -> str:
     (None, COCO_RESULTS, COCO_DATASET.replace('"P01_000000000001.jpg"', '"P01_last.jpg"'),
      "images[1]: file_name: 'P01_last.jpg' does not end with a frame number"),
     (None, COCO_RESULTS, COCO_DATASET.replace('"categories"', '"cats"'), "categories: missing"),
-], ids=["pose-ragged", "pose-layout", "hand-length", "nan", "not-numbers", "no-people", "no-pose", "name",
+], ids=["pose-ragged", "pose-layout", "hand-length", "nan", "not-numbers", "one-nan", "one-inf", "a-bool",
+        "a-string", "no-people", "no-pose", "name",
         "empty", "category", "image-id", "bbox", "score-nan", "file-name", "no-categories"])
 def test_bad_openpose_or_coco_input_is_one_line_and_writes_nothing(tmp_path, frames, results, dataset, needle):
     r = import_openpose(tmp_path, frames, results, dataset)

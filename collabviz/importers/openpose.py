@@ -71,13 +71,13 @@ def _points(values, where: str, field: str, count: int | None) -> np.ndarray:
                        f"got {len(values)}")
     if len(values) % 3:
         raise BadInput(f"{where}: {field}: {len(values)} numbers is not a whole number of x, y, c keypoints")
-    try:
-        arr = np.array(values, dtype=float).reshape(-1, 3)
-    except (TypeError, ValueError):
-        bad = next(v for v in values if isinstance(v, bool) or not isinstance(v, (int, float)))
-        raise BadInput(f"{where}: {field}: expected numbers, got {show(bad)}") from None
-    if not np.isfinite(arr).all() or (np.abs(arr) > 1e9).any():
-        k = int(np.flatnonzero(~(np.isfinite(arr) & (np.abs(arr) <= 1e9)).any(axis=1))[0])
+    bad = next((v for v in values if isinstance(v, bool) or not isinstance(v, (int, float))), None)
+    if bad is not None:  # numpy would take True and "1.0" as numbers
+        raise BadInput(f"{where}: {field}: expected numbers, got {show(bad)}")
+    arr = np.array(values, dtype=float).reshape(-1, 3)
+    unusable = ~(np.isfinite(arr) & (np.abs(arr) <= 1e9))
+    if unusable.any():
+        k = int(np.flatnonzero(unusable.any(axis=1))[0])
         raise BadInput(f"{where}: {field}: keypoint {k}: expected finite numbers, got {arr[k].tolist()}")
     return arr
 
