@@ -108,7 +108,7 @@ class TuningSession:
         self.model = pipeline.ActionModel.default()
         self._clips: OrderedDict[str, OpenClip] = OrderedDict()
         self._live: LiveRecording | None = None
-        self._sweeps: OrderedDict[tuple[str, Params], SweepBands] = OrderedDict()  # (clip name, params) → its sweep
+        self._sweeps: OrderedDict[tuple[str, Params], SweepBands] = OrderedDict()  # (picker's clip, params) → its sweep
         self._lock = threading.Condition()
         self._layout_lock = threading.Lock()  # the worker and the sweep's thread both send layouts
         self._pending: tuple[int, str, Params, float] | None = None
@@ -213,7 +213,7 @@ class TuningSession:
         result = opened.runs.run(params)
         truth = verdict(opened.input, result)
         overtaken, live, roots = self._overtaken(), None, None
-        content = Content(result, truth, opened.input.video, self.sweep_for(result), live=True,
+        content = Content(result, truth, opened.input.video, self.sweep_for(clip_name, result), live=True,
                           sentence_tabs=SENTENCE_TABS)
         if self.connect is not None and not overtaken:  # rerun loads only when a run is recorded
             live, roots = self._send(generation, clip_name, opened, content)
@@ -247,10 +247,11 @@ class TuningSession:
             content = dataclasses.replace(content, sweep=live.sweep)
         live.blueprints.send(blueprint(content, roots, live.before))
 
-    def sweep_for(self, result: pipeline.Result) -> SweepBands | None:
-        """The panel's sweep of ``result``'s clip at its parameters, if one has arrived."""
+    def sweep_for(self, clip: str, result: pipeline.Result) -> SweepBands | None:
+        """The panel's sweep of the picker's ``clip`` at ``result``'s parameters, if one
+        has arrived (keyed by the picker's name: two clips may share a detections name)."""
         with self._lock:
-            return self._sweeps.get((result.detections.clip.name, result.params))
+            return self._sweeps.get((clip, result.params))
 
     def log_sweep(self, clip: str, sweep: SweepBands) -> None:
         """Keep ``sweep`` (the panel's, ``bands.py``) for exports and fresh recordings
@@ -258,7 +259,7 @@ class TuningSession:
         picker's name); the first time, send the layout again with the sweep's views
         in it (a layout holds them only once there is a sweep to show)."""
         with self._lock:
-            self._sweeps[sweep.clip, sweep.params] = sweep
+            self._sweeps[clip, sweep.params] = sweep
             while len(self._sweeps) > KEPT_SWEEPS:
                 self._sweeps.popitem(last=False)
         with self._layout_lock:
@@ -350,7 +351,7 @@ class TuningSession:
         path = self.export_dir / f"{outcome.clip}-{stamp}-{outcome.generation}.rrd"
         self._refuse_clash(path, outcome.clip)
         return write_rrd(outcome.result, path, self.clip(outcome.clip).video, outcome.truth,
-                         self.sweep_for(outcome.result))
+                         self.sweep_for(outcome.clip, outcome.result))
 
     def save_params(self) -> Path:
         self.spend("save parameters")

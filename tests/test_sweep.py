@@ -270,6 +270,22 @@ def test_browser_shows_bands_that_change_with_the_clip():
     assert app.bands.worker._proc.poll() is not None and app.bands.worker.errors == []
 
 
+def test_two_picker_clips_of_one_detections_name_keep_their_own_sweeps():
+    """An edited copy of a clip keeps its detections' clip name: its bands are not the original's."""
+    from types import SimpleNamespace
+    from collabviz.session import TuningSession
+    from collabviz.views.sweep import SweepBands
+    session = TuningSession({"original": CLIPS / L, "copy": CLIPS / L}, connect=None)
+    try:
+        params = Params(k2=9)
+        session.log_sweep("original", SweepBands(L, params, {}))
+        run = SimpleNamespace(params=params)
+        assert session.sweep_for("original", run) is not None
+        assert session.sweep_for("copy", run) is None
+    finally:
+        session.close()
+
+
 def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evaluators):
     """The panel's path: the session sends the run to its live recording of the
     clip; the bands arrive later and are logged into that same recording."""
@@ -290,7 +306,7 @@ def test_bands_computed_after_the_run_go_into_the_live_recording(tmp_path, evalu
         ready = B.Ready(3, "clip", str(CLIPS / L), params.to_dict(), S.clip_bands(ev, params, ["k2"]), 0.1,
                         clip_name=ev.detections.clip.name)
         B._send_to_viewer(session, ready)
-        kept = session.sweep_for(outcome.result)          # what the session's exports of this run get
+        kept = session.sweep_for(L, outcome.result)       # what the session's exports of this run get
         assert kept is not None and kept.bands is ready.bands
     finally:
         session.close()
