@@ -213,3 +213,18 @@ def test_the_notebook_runs_top_to_bottom_in_a_real_kernel(name, tmp_path, monkey
         assert "application/vnd.jupyter.widget-view+json" in shown     # the viewer and the panel
         assert "image/png" in shown                                     # the sweep's plot
         assert 'data-verdict=\\"incorrect\\"' in shown and 'data-verdict=\\"correct\\"' in shown
+
+
+def test_the_panel_asked_again_is_the_same_panel(bowl):
+    """Re-running a notebook's ``s.panel()`` cell shows the session's one panel again
+    (each panel owns a band worker process: a new one each time would pile them up)."""
+    first = bowl.panel()
+    try:
+        assert bowl.panel() is first
+        panels = [listener for listener in bowl._listeners if hasattr(listener, "worker")]
+        assert len(panels) == 1
+    finally:
+        for listener in list(bowl._listeners):
+            listener.close()
+        bowl._listeners.clear()
+        bowl._panel = None

@@ -23,7 +23,7 @@ from importlib.util import find_spec
 
 #: what the extra brings, by import name → its distribution name
 NEEDS = {"pandas": "pandas", "ipywidgets": "ipywidgets", "anywidget": "anywidget",
-         "rerun_notebook": "rerun-notebook"}
+         "rerun_notebook": "rerun-notebook", "matplotlib": "matplotlib"}
 
 
 

@@ -87,6 +87,7 @@ class Session:
     def __init__(self, name: str, path: Path, params: Params, export_dir: Path | None = None):
         self.name, self.path = name, path
         self._export_dir = export_dir
+        self._panel = None
         self._listeners: list = []       # the panels: .show(each outcome), .show_params(s.set's), .close()
         self._failure: BaseException | None = None
         self._viewer = None
@@ -178,11 +179,13 @@ class Session:
     def panel(self):
         """ipywidgets: a slider or dropdown per ``pipeline.Params`` knob (the tuning
         panel's controls, ``collabviz/controls.py``), a preset dropdown, per-slider
-        bands, and the newest run's sentences."""
-        from .widgets import Panel
-        panel = Panel(self)
-        self._listeners.append(panel)
-        return panel.widget
+        bands, and the newest run's sentences. One panel per session (shown again if
+        asked again)."""
+        if self._panel is None:   # one per session, as the viewer: its band worker is a process
+            from .widgets import Panel
+            self._panel = Panel(self)
+            self._listeners.append(self._panel)
+        return self._panel.widget
 
     # --- evidence, sweeps, exports -------------------------------------------------
     def explain(self, sentence: int | None = None) -> ExplainView:
@@ -231,6 +234,7 @@ class Session:
         for listener in self._listeners:
             listener.close()
         self._listeners.clear()
+        self._panel = None
         self.tuning.close()
 
     def __enter__(self) -> "Session":
