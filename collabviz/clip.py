@@ -73,11 +73,26 @@ def _detections_for_media(path: Path, settings, detector_args) -> Path:
     from .detect_cli import detect_input
     if settings is not None and settings.has_models:
         return detect_input(path, settings, quiet=getattr(detector_args, "quiet", False))[0]
+    unused = _unused_detector_flags(settings)
+    if unused:
+        raise UserError(f"{path}: {', '.join(unused)} set how to detect, but no model is named to detect "
+                        f"with (--objects, --poses, --hands); name one, or drop them to use the cached detections")
     cached = cached_entry(path, note=warn)
     if cached is None:
-        raise UserError(f"{path}: no detections of this file's current content; pass --objects MODEL "
-                        f"--poses MODEL to detect (or run `collabviz detect {path} --objects ... --poses ...`)")
+        raise UserError(f"{path}: no detections of this file's current content; pass --objects MODEL, "
+                        f"--poses MODEL and/or --hands MODEL to detect (or run `collabviz detect {path} ...`)")
     return cached
+
+
+def _unused_detector_flags(settings) -> list[str]:
+    """The detector flags given a value other than their default (``--persons 1``)
+    when no model is named: the cached detections would silently ignore them."""
+    import dataclasses
+    if settings is None:
+        return []
+    defaults = type(settings)()
+    return [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(settings)
+            if getattr(settings, f.name) != getattr(defaults, f.name)]
 
 
 def verdict(clip: ClipInput, result) -> Verdict | None:

@@ -314,3 +314,17 @@ def test_landmarks_are_reused_so_the_palm_detector_runs_only_when_needed():
     assert len(reuse(one_gone)) == 1 and reuse.palm_frames == 2
     blank = np.zeros_like(image)
     assert reuse(blank) == [] and reuse.palm_frames == 3  # both hands lost: it looks again
+
+
+@pytest.mark.parametrize("flags, named", [(["--persons", "1"], "--persons"),
+                                          (["--hand-landmarks", "x.onnx"], "--hand-landmarks")])
+def test_detector_flags_without_a_model_are_named_not_ignored(tmp_path, flags, named):
+    """``run photo.jpg --persons 1`` with no model would take whatever detections are
+    cached and drop the flag without a word: it is one line naming the flag, exit 2."""
+    photo = tmp_path / "photo.jpg"
+    cv2.imwrite(str(photo), np.zeros((32, 32, 3), np.uint8))
+    r = cli("run", photo, *flags, "--json", tmp_path / "out.json")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and named in lines[0] and "no model is named" in lines[0], lines
+    assert not (tmp_path / "out.json").exists()
