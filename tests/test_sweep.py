@@ -387,9 +387,12 @@ def test_imported_something_else_clips_are_swept_on_contact(tmp_path):
     import sys
     data = shared("data", "something-else")
 
+    import os
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}   # run in tmp_path, the repository's code all the same
+
     def cli(*args):
         return subprocess.run([sys.executable, "-m", "collabviz", *map(str, args)], capture_output=True,
-                              text=True, cwd=tmp_path, timeout=240)
+                              text=True, cwd=tmp_path, timeout=240, env=env)
     assert cli("import", "something-else", data / "annots_dev.json", data / "phases_dev.csv",
                "--out", "se").returncode == 0
     r = cli("sweep", "se", "--param", "k1")
