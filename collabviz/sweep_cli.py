@@ -1,4 +1,4 @@
-"""``collabviz sweep``: its arguments here, its work in ``sweep.py`` (loaded
+"""``collabviz sweep``: its arguments here, its work in the ``collabviz.sweep`` package (loaded
 only when the command runs: every other command's start skips it)."""
 
 from __future__ import annotations
