@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..boxes import centre_at, centres
 from .landmarks import LandmarkModel, landmark_rect
 from .palms import PalmDetector, RotatedRect, grown_rect, palm_rect, upright_angle
 from .tracking import IoUTracker, iou_matrix
@@ -75,7 +76,7 @@ class HandFinder:
             self.palm_frames += 1
             palms = self.palms(frame, self.min_palm_score)
             for box, points, score in zip(palms.boxes, palms.keypoints, palms.scores):
-                centre = (box[:2] + box[2:]) / 2
+                centre = centres(box)
                 if any(_inside(centre, k[0]) for k in kept):
                     continue
                 if self.landmarks is None:
@@ -127,7 +128,7 @@ def _palm_hand_box(box: np.ndarray, keypoints: np.ndarray) -> tuple[float, float
     import math
     from .palms import MIDDLE_BASE, WRIST
     angle = upright_angle(keypoints[WRIST], keypoints[MIDDLE_BASE])
-    rect = grown_rect((box[0] + box[2]) / 2, (box[1] + box[3]) / 2, box[2] - box[0], box[3] - box[1],
+    rect = grown_rect(*centre_at(box), box[2] - box[0], box[3] - box[1],
                       angle, PALM_TO_HAND_SCALE, PALM_TO_HAND_SHIFT)
     half = rect.side / 2 * (abs(math.cos(angle)) + abs(math.sin(angle)))  # the turned square's extent
     return (float(rect.cx - half), float(rect.cy - half), float(rect.cx + half), float(rect.cy + half))

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..boxes import centre_at, centres
 from ..types import HAND_OWNER_RULES
 from .tracking import assign
 
@@ -59,8 +60,8 @@ def wrist_owners(boxes: np.ndarray, wrists: list[Wrist], reach: float) -> list[t
     dx = np.maximum(0.0, np.maximum(boxes[:, None, 0] - points[None, :, 0], points[None, :, 0] - boxes[:, None, 2]))
     dy = np.maximum(0.0, np.maximum(boxes[:, None, 1] - points[None, :, 1], points[None, :, 1] - boxes[:, None, 3]))
     gap = np.hypot(dx, dy)
-    centres = (boxes[:, :2] + boxes[:, 2:]) / 2
-    centre = np.hypot(centres[:, None, 0] - points[None, :, 0], centres[:, None, 1] - points[None, :, 1])
+    mid = centres(boxes)
+    centre = np.hypot(mid[:, None, 0] - points[None, :, 0], mid[:, None, 1] - points[None, :, 1])
     size = np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1])[:, None]
     scale = np.maximum(size, 1.0)
     cost = (gap + 1e-3 * centre) / scale  # inside first, then by how far; the centre breaks ties
@@ -122,14 +123,14 @@ def _track_side(seen: list[tuple[int, dict]], width: float) -> str:
     rights = [h["right"] for _, h in seen if h.get("right") is not None]
     if rights:
         return "right" if float(np.mean(rights)) > 0.5 else "left"
-    x = np.mean([(h["box"][0] + h["box"][2]) / 2 for _, h in seen])
+    x = np.mean([centre_at(h["box"])[0] for _, h in seen])
     return "right" if x < width / 2 else "left"
 
 
 def _apart(person: _Person, side: str, seen: list[tuple[int, dict]]) -> float:
     """How far the track is from the person's other hand: over the frames both are seen, else overall."""
     other = person.frames["left" if side == "right" else "right"]
-    centre = lambda h: np.array([(h["box"][0] + h["box"][2]) / 2, (h["box"][1] + h["box"][3]) / 2])  # noqa: E731
+    centre = lambda h: np.array(centre_at(h["box"]))  # noqa: E731
     both = [np.linalg.norm(centre(h) - centre(other[f])) for f, h in seen if f in other]
     if both:
         return float(np.mean(both))

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..boxes import centre_at
 from .models import ModelError, onnx_session, run_session
 
 INPUT_SIZE = 192
@@ -185,5 +186,5 @@ def palm_rect(box: np.ndarray, keypoints: np.ndarray) -> RotatedRect:
     """The landmark model's crop for one palm: its box, turned upright from the wrist to the
     middle finger's base, moved towards the fingers and grown 2.6× (MediaPipe's hand graph)."""
     angle = upright_angle(keypoints[WRIST], keypoints[MIDDLE_BASE])
-    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    cx, cy = centre_at(box)
     return grown_rect(cx, cy, box[2] - box[0], box[3] - box[1], angle, PALM_TO_CROP_SCALE, PALM_TO_CROP_SHIFT)
