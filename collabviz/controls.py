@@ -42,6 +42,11 @@ class Control:
             return 0
         return max(0, -math.floor(math.log10(self.step) + 1e-9))
 
+    def value(self, raw: Any) -> Any:
+        """A widget's value as the knob's: a float slider's on its step's digits (a
+        slider at 0.020 may report 0.020000000000000004, which no preset equals)."""
+        return raw if self.is_choice or self.is_int else round(raw, self.decimals)
+
 
 def control(f: dataclasses.Field) -> Control:
     meta = f.metadata

@@ -89,8 +89,9 @@ class Panel:
         self.preset = gui.add_dropdown("preset", list(self.presets), initial_value="paper",
                                        hint="a named rule set; sets every parameter below (docs/pipeline.md)")
         self.preset.on_update(lambda _event: self.apply(self.presets[self.preset.value]))
+        self.knobs = {c.name: c for c in controls()}
         with gui.add_folder("parameters"):
-            for c in controls():
+            for c in self.knobs.values():
                 self.controls[c.name] = self._control(gui, c)
         with gui.add_folder("actions"):
             export = gui.add_button("export .rrd", icon="download")
@@ -125,7 +126,8 @@ class Panel:
         return gui.add_slider(c.name, min=c.min, max=c.max, step=c.step, initial_value=c.default, hint=c.hint)
 
     def params(self) -> Params:
-        return Params.from_dict({name: h.value for name, h in self.controls.items()}, source="panel")
+        return Params.from_dict({name: self.knobs[name].value(h.value) for name, h in self.controls.items()},
+                                source="panel")
 
     def changed(self) -> None:
         try:

@@ -42,3 +42,13 @@ def test_bad_toml_names_the_file(tmp_path):
     path.write_text("k1 = ")
     with pytest.raises(ParamsError, match=str(path)):
         Params.load_toml(path)
+
+
+def test_a_float_slider_value_is_taken_on_its_steps_digits():
+    """Both panels read a slider through ``Control.value``: 0.1 + 0.2 steps away from a
+    preset's 0.3 would otherwise be a parameter set no preset equals."""
+    from collabviz.controls import controls
+    by_name = {c.name: c for c in controls()}
+    threshold = by_name["tool_object_threshold"]
+    assert threshold.value(0.020000000000000004) == 0.02
+    assert by_name["k1"].value(7) == 7 and by_name["grammar"].value("collab") == "collab"

@@ -71,10 +71,7 @@ class Panel:
 
     # --- from the user ------------------------------------------------------------
     def params(self) -> Params | None:
-        values = {}
-        for name, widget in self.inputs.items():
-            c = self.controls[name]
-            values[name] = round(widget.value, c.decimals) if not (c.is_choice or c.is_int) else widget.value
+        values = {name: self.controls[name].value(widget.value) for name, widget in self.inputs.items()}
         try:
             return Params.from_dict(values, source="panel")
         except ParamsError as exc:  # refused, with the reason; the last good run stays shown
