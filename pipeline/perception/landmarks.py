@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..types import HAND_KEYPOINTS
-from .models import ModelError, onnx_session, run_session
+from .models import image_model_session, run_session
 from .palms import RotatedRect, grown_rect, upright_angle
 
 INPUT_SIZE = 224
@@ -102,15 +102,9 @@ class LandmarkModel:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.session = onnx_session(self.path)
-        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
-        shapes = [list(o.shape) for o in outputs]
-        if len(inputs) != 1 or list(inputs[0].shape) != [1, INPUT_SIZE, INPUT_SIZE, 3] or \
-                inputs[0].type != "tensor(float)" or shapes != list(self.OUTPUTS):
-            raise ModelError(f"{self.path}: not a MediaPipe hand-landmark model (input "
-                             f"{[list(i.shape) for i in inputs]}, outputs {shapes}; expected 1×224×224×3 "
-                             f"float in, 1×63 landmarks, 1×1 presence, 1×1 handedness, 1×63 world out)")
-        self.input_name = inputs[0].name
+        self.session, self.input_name, _ = image_model_session(
+            self.path, INPUT_SIZE, lambda shapes: shapes == list(self.OUTPUTS), "a MediaPipe hand-landmark model",
+            "1×63 landmarks, 1×1 presence, 1×1 handedness, 1×63 world")
 
     def __call__(self, frame: np.ndarray, rect: RotatedRect) -> Landmarks:
         crop = upright_crop(frame, rect)

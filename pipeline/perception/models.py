@@ -89,6 +89,19 @@ def share_threads(models: int):
         THREADS["intra_op"] = before
 
 
+def image_model_session(path: Path, size: int, outputs_fit, model: str, expected: str):
+    """(session, its input's name, its output shapes) of an ONNX model that takes one
+    ``1×size×size×3`` float image (MediaPipe's layout), or one line saying ``path`` is
+    not ``model``: ``outputs_fit(shapes)`` judges the outputs, ``expected`` says them."""
+    session = onnx_session(path)
+    inputs, shapes = session.get_inputs(), [list(o.shape) for o in session.get_outputs()]
+    if len(inputs) != 1 or list(inputs[0].shape) != [1, size, size, 3] or \
+            inputs[0].type != "tensor(float)" or not outputs_fit(shapes):
+        raise ModelError(f"{path}: not {model} (input {[list(i.shape) for i in inputs]}, outputs {shapes}; "
+                         f"expected 1×{size}×{size}×3 float in, {expected} out)")
+    return session, inputs[0].name, shapes
+
+
 def onnx_session(path: Path):
     import onnxruntime as ort
     if not path.is_file():

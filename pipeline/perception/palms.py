@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..boxes import centre_at
-from .models import ModelError, onnx_session, run_session
+from .models import image_model_session, run_session
 
 INPUT_SIZE = 192
 NUM_ANCHORS = 2016
@@ -142,16 +142,10 @@ class PalmDetector:
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.session = onnx_session(self.path)
-        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
-        shapes = [list(o.shape) for o in outputs]
-        if len(inputs) != 1 or list(inputs[0].shape) != [1, INPUT_SIZE, INPUT_SIZE, 3] or \
-                inputs[0].type != "tensor(float)" or \
-                sorted(shapes) != sorted([[1, NUM_ANCHORS, 4 + 2 * NUM_KEYPOINTS], [1, NUM_ANCHORS, 1]]):
-            raise ModelError(f"{self.path}: not a MediaPipe palm detector (input "
-                             f"{[list(i.shape) for i in inputs]}, outputs {shapes}; expected 1×192×192×3 "
-                             f"float in, 1×2016×18 boxes and 1×2016×1 scores out)")
-        self.input_name = inputs[0].name
+        wanted = sorted([[1, NUM_ANCHORS, 4 + 2 * NUM_KEYPOINTS], [1, NUM_ANCHORS, 1]])
+        self.session, self.input_name, shapes = image_model_session(
+            self.path, INPUT_SIZE, lambda shapes: sorted(shapes) == wanted, "a MediaPipe palm detector",
+            "1×2016×18 boxes and 1×2016×1 scores")
         self.box_output = 0 if shapes[0][2] == 4 + 2 * NUM_KEYPOINTS else 1
 
     def __call__(self, frame: np.ndarray, min_score: float = MIN_SCORE) -> Palms:
