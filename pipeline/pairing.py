@@ -71,6 +71,16 @@ class Pairing:
     round1: Round | None = None
     round2: Round | None = None
 
+    @property
+    def top_labels(self) -> np.ndarray:
+        """``[T]`` each track's label index: its belief's most likely (Alg. 1, line 38).
+        Every reader of "what is this object" asks here."""
+        return self.belief.argmax(axis=1) if len(self.belief) else np.empty(0, dtype=int)
+
+    def label(self, labels, slot: int) -> str:
+        """Track ``slot``'s label name (``labels``: the detections' label list)."""
+        return labels[int(self.top_labels[slot])]
+
 
 #: ``Round.verdict`` of a (row, object) cell that is no candidate (absent, or the tool itself)
 NO_CANDIDATE = -2

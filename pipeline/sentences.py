@@ -177,7 +177,7 @@ def compose(det: Detections, pairing: Pairing, actions: AlignedActions,
             interactions: list[Interaction]) -> Composed:
     """The sentences, and what became of every interaction (``Told``)."""
     def label(obj_slot: int) -> str:  # the normalised belief's top label (Alg. 1, line 38)
-        return det.labels[int(np.argmax(pairing.belief[obj_slot]))]
+        return pairing.label(det.labels, obj_slot)
 
     def tool_sentence(it: Interaction, user: int, holder: int | None, tool: int, obj: int) -> Sentence:
         probs = actions.predict(pairing.belief[tool], pairing.belief[obj])

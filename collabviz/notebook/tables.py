@@ -62,7 +62,7 @@ def _label(result: Result, slot: int) -> str | None:
     p = result.pairing
     if not p.paired_track[slot]:
         return None
-    return result.detections.labels[int(np.argmax(p.belief[slot]))]
+    return p.label(result.detections.labels, slot)
 
 
 def _runs(values: np.ndarray) -> list[tuple[int, int, Any]]:

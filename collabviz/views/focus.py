@@ -29,7 +29,7 @@ def log_focus(rec: rr.RecordingStream, result: Result, n: int) -> None:
     boxes = np.concatenate([det.hand_box[:, hands], det.object_box[:, objects]], axis=1)
     present = np.concatenate([det.hand_present[:, hands], det.object_present[:, objects]], axis=1) & span[:, None]
     names = [f"[{n}] {det.hands[h].token}" for h in hands] + \
-        [f"[{n}] {det.labels[int(result.pairing.belief[o].argmax())]}_{det.tracks[o]}" for o in objects]
+        [f"[{n}] {result.pairing.label(det.labels, o)}_{det.tracks[o]}" for o in objects]
     labels = np.tile(np.array(names, dtype=object), (F, 1))
     colours = np.tile(np.array(FOCUS_COLOUR, dtype=np.uint8), (len(names), 1))
     rec.send_columns("scene/focus", indexes=frame_index(F), columns=boxes_columns(boxes, present, labels, colours))

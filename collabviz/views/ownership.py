@@ -26,7 +26,7 @@ def log_ownership(rec: rr.RecordingStream, result: Result, root: str = "") -> No
                  for c in np.unique(codes[change])}
         held = sorted(c for c in state if c)
         first_hand = [det.hands[int(c & -c).bit_length() - 1] for c in held]  # lowest set bit
-        label = det.labels[int(result.pairing.belief[t].argmax())]
+        label = result.pairing.label(det.labels, t)
         path = f"{root}ownership/{label.replace(' ', '_')}_{track}"
         rec.log(path, rr.StateConfiguration(
             values=[state[c] for c in held], labels=[state[c] for c in held],
@@ -38,7 +38,7 @@ def log_ownership(rec: rr.RecordingStream, result: Result, root: str = "") -> No
 
 def _layers(content: Content):
     result = content.result
-    labels = result.pairing.belief.argmax(axis=1) if len(result.detections.tracks) else np.empty(0, dtype=int)
+    labels = result.pairing.top_labels
     return [layer("ownership", digest(result.holders, labels), log_ownership, result)]
 
 

@@ -36,7 +36,7 @@ class Names:
 
     def label(self, slot: int) -> str:
         """The slot's label as the sentences name it: its belief's top label (Alg. 1, line 38)."""
-        return self.det.labels[int(np.argmax(self.p.belief[slot]))]
+        return self.p.label(self.det.labels, slot)
 
     def obj(self, slot: int) -> str:
         return f"{self.label(slot).replace(' ', '_')}_{self.det.tracks[slot]}"

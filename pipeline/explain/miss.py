@@ -93,7 +93,7 @@ def candidates(ctx: Context, label: str) -> list[int]:
         seen = probs[present[:, t], t]
         if not len(seen):
             continue
-        if seen.mean(axis=0)[li] >= 0.1 or int(np.argmax(ctx.p.belief[t])) == li:
+        if seen.mean(axis=0)[li] >= 0.1 or int(ctx.p.top_labels[t]) == li:
             out.append(t)
     return sorted(out, key=lambda t: -probs[ctx.det.object_present[:, t], t, li].mean())
 
