@@ -521,7 +521,7 @@ def perception_cases(quick: bool) -> list[dict]:
     return [measured("detect", t, f"{slower} alone (seconds per frame; the slower of the two models)",
                      per_frame[slower], DETECT_TARGET, backend="end to end: yolox-nano + movenet + tracking",
                      frames=len(frames), unit="s/frame", fps=1 / t,
-                     alone_fps={name: 1 / s for name, s in per_frame.items()})] + hand_cases(frames, models)
+                     alone_fps={name: 1 / s for name, s in per_frame.items()})] + hand_cases(frames, models, quick)
 
 
 #: the 30-value sweep over the 12 sample clips <= 15x one pipeline.run of each clip;
@@ -535,13 +535,13 @@ HAND_MODEL_OVERHEAD_TARGET = 1.25
 HAND_REUSE_TARGET = 0.8
 
 
-def hand_cases(frames: list, models) -> list[dict]:
+def hand_cases(frames: list, models, quick: bool = False) -> list[dict]:
     """The hand models (MediaPipe palm detector, hand landmarks) on the street video's
     640×360 frames, each against its ONNX session alone; detect end to end with every
     model (objects, poses, hands: run concurrently) against the slower of its models
     alone; and the landmark re-use: the palm detector only when a hand is lost against
     every frame, on the street video and on a close-up (a real photo cut to the hands,
-    panned 2 px a frame)."""
+    panned 2 px a frame). ``quick``: the two models alone only."""
     import cv2
     from pipeline.perception.hand_tracking import HandFinder
     from pipeline.perception.landmarks import INPUT_SIZE, LandmarkModel, upright_crop
@@ -569,6 +569,8 @@ def hand_cases(frames: list, models) -> list[dict]:
                           HAND_MODEL_OVERHEAD_TARGET,
                           backend=f"mediapipe hand landmarks, {INPUT_SIZE}px crop (onnxruntime)",
                           frames=len(rects), unit="s/crop", fps=1 / t))
+    if quick:   # each model against its session; the end to end and the re-use take a minute
+        return cases
     cases.append(_end_to_end_case(frames, models, palm_path, landmark_path))
     pan = [image[130:380, 235 + 2 * i:430 + 2 * i] for i in range(len(frames))]
     for name, clip in (("street video", frames), ("close-up (COCO 294 cut to the hands, panned)", pan)):
