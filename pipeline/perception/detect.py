@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 
@@ -44,11 +44,13 @@ from ..cachedirs import CachePlaceError, entry_stem, note, read_folders, write_f
 from ..detections import document
 from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
-from .hand_tracking import FoundHand, HandFinder
 from .hands import hand_boxes
 from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
 from .owners import Wrist, group_by_track, wrist_owners
 from .tracking import IoUTracker
+
+if TYPE_CHECKING:   # the hand models load with a Detector that has --hands, not with the CLI's flags
+    from .hand_tracking import FoundHand, HandFinder
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"}
@@ -220,6 +222,7 @@ class Detector:
         """A new video's hand state (tracks, the crops its landmarks give), or None without --hands."""
         if self.palms is None:
             return None
+        from .hand_tracking import HandFinder
         s = self.settings
         return HandFinder(self.palms, self.landmarks, s.hand_score, s.hand_presence, s.palm_interval, s.max_hands)
 
