@@ -25,7 +25,6 @@ class Want:
     pair: tuple[str, str] | None
     action: str | None
     free_label: str = ""
-    free_target: int | None = None   # filled in by the one-hand check: the target it found
 
 
 def wanted(tokens: tuple[str, ...]) -> Want | None:

@@ -41,9 +41,16 @@ def nearest_miss(ctx: Context, tokens: tuple[str, ...]) -> Miss:
                                chosen.get((target_hand, target_label)), target_label)
         if miss is not None:
             return _as(tokens, miss)
-    miss = check_interaction(ctx, want, chosen)
-    if miss is not None:
-        return _as(tokens, miss)
+    free_target = None
+    if want.kind is SentenceKind.ONE_HAND:
+        found = check_free_target(ctx, want, chosen)
+        if isinstance(found, Miss):
+            return _as(tokens, found)
+        free_target = found
+    else:
+        miss = check_interaction(ctx, want, chosen)
+        if miss is not None:
+            return _as(tokens, miss)
     for (hand, label), t in chosen.items():
         if ctx.label(t) != label:
             b = ctx.p.belief[t]
@@ -55,7 +62,7 @@ def nearest_miss(ctx: Context, tokens: tuple[str, ...]) -> Miss:
                         passed=False)
     if want.action is not None and want.tool_link is not None:
         tool = chosen[want.tool_link[0]]
-        target = chosen.get(want.tool_link[1]) if want.tool_link[1][0] is not None else want.free_target
+        target = chosen.get(want.tool_link[1]) if want.tool_link[1][0] is not None else free_target
         if target is not None:
             probs = ctx.aligned.predict(ctx.p.belief[tool], ctx.p.belief[target])
             top = ctx.aligned.actions[int(np.argmax(probs))]
@@ -181,28 +188,32 @@ def check_tool_link(ctx: Context, h: int, tool: int, other_hand: int | None, tar
     return _furthest(misses) if misses else Miss((), "tool_object", "the tool and its target are one track")
 
 
+def check_free_target(ctx: Context, want: Want, chosen: dict) -> int | Miss | None:
+    """A one-hand sentence's Alg. 2 run: the target its tool acted on while free (no hand holding it)
+    for K2 frames, from the record (``Result.found.free``); a Miss when the link was made but not kept
+    free long enough; None when no candidate target was ever linked."""
+    (hand, tool_label), = want.holds
+    h = ctx.hand_tokens.index(hand)
+    tool = chosen[(hand, tool_label)]
+    rec = ctx.found.free
+    for t in candidates(ctx, want.free_label):
+        free = rec.free(h, tool, t) if rec is not None else np.zeros(ctx.det.num_frames, dtype=bool)
+        longest = int(rec.run[free, h].max(initial=0)) if rec is not None else 0
+        k = ctx.params.k2
+        if longest >= k:
+            return t
+        if np.any((ctx.p.kept_object[:, h] == tool) & (ctx.p.kept_target[:, h] == t)):
+            holders = sorted({ctx.hand_tokens[x] for x in range(len(ctx.det.hands))
+                              if np.any(ctx.p.kept_object[:, x] == t)})
+            return Miss((), "K2", f"{hand} acted with {ctx.obj(tool)} on {ctx.obj(t)} but the free frames "
+                        f"(no hand holding {ctx.obj(t)}) last at most {longest} {at_least(longest, k)} K2 = "
+                        f"{k}; held by {', '.join(holders) or 'nobody'}", passed=longest >= k,
+                        measured=longest, threshold=k)
+    return None
+
+
 def check_interaction(ctx: Context, want: Want, chosen: dict) -> Miss | None:
-    """Alg. 2's run for the wanted hands and objects, from its record (``Result.found``)."""
-    if want.kind is SentenceKind.ONE_HAND:
-        (hand, tool_label), = want.holds
-        h = ctx.hand_tokens.index(hand)
-        tool = chosen[(hand, tool_label)]
-        rec = ctx.found.free
-        for t in candidates(ctx, want.free_label):
-            free = rec.free(h, tool, t) if rec is not None else np.zeros(ctx.det.num_frames, dtype=bool)
-            longest = int(rec.run[free, h].max(initial=0)) if rec is not None else 0
-            k = ctx.params.k2
-            if longest >= k:
-                want.free_target = t
-                return None
-            if np.any((ctx.p.kept_object[:, h] == tool) & (ctx.p.kept_target[:, h] == t)):
-                holders = sorted({ctx.hand_tokens[x] for x in range(len(ctx.det.hands))
-                                  if np.any(ctx.p.kept_object[:, x] == t)})
-                return Miss((), "K2", f"{hand} acted with {ctx.obj(tool)} on {ctx.obj(t)} but the free frames "
-                            f"(no hand holding {ctx.obj(t)}) last at most {longest} {at_least(longest, k)} K2 = "
-                            f"{k}; held by {', '.join(holders) or 'nobody'}", passed=longest >= k,
-                            measured=longest, threshold=k)
-        return None
+    """Alg. 2's run for the wanted two hands and objects, from its record (``Result.found``)."""
     a_tok, b_tok = want.pair
     a, b = ctx.hand_tokens.index(a_tok), ctx.hand_tokens.index(b_tok)
     two_persons = want.kind in (SentenceKind.HOLDING, SentenceKind.HANDOVER)
