@@ -88,10 +88,11 @@ def _unused_detector_flags(settings) -> list[str]:
     """The detector flags given a value other than their default (``--persons 1``)
     when no model is named: the cached detections would silently ignore them."""
     import dataclasses
+    from pipeline.params import flag
     if settings is None:
         return []
     defaults = type(settings)()
-    return [f"--{f.name.replace('_', '-')}" for f in dataclasses.fields(settings)
+    return [flag(f) for f in dataclasses.fields(settings)
             if getattr(settings, f.name) != getattr(defaults, f.name)]
 
 

@@ -47,11 +47,11 @@ def is_user_error(exc: BaseException) -> bool:
     from pipeline.cachedirs import CachePlaceError
     from pipeline.inputfile import InputFileError
     from pipeline.language import CorpusError
-    from pipeline.perception.detect import InputError
+    from pipeline.perception.detect import InputError, SettingsError
     from pipeline.perception.models import ModelError
     from .truth import TruthError
     return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError, TruthError, InputFileError, CorpusError, MemoryError,
+                            InputError, ModelError, SettingsError, TruthError, InputFileError, CorpusError, MemoryError,
                             CachePlaceError))
 
 
@@ -65,6 +65,10 @@ def classify(exc: BaseException) -> tuple[list[str], int]:
         return list(exc.problems), EXIT_USAGE
     if isinstance(exc, UserError):
         return list(exc.lines), EXIT_USAGE
+    from pipeline.perception.detect import SettingsError
+    if isinstance(exc, SettingsError):  # the pipeline names its settings; here they are the flags
+        from pipeline.params import flag_name
+        return [exc.worded(flag_name)], EXIT_USAGE
     if isinstance(exc, MemoryError):
         return [f"out of memory{': ' + str(exc) if str(exc) else ''} (the input needs more memory than "
                 "this process may use)"], EXIT_USAGE

@@ -247,7 +247,12 @@ def check_value(f: dataclasses.Field, value: Any) -> None:
 
 
 def flag(f: dataclasses.Field) -> str:
-    return "--" + f.name.replace("_", "-")
+    return flag_name(f.name)
+
+
+def flag_name(setting: str) -> str:
+    """The command-line flag ``add_arguments`` gives the field ``setting``."""
+    return "--" + setting.replace("_", "-")
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls=None,

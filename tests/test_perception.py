@@ -221,3 +221,28 @@ def test_max_frames_counts_exactly_and_caches_never_cross_inputs(tmp_path):
     assert doc["clip"]["num_frames"] == 12 and max(fr["index"] for fr in doc["frames"]) <= 11
     assert cached_entry(tmp_path / "street.mp4") is None
     assert cached_entry(tmp_path / "street-people.mp4") == path
+
+
+def test_detector_settings_errors_name_settings_and_the_cli_words_them_as_flags(tmp_path):
+    """The pipeline does not know the command line: its error names the settings
+    (``DetectSettings.hands``); ``collabviz`` says them as its flags."""
+    from collabviz.errors import classify
+    from pipeline.perception.detect import Detector, SettingsError
+    with pytest.raises(SettingsError) as none:
+        Detector(DetectSettings())
+    with pytest.raises(SettingsError) as alone:
+        Detector(DetectSettings(hand_landmarks="hand_landmark_full.onnx"))
+    for exc in (none.value, alone.value):
+        assert "--" not in str(exc) and "DetectSettings.hands" in str(exc)
+    assert alone.value.settings == ("hand_landmarks", "hands")
+    assert classify(alone.value) == (["--hand-landmarks needs the palm detector too (--hands)"], 2)
+    assert classify(none.value) == (["give an object model (--objects), a pose model (--poses), a palm "
+                                     "detector (--hands), or several"], 2)
+    braces = SettingsError("{{odd}} name: {hands}")  # literal braces stay text, not settings
+    assert braces.settings == ("hands",) and classify(braces)[0] == ["{odd} name: --hands"]
+    image = tmp_path / "photo.jpg"
+    shutil.copy(shared("images", "COCO_val2014_000000000294.jpg"), image)
+    r = subprocess.run([sys.executable, "-m", "collabviz", "detect", str(image), "--cache", "off", "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and r.stderr.strip() == ("collabviz: give an object model (--objects), a pose model "
+                                                      "(--poses), a palm detector (--hands), or several")

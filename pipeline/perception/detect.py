@@ -49,7 +49,7 @@ from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_
 from .owners import Wrist, group_by_track, wrist_owners
 from .tracking import IoUTracker
 
-if TYPE_CHECKING:   # the hand models load with a Detector that has --hands, not with the CLI's flags
+if TYPE_CHECKING:   # the hand models load with a Detector that has a palm detector, not at import
     from .hand_tracking import FoundHand, HandFinder
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
@@ -65,7 +65,7 @@ class DetectSettings(Knobs):
     poses: str | None = knob(None, help="pose model: MoveNet MultiPose or ultralytics-pose ONNX")
     hands: str | None = knob(None, help="palm detector: MediaPipe's palm_detection_full ONNX (hands "
                                         "without a body, as in close-ups)")
-    hand_landmarks: str | None = knob(None, help="hand-landmark model for --hands: MediaPipe's "
+    hand_landmarks: str | None = knob(None, help="hand-landmark model beside the palm detector: MediaPipe's "
                                                  "hand_landmark_full ONNX (21 keypoints, handedness, and "
                                                  "hands followed between frames without the palm detector)")
     classes: str | None = knob(None, help="class names of the object model, one per line "
@@ -75,9 +75,9 @@ class DetectSettings(Knobs):
     object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05, help="minimum object score")
     person_score: float = knob(0.25, min=0.0, max=1.0, step=0.05, help="minimum person score")
     keypoint_score: float = knob(0.2, min=0.0, max=1.0, step=0.05, help="minimum wrist/elbow confidence")
-    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score (--hands)")
+    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score of the palm detector")
     hand_presence: float = knob(0.5, min=0.0, max=1.0, step=0.05,
-                                help="minimum hand presence (--hand-landmarks); below it a hand is lost")
+                                help="minimum hand presence the landmark model gives; below it a hand is lost")
     palm_interval: int = knob(10, min=0, max=100_000, step=1,
                               help="look for new hands every N frames while fewer than max_hands are "
                                    "followed by their landmarks (1: every frame, 0: only when one is lost)")
@@ -97,6 +97,23 @@ class DetectSettings(Knobs):
 
 class InputError(ValueError):
     """An input that cannot be read, with the file named."""
+
+
+class SettingsError(ValueError):
+    """Detector settings that do not go together, or that are missing. The pipeline knows
+    its settings by their field names, not by a command line's flags: ``template`` names
+    each setting as ``{field}``, and ``worded(name)`` says them as the caller knows them
+    (``collabviz`` words them as its flags). ``str()`` names the fields themselves."""
+
+    def __init__(self, template: str):
+        import string
+        self.template = template
+        self.settings = tuple(dict.fromkeys(f for _, f, _, _ in string.Formatter().parse(template) if f))
+        super().__init__(self.worded(lambda name: f"DetectSettings.{name}"))
+
+    def worded(self, name: Callable[[str], str]) -> str:
+        """The message with each setting said as ``name(field)``."""
+        return self.template.format_map({s: name(s) for s in self.settings})
 
 
 def load_class_map(path: str | Path | None) -> dict[str, str]:
@@ -192,10 +209,10 @@ class Detector:
 
     def __init__(self, settings: DetectSettings):
         if settings.hand_landmarks and not settings.hands:
-            raise ModelError("--hand-landmarks needs the palm detector too (--hands)")
+            raise SettingsError("{hand_landmarks} needs the palm detector too ({hands})")
         if not settings.has_models:
-            raise ModelError("give an object model (--objects), a pose model (--poses), a palm detector "
-                             "(--hands), or several")
+            raise SettingsError("give an object model ({objects}), a pose model ({poses}), a palm detector "
+                                "({hands}), or several")
         self.settings = settings
         with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
             classes = read_class_names(settings.classes) if settings.classes else None
@@ -219,7 +236,7 @@ class Detector:
                                       for c in self.objects.classes])
 
     def hand_finder(self) -> HandFinder | None:
-        """A new video's hand state (tracks, the crops its landmarks give), or None without --hands."""
+        """A new video's hand state (tracks, the crops its landmarks give), or None without a palm detector."""
         if self.palms is None:
             return None
         from .hand_tracking import HandFinder
@@ -559,9 +576,10 @@ def cached_entry(source: str | Path, note: Callable[[str], None] = note) -> Path
             if sound_entry(entry, note=note):  # ours and sound, or damaged and removed
                 found.append(entry)
     if len(found) > 1:
-        raise InputError(f"{source}: {len(found)} cached detections of this input, made with different "
-                         f"detector settings; pass --objects/--poses/--hands (and any other detector flags) "
-                         f"to choose one")
+        where = str(source).replace("{", "{{").replace("}", "}}")  # a path's braces are not settings
+        raise SettingsError(f"{where}: {len(found)} cached detections of this input, made with different "
+                            "detector settings; name the models ({objects}/{poses}/{hands}) and any other "
+                            "detector settings to choose one")
     return found[0] if found else None
 
 
