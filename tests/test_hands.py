@@ -296,6 +296,33 @@ def test_landmarks_without_the_palm_detector_is_one_line_exit_2():
     assert r.returncode == 2 and r.stderr.strip() == "collabviz: --hand-landmarks needs the palm detector too (--hands)"
 
 
+@pytest.mark.parametrize("edge", ["top", "right"])
+def test_a_palm_cut_by_the_frame_edge_keeps_its_extent_and_its_crop(tmp_path, edge):
+    """MediaPipe builds the landmark crop from the palm as the model gives it, not clipped
+    to the frame: COCO 294 cut through the raised hand (a copy in tmp) gives a palm box
+    running past the edge, and its crop stays where the whole photo's crop of that hand is
+    (a clipped box slides the crop into the frame, away from the hand)."""
+    from pipeline.perception.palms import PalmDetector
+    whole = cv2.imread(str(shared(*COCO_294)))
+    cut, (dx, dy) = (whole[182:], (0, 182)) if edge == "top" else (whole[:, :298], (0, 0))
+    path = tmp_path / "cut.png"
+    cv2.imwrite(str(path), cut)
+    frame = cv2.imread(str(path))
+    h, w = frame.shape[:2]
+    detector = PalmDetector(models()[0])
+
+    def raised(palms):
+        i = int(np.argmin([math.dist(((b[0] + b[2]) / 2, (b[1] + b[3]) / 2), (RAISED_HAND[0] - dx, RAISED_HAND[1] - dy))
+                           for b in palms.boxes]))
+        return palms.boxes[i], palms.keypoints[i]
+    reference = palm_rect(*raised(detector(whole)))
+    box, keypoints = raised(detector(frame))
+    assert (box[1] < -3) if edge == "top" else (box[2] > w + 3), box  # past the edge, as the model gives it
+    off = lambda r: math.dist((r.cx, r.cy), (reference.cx - dx, reference.cy - dy))  # noqa: E731
+    crop, clipped = palm_rect(box, keypoints), palm_rect(np.clip(box, 0, [w, h, w, h]), keypoints)
+    assert off(crop) < 0.15 * reference.side and off(crop) < off(clipped) - 2, (off(crop), off(clipped))
+
+
 def test_landmarks_are_reused_so_the_palm_detector_runs_only_when_needed():
     from pipeline.perception.hand_tracking import HandFinder
     from pipeline.perception.landmarks import LandmarkModel

@@ -47,7 +47,7 @@ PALM_TO_CROP_SCALE, PALM_TO_CROP_SHIFT = 2.6, -0.5
 
 @dataclass(frozen=True)
 class Palms:
-    boxes: np.ndarray       # [n, 4] x1 y1 x2 y2, frame pixels
+    boxes: np.ndarray       # [n, 4] x1 y1 x2 y2, frame pixels; not clipped: a palm at the edge runs past it
     keypoints: np.ndarray   # [n, 7, 2] frame pixels
     scores: np.ndarray      # [n]
 
@@ -138,7 +138,12 @@ def letterbox_square(frame: np.ndarray, size: int) -> tuple[np.ndarray, float, t
 
 
 class PalmDetector:
-    """``palm_detection_full.onnx``: a BGR frame → palms in frame pixels."""
+    """``palm_detection_full.onnx``: a BGR frame → palms in frame pixels.
+
+    The boxes are not clipped to the frame: MediaPipe builds the landmark crop from
+    the detection as the model gives it, and a palm cut by the frame's edge keeps its
+    whole extent and centre that way (clipped, the crop would slide into the frame,
+    away from the hand). Whatever is shown of a hand is clipped later, in ``hand_tracking``."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -149,7 +154,6 @@ class PalmDetector:
         self.box_output = 0 if shapes[0][2] == 4 + 2 * NUM_KEYPOINTS else 1
 
     def __call__(self, frame: np.ndarray, min_score: float = MIN_SCORE) -> Palms:
-        h, w = frame.shape[:2]
         blob, px, (left, top) = letterbox_square(frame, INPUT_SIZE)
         out = run_session(self.session, self.path, self.input_name, blob[None])
         raw, logits = out[self.box_output][0], out[1 - self.box_output][0]
@@ -157,7 +161,7 @@ class PalmDetector:
         scale = px * INPUT_SIZE  # normalised square → frame pixels
         boxes = (palms.boxes - [left, top, left, top]) * scale
         keypoints = (palms.keypoints - [left, top]) * scale
-        return Palms(np.clip(boxes, 0, [w, h, w, h]), keypoints, palms.scores)
+        return Palms(boxes, keypoints, palms.scores)
 
 
 def upright_angle(start: np.ndarray, end: np.ndarray) -> float:
