@@ -31,8 +31,10 @@ import re
 import sys
 import time
 import tomllib
+from contextlib import closing
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import islice
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
@@ -47,6 +49,7 @@ from ..params import Knobs, knob
 from .hands import hand_boxes
 from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
 from .owners import Wrist, group_by_track, wrist_owners
+from .read_ahead import read_ahead
 from .tracking import IoUTracker
 
 if TYPE_CHECKING:   # the hand models load with a Detector that has a palm detector, not at import
@@ -370,15 +373,15 @@ def detect(source: FrameSource, settings: DetectSettings,
 def _detect(source, settings, progress, video_ref, detector, warn) -> dict:
     object_tracker, person_tracker, hand_finder = IoUTracker(), IoUTracker(), detector.hand_finder()
     frames, start, count = [], time.perf_counter(), 0
-    for image in source.frames():
-        if settings.max_frames and count >= settings.max_frames:
-            break
-        found = detector.frame(image, object_tracker, person_tracker, hand_finder)
-        if found["hands"] or found["objects"] or found["persons"] or found.get("loose"):
-            frames.append({"index": count, **found})
-        count += 1
-        if progress is not None:
-            progress(count, time.perf_counter() - start)
+    decoded = islice(source.frames(), settings.max_frames or None)
+    with closing(read_ahead(decoded)) as images:  # the next frame decodes while the models run
+        for image in images:
+            found = detector.frame(image, object_tracker, person_tracker, hand_finder)
+            if found["hands"] or found["objects"] or found["persons"] or found.get("loose"):
+                frames.append({"index": count, **found})
+            count += 1
+            if progress is not None:
+                progress(count, time.perf_counter() - start)
     finish_hands(frames, source.width, settings.persons)
     wanted = min(source.listed_frames, settings.max_frames or source.listed_frames) \
         if source.listed_frames else None
@@ -428,10 +431,11 @@ def code_fingerprint() -> str:
     """The detector's own source and the shipped class map: a change to how frames
     become detections invalidates every entry."""
     from . import hand_tracking, hands, landmarks, models, owners, palms, tracking
+    from . import read_ahead as ahead
     from .. import detections
     h = hashlib.sha1(f"entry {ENTRY_SCHEMA}".encode())
     for module in (sys.modules[__name__], hands, models, tracking, detections, palms, landmarks,
-                   hand_tracking, owners):
+                   hand_tracking, owners, ahead):
         h.update(Path(module.__file__).read_bytes())
     h.update((resources.files("pipeline") / "data" / "coco_classmap.toml").read_bytes())
     return h.hexdigest()
