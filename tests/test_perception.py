@@ -246,3 +246,21 @@ def test_detector_settings_errors_name_settings_and_the_cli_words_them_as_flags(
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and r.stderr.strip() == ("collabviz: give an object model (--objects), a pose model "
                                                       "(--poses), a palm detector (--hands), or several")
+
+
+def test_a_model_alone_on_its_share_gets_the_threads_it_has_beside_another():
+    """The end to end bench compares like with like: each model alone on the intra-op
+    threads it has when the models of a frame run concurrently (``share_threads``)."""
+    import os
+    from pipeline.perception.detect import Detector
+    from pipeline.perception.models import share_threads
+    objects, poses = str(shared("models", "yolox_nano.onnx")), str(shared("models", "movenet-multipose.onnx"))
+    both = Detector(DetectSettings(objects=objects, poses=poses))
+    with share_threads(2):
+        alone = Detector(DetectSettings(poses=poses))
+    every_core = Detector(DetectSettings(poses=poses))
+    share = max(1, (os.cpu_count() or 1) // 2)
+    threads = lambda model: model.session.get_session_options().intra_op_num_threads  # noqa: E731
+    assert both.intra_op_threads == alone.intra_op_threads == share
+    assert threads(both.objects) == threads(both.poses) == threads(alone.poses) == share
+    assert every_core.intra_op_threads == threads(every_core.poses) == 0  # onnxruntime's default: one per core

@@ -47,7 +47,7 @@ from ..detections import document
 from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
 from .hands import hand_boxes
-from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
+from .models import THREADS, OnnxPoseModel, load_object_detector, read_class_names, share_threads
 from .owners import Wrist, group_by_track, wrist_owners
 from .read_ahead import read_ahead
 from .tracking import IoUTracker
@@ -218,6 +218,7 @@ class Detector:
                                 "({hands}), or several")
         self.settings = settings
         with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
+            self.intra_op_threads = THREADS["intra_op"]  # each ONNX session's threads (0: one per core)
             classes = read_class_names(settings.classes) if settings.classes else None
             self.objects = load_object_detector(settings.objects, classes) if settings.objects else None
             self.poses = OnnxPoseModel(Path(settings.poses)) if settings.poses else None
@@ -246,7 +247,7 @@ class Detector:
         s = self.settings
         return HandFinder(self.palms, self.landmarks, s.hand_score, s.hand_presence, s.palm_interval, s.max_hands)
 
-    def _run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
+    def run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
         """Each model's raw output for ``image``, the models run concurrently."""
         s = self.settings
         jobs = {}
@@ -272,7 +273,7 @@ class Detector:
         (``finish_hands`` gives them persons once the whole clip is seen)."""
         s = self.settings
         objects, hands, loose = [], [], []
-        found, poses, found_hands = self._run_models(image, hand_finder)
+        found, poses, found_hands = self.run_models(image, hand_finder)
         if self.objects is not None:
             keep = self.to_label[found.probs.argmax(axis=1)] >= 0 if len(found.scores) else np.zeros(0, bool)
             boxes, scores, probs = found.boxes[keep], found.scores[keep], found.probs[keep]
