@@ -51,8 +51,8 @@ def is_user_error(exc: BaseException) -> bool:
     from pipeline.perception.models import ModelError
     from .truth import TruthError
     return isinstance(exc, (UserError, DetectionsError, ParamsError, ParseError, ActionTableError, OSError,
-                            InputError, ModelError, SettingsError, TruthError, InputFileError, CorpusError, MemoryError,
-                            CachePlaceError))
+                            InputError, ModelError, SettingsError, TruthError, InputFileError, CorpusError,
+                            MemoryError, CachePlaceError))
 
 
 def classify(exc: BaseException) -> tuple[list[str], int]:
