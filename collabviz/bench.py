@@ -541,11 +541,12 @@ def end_to_end_case(frames: list, parts: dict[str, dict], backend: str, beside: 
     what running concurrently costs, and ``cores_used`` (processor over wall seconds)
     how many of the cores the run got. Interleaved rounds; best of each.
 
-    Why not the slower part alone on every core: a frame's work is at least the sum of
-    ``alone_cpu_s``, and spread over every core it still takes that sum over the core
-    count; ``floor_vs_slower_all_cores`` is that floor against the slower part alone on
-    every core. Above 1.11, no schedule of the models meets 0.9x that yardstick on
-    this machine, whatever the code does."""
+    Why not the slower part alone on every core: spread over every core, a frame takes
+    at least its work (the sum of ``alone_cpu_s``) over the core count, and the slower
+    part alone at best its own processor time over the same count; their quotient,
+    ``floor_vs_slower_all_cores``, is the least ``vs_slower_all_cores`` any schedule of
+    the models could reach, and it does not depend on the load (processor time only).
+    Above 1.11, no code meets 0.9x that yardstick on this machine."""
     from pipeline.perception.detect import Detector, DetectSettings
     from pipeline.perception.models import share_threads
     from pipeline.perception.tracking import IoUTracker
@@ -597,7 +598,7 @@ def end_to_end_case(frames: list, parts: dict[str, dict], backend: str, beside: 
         fields = {"alone_all_cores_s": {name: best[f"{name} all cores"] for name in parts},
                   "models_only_s": best["models only"],
                   "vs_slower_all_cores": best["end to end"] / slower_all_cores,
-                  "floor_vs_slower_all_cores": sum(alone_cpu_s.values()) / (os.cpu_count() or 1) / slower_all_cores}
+                  "floor_vs_slower_all_cores": sum(alone_cpu_s.values()) / cpu_s[f"{slower} all cores"]}
     return measured("detect", best["end to end"],
                     f"{slower} alone on {share} intra-op thread{'s' * (share != 1)}, its share of the cores in the "
                     f"end to end run (seconds per frame; the slower of its models: they run concurrently)",
