@@ -55,3 +55,20 @@ def test_a_source_error_reaches_the_caller_after_the_items_before_it():
     assert next(items) == "a" and next(items) == "b"
     with pytest.raises(ValueError, match="frame 2"):
         next(items)
+
+
+def test_a_source_that_cannot_even_start_is_an_error_not_a_hang():
+    class Broken:
+        def __iter__(self):
+            raise OSError("cannot open the video")
+    raised = []
+
+    def take():
+        try:
+            next(read_ahead(Broken()))
+        except OSError as exc:
+            raised.append(str(exc))
+    caller = threading.Thread(target=take, daemon=True)  # a broken reader would leave it waiting: fail, not hang
+    caller.start()
+    caller.join(WAIT_S)
+    assert raised == ["cannot open the video"]

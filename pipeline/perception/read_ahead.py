@@ -34,8 +34,9 @@ def read_ahead(items: Iterable[T], depth: int = DEPTH) -> Iterator[T]:
     stop = threading.Event()
 
     def reader() -> None:
-        source = iter(items)
+        source = None
         try:
+            source = iter(items)
             for item in source:
                 handoff.put((_ITEM, item))
                 if stop.is_set():
