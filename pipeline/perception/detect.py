@@ -31,9 +31,11 @@ import re
 import sys
 import time
 import tomllib
+from contextlib import closing
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
+from itertools import islice
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
@@ -45,11 +47,12 @@ from ..detections import document
 from ..inputfile import not_a_regular_file
 from ..params import Knobs, knob
 from .hands import hand_boxes
-from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
+from .models import THREADS, OnnxPoseModel, load_object_detector, read_class_names, share_threads
 from .owners import Wrist, group_by_track, wrist_owners
+from .read_ahead import read_ahead
 from .tracking import IoUTracker
 
-if TYPE_CHECKING:   # the hand models load with a Detector that has --hands, not with the CLI's flags
+if TYPE_CHECKING:   # the hand models load with a Detector that has a palm detector, not at import
     from .hand_tracking import FoundHand, HandFinder
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
@@ -65,7 +68,7 @@ class DetectSettings(Knobs):
     poses: str | None = knob(None, help="pose model: MoveNet MultiPose or ultralytics-pose ONNX")
     hands: str | None = knob(None, help="palm detector: MediaPipe's palm_detection_full ONNX (hands "
                                         "without a body, as in close-ups)")
-    hand_landmarks: str | None = knob(None, help="hand-landmark model for --hands: MediaPipe's "
+    hand_landmarks: str | None = knob(None, help="hand-landmark model beside the palm detector: MediaPipe's "
                                                  "hand_landmark_full ONNX (21 keypoints, handedness, and "
                                                  "hands followed between frames without the palm detector)")
     classes: str | None = knob(None, help="class names of the object model, one per line "
@@ -75,9 +78,9 @@ class DetectSettings(Knobs):
     object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05, help="minimum object score")
     person_score: float = knob(0.25, min=0.0, max=1.0, step=0.05, help="minimum person score")
     keypoint_score: float = knob(0.2, min=0.0, max=1.0, step=0.05, help="minimum wrist/elbow confidence")
-    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score (--hands)")
+    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score of the palm detector")
     hand_presence: float = knob(0.5, min=0.0, max=1.0, step=0.05,
-                                help="minimum hand presence (--hand-landmarks); below it a hand is lost")
+                                help="minimum hand presence the landmark model gives; below it a hand is lost")
     palm_interval: int = knob(10, min=0, max=100_000, step=1,
                               help="look for new hands every N frames while fewer than max_hands are "
                                    "followed by their landmarks (1: every frame, 0: only when one is lost)")
@@ -97,6 +100,23 @@ class DetectSettings(Knobs):
 
 class InputError(ValueError):
     """An input that cannot be read, with the file named."""
+
+
+class SettingsError(ValueError):
+    """Detector settings that do not go together, or that are missing. The pipeline knows
+    its settings by their field names, not by a command line's flags: ``template`` names
+    each setting as ``{field}``, and ``worded(name)`` says them as the caller knows them
+    (``collabviz`` words them as its flags). ``str()`` names the fields themselves."""
+
+    def __init__(self, template: str):
+        import string
+        self.template = template
+        self.settings = tuple(dict.fromkeys(f for _, f, _, _ in string.Formatter().parse(template) if f))
+        super().__init__(self.worded(lambda name: f"DetectSettings.{name}"))
+
+    def worded(self, name: Callable[[str], str]) -> str:
+        """The message with each setting said as ``name(field)``."""
+        return self.template.format_map({s: name(s) for s in self.settings})
 
 
 def load_class_map(path: str | Path | None) -> dict[str, str]:
@@ -192,12 +212,13 @@ class Detector:
 
     def __init__(self, settings: DetectSettings):
         if settings.hand_landmarks and not settings.hands:
-            raise ModelError("--hand-landmarks needs the palm detector too (--hands)")
+            raise SettingsError("{hand_landmarks} needs the palm detector too ({hands})")
         if not settings.has_models:
-            raise ModelError("give an object model (--objects), a pose model (--poses), a palm detector "
-                             "(--hands), or several")
+            raise SettingsError("give an object model ({objects}), a pose model ({poses}), a palm detector "
+                                "({hands}), or several")
         self.settings = settings
         with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
+            self.intra_op_threads = THREADS["intra_op"]  # each ONNX session's threads (0: one per core)
             classes = read_class_names(settings.classes) if settings.classes else None
             self.objects = load_object_detector(settings.objects, classes) if settings.objects else None
             self.poses = OnnxPoseModel(Path(settings.poses)) if settings.poses else None
@@ -219,14 +240,14 @@ class Detector:
                                       for c in self.objects.classes])
 
     def hand_finder(self) -> HandFinder | None:
-        """A new video's hand state (tracks, the crops its landmarks give), or None without --hands."""
+        """A new video's hand state (tracks, the crops its landmarks give), or None without a palm detector."""
         if self.palms is None:
             return None
         from .hand_tracking import HandFinder
         s = self.settings
         return HandFinder(self.palms, self.landmarks, s.hand_score, s.hand_presence, s.palm_interval, s.max_hands)
 
-    def _run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
+    def run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
         """Each model's raw output for ``image``, the models run concurrently."""
         s = self.settings
         jobs = {}
@@ -252,7 +273,7 @@ class Detector:
         (``finish_hands`` gives them persons once the whole clip is seen)."""
         s = self.settings
         objects, hands, loose = [], [], []
-        found, poses, found_hands = self._run_models(image, hand_finder)
+        found, poses, found_hands = self.run_models(image, hand_finder)
         if self.objects is not None:
             keep = self.to_label[found.probs.argmax(axis=1)] >= 0 if len(found.scores) else np.zeros(0, bool)
             boxes, scores, probs = found.boxes[keep], found.scores[keep], found.probs[keep]
@@ -353,15 +374,15 @@ def detect(source: FrameSource, settings: DetectSettings,
 def _detect(source, settings, progress, video_ref, detector, warn) -> dict:
     object_tracker, person_tracker, hand_finder = IoUTracker(), IoUTracker(), detector.hand_finder()
     frames, start, count = [], time.perf_counter(), 0
-    for image in source.frames():
-        if settings.max_frames and count >= settings.max_frames:
-            break
-        found = detector.frame(image, object_tracker, person_tracker, hand_finder)
-        if found["hands"] or found["objects"] or found["persons"] or found.get("loose"):
-            frames.append({"index": count, **found})
-        count += 1
-        if progress is not None:
-            progress(count, time.perf_counter() - start)
+    decoded = islice(source.frames(), settings.max_frames or None)
+    with closing(read_ahead(decoded)) as images:  # the next frame decodes while the models run
+        for image in images:
+            found = detector.frame(image, object_tracker, person_tracker, hand_finder)
+            if found["hands"] or found["objects"] or found["persons"] or found.get("loose"):
+                frames.append({"index": count, **found})
+            count += 1
+            if progress is not None:
+                progress(count, time.perf_counter() - start)
     finish_hands(frames, source.width, settings.persons)
     wanted = min(source.listed_frames, settings.max_frames or source.listed_frames) \
         if source.listed_frames else None
@@ -411,10 +432,11 @@ def code_fingerprint() -> str:
     """The detector's own source and the shipped class map: a change to how frames
     become detections invalidates every entry."""
     from . import hand_tracking, hands, landmarks, models, owners, palms, tracking
+    from . import read_ahead as ahead
     from .. import detections
     h = hashlib.sha1(f"entry {ENTRY_SCHEMA}".encode())
     for module in (sys.modules[__name__], hands, models, tracking, detections, palms, landmarks,
-                   hand_tracking, owners):
+                   hand_tracking, owners, ahead):
         h.update(Path(module.__file__).read_bytes())
     h.update((resources.files("pipeline") / "data" / "coco_classmap.toml").read_bytes())
     return h.hexdigest()
@@ -559,9 +581,10 @@ def cached_entry(source: str | Path, note: Callable[[str], None] = note) -> Path
             if sound_entry(entry, note=note):  # ours and sound, or damaged and removed
                 found.append(entry)
     if len(found) > 1:
-        raise InputError(f"{source}: {len(found)} cached detections of this input, made with different "
-                         f"detector settings; pass --objects/--poses/--hands (and any other detector flags) "
-                         f"to choose one")
+        where = str(source).replace("{", "{{").replace("}", "}}")  # a path's braces are not settings
+        raise SettingsError(f"{where}: {len(found)} cached detections of this input, made with different "
+                            "detector settings; name the models ({objects}/{poses}/{hands}) and any other "
+                            "detector settings to choose one")
     return found[0] if found else None
 
 
