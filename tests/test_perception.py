@@ -264,3 +264,30 @@ def test_a_model_alone_on_its_share_gets_the_threads_it_has_beside_another():
     assert both.intra_op_threads == alone.intra_op_threads == share
     assert threads(both.objects) == threads(both.poses) == threads(alone.poses) == share
     assert every_core.intra_op_threads == threads(every_core.poses) == 0  # onnxruntime's default: one per core
+
+
+def test_a_one_thread_budget_runs_the_models_one_after_the_other(monkeypatch):
+    """A batch worker given one thread (``set_threads(1)``) must not run its two models
+    on two threads: two such workers would put four busy threads on two cores. Given
+    two threads, the models of a frame run at once, one thread each."""
+    import threading
+    from pipeline.perception import models
+    from pipeline.perception.detect import Detector
+    from pipeline.perception.tracking import IoUTracker
+    objects, poses = str(shared("models", "yolox_nano.onnx")), str(shared("models", "movenet-multipose.onnx"))
+    image = np.zeros((240, 320, 3), np.uint8)
+    seen = {}
+    for budget in (1, 2):
+        monkeypatch.setitem(models.THREADS, "intra_op", budget)
+        detector = Detector(DetectSettings(objects=objects, poses=poses))
+        ran_on = set()
+        real_objects, real_poses = detector.objects, detector.poses
+
+        def on_thread(model):
+            return lambda *a: (ran_on.add(threading.current_thread().name), model(*a))[1]
+        detector.objects, detector.poses = on_thread(real_objects), on_thread(real_poses)
+        detector.frame(image, IoUTracker(), IoUTracker())
+        seen[budget] = (detector.model_lanes, {name.startswith("detect") for name in ran_on})
+        detector.close()
+    assert seen[1] == (1, {False})      # both on the caller's thread
+    assert seen[2] == (2, {True})       # both on the pool's

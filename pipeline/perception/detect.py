@@ -11,7 +11,9 @@ and shown.
 
 The models of a frame run concurrently, one thread each (onnxruntime releases
 the GIL), so a frame takes about as long as its slowest model, not their sum;
-each session gets its share of the cores (``models.share_threads``).
+each session gets its share of the cores (``models.share_threads``). Given a
+budget of one thread (a batch worker's share of the cores), they run one after
+the other instead, so parallel workers do not oversubscribe the cores.
 
 Results are cached (``.collabviz-cache/`` beside the input, or the user cache:
 ``pipeline.cachedirs`` decides where, before the work), so detection runs once
@@ -217,7 +219,8 @@ class Detector:
             raise SettingsError("give an object model ({objects}), a pose model ({poses}), a palm detector "
                                 "({hands}), or several")
         self.settings = settings
-        with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))):
+        with share_threads(sum(bool(m) for m in (settings.objects, settings.poses, settings.hands))) as lanes:
+            self.model_lanes = lanes  # how many of the models run at once
             self.intra_op_threads = THREADS["intra_op"]  # each ONNX session's threads (0: one per core)
             classes = read_class_names(settings.classes) if settings.classes else None
             self.objects = load_object_detector(settings.objects, classes) if settings.objects else None
@@ -248,7 +251,8 @@ class Detector:
         return HandFinder(self.palms, self.landmarks, s.hand_score, s.hand_presence, s.palm_interval, s.max_hands)
 
     def run_models(self, image: np.ndarray, hand_finder: HandFinder | None) -> tuple:
-        """Each model's raw output for ``image``, the models run concurrently."""
+        """Each model's raw output for ``image``; the models run concurrently when the
+        thread budget has room for more than one at once (``model_lanes``)."""
         s = self.settings
         jobs = {}
         if self.objects is not None:
@@ -257,10 +261,10 @@ class Detector:
             jobs["poses"] = lambda: self.poses(image, s.person_score)
         if hand_finder is not None:
             jobs["hands"] = lambda: hand_finder(image)
-        if len(jobs) > 1:
+        if len(jobs) > 1 and self.model_lanes > 1:
             if self._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
-                self._pool = ThreadPoolExecutor(3, thread_name_prefix="detect")
+                self._pool = ThreadPoolExecutor(self.model_lanes, thread_name_prefix="detect")
             futures = {name: self._pool.submit(job) for name, job in jobs.items()}
             out = {name: f.result() for name, f in futures.items()}
         else:

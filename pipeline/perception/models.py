@@ -77,14 +77,17 @@ def share_threads(models: int):
     """Sessions created inside share the cores between ``models`` models that run at
     once (``detect`` runs a frame's models concurrently): each gets cores // models
     threads (at least one) instead of every core, so they do not fight over them.
-    A thread count set by ``set_threads`` (a batch worker's share) is shared the same way."""
+    A thread count set by ``set_threads`` (a batch worker's share) is shared the same way.
+    Yields how many of the models may run at once: no more than there are threads to
+    share, so a worker given one thread runs its models one after the other and two
+    such workers use two cores, not four threads fighting over two."""
     import os
     before = THREADS["intra_op"]
     total = before or os.cpu_count() or 1
     if models > 1:
         THREADS["intra_op"] = max(1, total // models)
     try:
-        yield
+        yield max(1, min(models, total))
     finally:
         THREADS["intra_op"] = before
 
