@@ -168,7 +168,7 @@ class PaperParams(Knobs):
 def _cue_fields() -> list[tuple[str, type, dataclasses.Field]]:
     # the cues declare their knobs beside their code
     return [(name, k.type, knob(k.default, help=k.help, unit=k.unit, min=k.min, max=k.max,
-                                step=k.step, choices=k.choices))
+                                step=k.step, choices=k.choices, first_read_by=k.first_read_by))
             for name, k in knobs().items()]
 
 

@@ -3,7 +3,10 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import inspect
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -26,13 +29,27 @@ SENTENCES, CONTACT = OBJECTIVES
 
 class _Reads:
     """A stand-in for a stage's input (its Params, or the previous stage's
-    output) that records which fields the stage reads."""
+    output) that records which fields the stage reads.
+
+    A method or property of the input (``Pairing.label``, ``top_labels``) runs
+    on the stand-in, so the fields *it* reads are recorded: a bound method has
+    no content to key on (its digest was the address of a fresh object, so
+    every call missed the memo)."""
 
     def __init__(self, target):
         self._target = target
         self._names: set[str] = set()
 
     def __getattr__(self, name: str):
+        derived = inspect.getattr_static(type(self._target), name, None)
+        if isinstance(derived, property):
+            return derived.fget(self)
+        if isinstance(derived, functools.cached_property):
+            return derived.func(self)
+        if isinstance(derived, types.FunctionType):  # a method: bound to the stand-in
+            return derived.__get__(self)
+        if isinstance(derived, (staticmethod, classmethod)):  # reads no field of the input
+            return getattr(self._target, name)
         self._names.add(name)
         return getattr(self._target, name)
 

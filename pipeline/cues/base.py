@@ -54,6 +54,9 @@ class Knob:
     max: float | None = None
     step: float | None = None
     choices: tuple[str, ...] | None = None
+    #: ``pairing`` for a knob only the cue's ``admits``/``active`` read (its values do not
+    #: change with it: memos of measured values ignore it); ``measure`` when ``measure`` reads it
+    first_read_by: str = "measure"
 
 
 @dataclass(frozen=True, eq=False)

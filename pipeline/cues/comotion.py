@@ -68,7 +68,7 @@ CUES = (Cue(
             float, 0.25, unit="× hand size", min=0.0, max=2.0, step=0.05,
             help="co-motion says nothing while the hand moves less than this (holding still is real)"),
         "comotion_min_follow": Knob(
-            float, 0.4, min=0.0, max=2.0, step=0.05,
+            float, 0.4, min=0.0, max=2.0, step=0.05, first_read_by="pairing",
             help="co-motion: refuse a link when the hand moves and the object moves less than "
                  "this fraction of the hand's motion"),
     }),)

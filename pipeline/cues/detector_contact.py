@@ -57,7 +57,7 @@ CUES = (Cue(
     active=lambda params: params.detector_contact != "off",
     states=CONTACT_STATES,
     params={"detector_contact": Knob(
-        str, "off", choices=("off", *ADMITTING),
+        str, "off", choices=("off", *ADMITTING), first_read_by="pairing",
         help="round 1: trust a hand-object detector's contact state (hands[].contact, e.g. "
              "collabviz import epic-hoa): object — in contact with an object or person (O, P, F) "
              "admits, no contact or self (N, S) refuses; portable — only a portable object (P) "

@@ -27,6 +27,6 @@ CUES = (Cue("overlap", 1, "fraction of the hand box covered by the object", meas
             at_least("min_hand_overlap"),
             active=lambda params: params.min_hand_overlap > 0,
             params={"min_hand_overlap": Knob(
-                float, 0.0, min=0.0, max=1.0, step=0.05, unit="of the hand box",
+                float, 0.0, min=0.0, max=1.0, step=0.05, unit="of the hand box", first_read_by="pairing",
                 help="round 1: a hand pairs with an object only if the object covers at least this "
                      "fraction of the hand box (0: off)")}),)

@@ -73,7 +73,7 @@ CUES = (Cue(
             float, 1.0, unit="s", min=0.0, max=5.0, step=0.05,
             help="tool motion: look this many seconds either side of a frame (0: the frame alone)"),
         "tool_min_motion": Knob(
-            float, 0.0, unit="× tool size", min=0.0, max=2.0, step=0.05,
+            float, 0.0, unit="× tool size", min=0.0, max=2.0, step=0.05, first_read_by="pairing",
             help="round 2: a held tool beside an object acts on it only if it moves at least "
                  "this much relative to it within the window (0: off)"),
     }),)
