@@ -33,7 +33,7 @@ from .candidates import Candidates, hand_candidates, held_tools, tool_rows
 from .cues import Cells, Cue, Pairs
 from .detections import Detections
 from .lru import LRU
-from .params import Params, ignored_by
+from .params import Overridden, Params, ignored_by
 
 #: knobs no cue's ``measure`` reads (thresholds and K decide admission and runs,
 #: q and the grammar come later: ``params.knob(first_read_by=...)``); every other knob keys the cue values
@@ -96,8 +96,21 @@ class CellValues:
         self.anchors, self.objects = max(anchors, 1), max(objects, 1)
         self.store = SortedStore(max_cells)
 
+    def keys_of(self, cells: Cells) -> np.ndarray:
+        return (cells.f.astype(np.int64) * self.anchors + cells.a) * self.objects + cells.t
+
+    def has(self, keys: np.ndarray) -> bool:
+        return bool(self.store.find(keys)[0].all())
+
+    def remember(self, keys: np.ndarray, values: np.ndarray) -> None:
+        """Values measured elsewhere (``Cue.along``) at the cells of ``keys``."""
+        found, _ = self.store.find(keys)
+        new, first = np.unique(keys[~found], return_index=True)
+        if len(new):
+            self.store.add(new, values[~found][first])
+
     def get(self, cue: Cue, cells: Cells, params) -> np.ndarray:
-        keys = (cells.f.astype(np.int64) * self.anchors + cells.a) * self.objects + cells.t
+        keys = self.keys_of(cells)
         found, at = self.store.find(keys)
         out = np.empty(len(keys))
         if found.any():
@@ -167,12 +180,35 @@ class PairingMemo:
         return Candidates(f, tool, h, primary, tiebreak, closest, distance)
 
     @_locked
+    def measure_along(self, cue: Cue, cells: Cells, params, name: str, values) -> list[np.ndarray]:
+        """``measure`` at each of ``values`` of the cue's knob ``name`` (the others at
+        ``params``), in the cue's one pass (``Cue.along``) when it has one; remembered
+        like ``measure``'s, so that a run at one of the values measures nothing again."""
+        at = [Overridden(params, name, v) for v in values]
+        if not cue.windowed or cue.along is None or not at:
+            return [self._measure(cue, cells, p) for p in at]
+        stores = [self._store(cue, cells, p) for p in at]
+        keys = stores[0].keys_of(cells)
+        missing = [i for i, store in enumerate(stores) if not store.has(keys)]
+        fresh = cue.along(cells, params, name, [values[i] for i in missing]) if missing else []
+        if fresh is None:  # no one pass for this knob: value by value
+            return [self._measure(cue, cells, p) for p in at]
+        for i, out in zip(missing, fresh):
+            stores[i].remember(keys, np.asarray(out, dtype=float))
+        return [store.get(cue, cells, p) for store, p in zip(stores, at)]
+
+    @_locked
     def measure(self, cue: Cue, cells: Cells, params) -> np.ndarray:
+        return self._measure(cue, cells, params)
+
+    def _store(self, cue: Cue, cells: Cells, params) -> CellValues:
+        anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
+        return self._cells.get_or_make((cue.name, measured_knobs(params)),
+                                       lambda: CellValues(anchors, objects, self.max_cells))
+
+    def _measure(self, cue: Cue, cells: Cells, params) -> np.ndarray:
         """``cue.measure(cells, params)``, measuring only the cells not seen before
         (windowed cues; the others are quicker measured again)."""
         if not cue.windowed:
             return cue.measure(cells, params)
-        anchors, objects = cells.pairs.anchor.shape[1], cells.pairs.other.shape[1]
-        store = self._cells.get_or_make((cue.name, measured_knobs(params)),
-                                        lambda: CellValues(anchors, objects, self.max_cells))
-        return store.get(cue, cells, params)
+        return self._store(cue, cells, params).get(cue, cells, params)

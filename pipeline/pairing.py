@@ -167,11 +167,42 @@ def pair_code(a, b, num_tracks: int):
     return a * max(num_tracks, 1) + b
 
 
+def round2_links(kept_object: np.ndarray, raw_target: np.ndarray, num_tracks: int) -> np.ndarray:
+    """Round 2's links as one code per ``[frame, hand]`` (the hand's tool and its target):
+    what the K2 filter keeps runs of."""
+    return np.where(raw_target != NONE, pair_code(kept_object, raw_target, num_tracks), NONE)
+
+
 def keep_runs(values: np.ndarray, min_length: int, lengths: np.ndarray | None = None) -> np.ndarray:
     """``values`` with cells outside runs of at least ``min_length`` set to -1
     (``lengths``: their ``run_lengths``, when already counted)."""
     lengths = run_lengths(values) if lengths is None else lengths
     return np.where((values != NONE) & (lengths >= min_length), values, NONE)
+
+
+#: each round's distance threshold, the knob its distance cue (``gate``) admits by
+THRESHOLD = {1: "hand_object_threshold", 2: "tool_object_threshold"}
+
+
+def reach(threshold: float, diagonal: float) -> float:
+    """How far (in pixels) the cues are measured for a distance ``threshold``: a hair
+    beyond it, so that the distance cue itself still decides every boundary case."""
+    return threshold * diagonal * (1 + 1e-9) + 1e-9
+
+
+def pick(c: Candidates, admitted: np.ndarray) -> np.ndarray:
+    """Per candidate row, the nearest object the cues admit (``admitted[..., r, t]``; leading
+    axes: several admissions at once), NONE if none."""
+    # the closest candidate when the cues admit it (the usual case), else the
+    # closest admitted one: searched again only in those rows
+    first = (admitted[..., np.arange(len(c)), np.maximum(c.closest, 0)] if admitted.shape[-1]
+             else np.zeros(admitted.shape[:-1], dtype=bool))
+    chosen = np.where(first & (c.closest != NONE), c.closest, NONE)
+    redo = np.nonzero((chosen == NONE) & admitted.any(axis=-1))
+    if len(redo[-1]):
+        rows = redo[-1]
+        chosen[redo] = nearest(np.where(admitted[redo], c.primary[rows], np.nan), c.tiebreak[rows], np.inf)[0]
+    return chosen
 
 
 def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params, round: int,
@@ -186,8 +217,7 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
     boundary case): the distances are needed for the nearest-object order
     anyway, and far fewer cells remain for the windowed cues.
     """
-    reach = threshold * pairs.diagonal * (1 + 1e-9) + 1e-9
-    within = c.primary <= reach  # NaN (no candidate) compares False
+    within = c.primary <= reach(threshold, pairs.diagonal)  # NaN (no candidate) compares False
     r, t = np.nonzero(within)
     round_cues = cue_registry.of_round(round)
     gate = next(i for i, cue in enumerate(round_cues) if cue.gate)
@@ -197,15 +227,7 @@ def _choose(c: Candidates, pairs: Pairs, shape: tuple[int, int], params: Params,
     verdict[r, t] = verdicts.refused_by
     refused = np.flatnonzero(verdicts.refused_by != cue_registry.ADMITTED)  # np.nonzero's order: ascending cells
     refused_at, refused_value = r[refused].astype(np.int64) * c.primary.shape[1] + t[refused], verdicts.value[refused]
-    admitted = verdict == cue_registry.ADMITTED
-    # the closest candidate when the cues admit it (the usual case), else the
-    # closest admitted one: searched again only in those rows
-    first = (admitted[np.arange(len(c)), np.maximum(c.closest, 0)] if admitted.shape[-1]
-             else np.zeros(len(c), dtype=bool))
-    chosen = np.where(first & (c.closest != NONE), c.closest, NONE)
-    redo = np.flatnonzero((chosen == NONE) & admitted.any(axis=-1))
-    if len(redo):
-        chosen[redo] = nearest(np.where(admitted[redo], c.primary[redo], np.nan), c.tiebreak[redo], np.inf)[0]
+    chosen = pick(c, verdict == cue_registry.ADMITTED)
     shown = np.where(chosen != NONE, chosen, c.closest)
     rep = np.flatnonzero(shown != NONE)
     report = Cells(pairs, c.f[rep], c.anchor[rep], shown[rep])
@@ -234,7 +256,7 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     near = (memo.hand_candidates if memo else partial(hand_candidates, det))(params.distance, hand_ok, object_ok)
     make_pairs = memo.pairs if memo else Pairs
     round1 = cue_pairs(det, 1, hand_ok, object_ok, make_pairs)
-    raw_object, hand_distance, *decided1 = _choose(near, round1, (F, H), params, 1, params.hand_object_threshold,
+    raw_object, hand_distance, *decided1 = _choose(near, round1, (F, H), params, 1, getattr(params, THRESHOLD[1]),
                                                    values, memo)
     object_run = run_lengths(raw_object)
     kept_object = keep_runs(raw_object, params.k1, object_run)  # lines 11-16
@@ -243,9 +265,9 @@ def pair(det: Detections, params: Params, memo: PairingMemo | None = None) -> Pa
     # Round 2: nearest admitted other object to each held tool (lines 17-28).
     near = (memo.tool_candidates if memo else partial(tool_candidates, det))(params.distance, object_ok, kept_object)
     round2 = cue_pairs(det, 2, hand_ok, object_ok, make_pairs)
-    raw_target, tool_distance, *decided2 = _choose(near, round2, (F, H), params, 2, params.tool_object_threshold,
+    raw_target, tool_distance, *decided2 = _choose(near, round2, (F, H), params, 2, getattr(params, THRESHOLD[2]),
                                                    values, memo)
-    triple = np.where(raw_target != NONE, pair_code(kept_object, raw_target, T), NONE)
+    triple = round2_links(kept_object, raw_target, T)
     triple_run = run_lengths(triple)
     kept_triple = keep_runs(triple, params.k2, triple_run)  # lines 30-35
     kept_target = np.where(kept_triple != NONE, raw_target, NONE)

@@ -49,6 +49,18 @@ def ignored_by(stage: str) -> frozenset[str]:
     return frozenset(f.name for f in fields() if f.metadata.get("first_read_by", STAGES[0]) in later)
 
 
+class Overridden:
+    """``params`` with knob ``name`` at ``value``, for code that only reads knobs by
+    attribute (a cue's ``measure``/``active``/``admits``, ``pairing.usable``): a sweep
+    decides a hundred values of one knob without validating a ``Params`` for each."""
+
+    def __init__(self, params, name: str, value: Any):
+        self._params, self._name, self._value = params, name, value
+
+    def __getattr__(self, name: str):
+        return self._value if name == self._name else getattr(self._params, name)
+
+
 class ParamsError(ValueError):
     pass
 

@@ -423,3 +423,63 @@ def test_a_remembered_cue_value_still_keys_the_sweep_memo_on_its_knobs(evaluator
     for w in windows:
         generated(ev, 3, w)                           # measures the cue at this window
         assert generated(ev, 4, w) == fresh[w], w     # a K change re-uses those values: keyed on the window still
+
+
+def _plain_verdicts(ev, params, name, values):
+    """The verdict at every value by a plain pipeline.run (no memo, no classes)."""
+    out = []
+    for v in values:
+        result = pipeline.run(ev.detections, params.replace(**{name: v}), ev.model, parse=lambda s, *_: s)
+        out.append(S.evaluator.score_clip(ev._truth, result))
+    return out
+
+
+@pytest.mark.parametrize("base", [Params(), Params.preset("contact")], ids=["defaults", "contact"])
+def test_scores_along_a_slider_equal_a_plain_run_at_every_value(evaluators, base):
+    """ClipEvaluator.along scores each class of values (pipeline.breakpoints) once: on the
+    clips with the most classes, at every value of every slider, it equals a plain
+    pipeline.run at that value."""
+    for ev in (e for e in evaluators if e.name in (L, "i-handover-bowl-while-stirring")):
+        fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
+        for f in pipeline.params.fields():
+            values = S.slider_values(f, ev.frames)
+            got = [(s.correct, s.generated) for s in fast.along(base, f.name, values)]
+            want = [(s.correct, s.generated) for s in _plain_verdicts(ev, base, f.name, values)]
+            assert got == want, (ev.name, f.name)
+
+
+@pytest.mark.slow
+def test_scores_along_every_slider_of_every_clip_equal_a_plain_run(evaluators):
+    bases = [Params(), Params.preset("contact"),
+             Params(k1=2, k2=12, q1=3, hand_object_threshold=0.06, tool_object_threshold=0.08,
+                    min_hand_overlap=0.1, detector_contact="object"),
+             Params.preset("contact").replace(tool_min_motion=0.3, comotion_min_follow=0.8,
+                                              hand_object_threshold=0.1)]
+    for ev in evaluators:
+        for base in bases:
+            fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
+            for f in pipeline.params.fields():
+                values = S.slider_values(f, ev.frames)
+                got = [(s.correct, s.generated) for s in fast.along(base, f.name, values)]
+                want = [(s.correct, s.generated) for s in _plain_verdicts(ev, base, f.name, values)]
+                assert got == want, (ev.name, base, f.name)
+
+
+def test_bands_run_each_stage_once_per_class_of_values(evaluators):
+    """Every slider of clip (l), 943 values: Alg. 1 runs once per distinct set of kept
+    links (it ran 544 times, once per value its memo could not tell apart)."""
+    ev = next(e for e in evaluators if e.name == L)
+    ev = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
+    S.clip_bands(ev, Params())
+    assert ev.runs <= 100
+
+
+def test_a_method_of_the_pairing_keys_the_memo_on_the_fields_it_reads(evaluators):
+    """Alg. 2 reads a track's label through Pairing.label: the memo must key on the
+    belief it reads, not on the bound method (a fresh object every call: every score missed)."""
+    ev = evaluators[0]
+    pairing = pipeline.pairing.pair(ev.detections, Params())
+    reads = S.evaluator._Reads(pairing)
+    assert reads.label(ev.detections.labels, 0) == pairing.label(ev.detections.labels, 0)
+    assert list(reads.top_labels) == list(pairing.top_labels)
+    assert reads._names == {"belief"}

@@ -29,6 +29,12 @@ band for every slider of a clip, in well under a second):
   the same output. Sweeping q1 runs Alg. 1 once, not per value; sweeping
   ``grammar`` runs nothing at all; the many K1 or threshold values that keep
   the same pairs (whatever the raw distances) share one Alg. 2 and scoring.
+* Along one knob (a slider's range, a sweep's axis) the values fall into classes
+  that give the same result, found from the run at the base values
+  (``pipeline.breakpoints``: a threshold between two consecutive distances that
+  matter admits the same links, a K between two run lengths keeps the same
+  runs); each class is scored once (``ClipEvaluator.along``). A window knob's
+  cue values are measured at every window in one pass (``Cue.along``).
 * Clips are split across both cores (forked workers, when no other thread runs).
 
 The package, one job per module: ``axes`` (which values), ``evaluator`` (one clip,

@@ -12,7 +12,7 @@ from pipeline import Params
 from pipeline import params as params_mod
 
 from .axes import slider_values
-from .evaluator import ClipEvaluator
+from .evaluator import Cancelled, ClipEvaluator
 
 
 # --- per-slider bands for the panel ----------------------------------------
@@ -33,10 +33,6 @@ class Band:
     clips_total: int = 0
 
 
-class Cancelled(Exception):
-    """A newer change made this sweep pointless."""
-
-
 def _sweepable(names: Iterable[str] | None) -> list[dataclasses.Field]:
     fields = params_mod.fields()
     wanted = set(names) if names is not None else None
@@ -53,10 +49,7 @@ def clip_bands(ev: ClipEvaluator, params: Params, names: Iterable[str] | None = 
     for f in _sweepable(names):
         values = slider_values(f, ev.frames)
         correct, present = [], {s: [] for s in current}
-        for v in values:
-            if cancelled():
-                raise Cancelled
-            score = ev.score(params.replace(**{f.name: v}))
+        for score in ev.along(params, f.name, values, cancelled=cancelled):
             correct.append(score.correct)
             texts = {" ".join(t) for t in score.generated}
             for s in current:
@@ -75,15 +68,10 @@ def set_bands(evaluators: Sequence[ClipEvaluator], params: Params, names: Iterab
     out = {}
     for f in _sweepable(names):
         values = slider_values(f, frames)
-        counts = []
-        for v in values:
-            p = params.replace(**{f.name: v})
-            n = 0
-            for ev in evaluators:
-                if cancelled():
-                    raise Cancelled
-                n += ev.score(p).correct
-            counts.append(n)
+        counts = [0] * len(values)
+        for ev in evaluators:
+            for i, score in enumerate(ev.along(params, f.name, values, cancelled=cancelled)):
+                counts[i] += score.correct
         out[f.name] = Band(f.name, values, _slider_max(f), getattr(params, f.name),
                            clips_correct=tuple(counts), clips_total=len(evaluators))
     return out

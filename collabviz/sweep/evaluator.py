@@ -15,6 +15,8 @@ import numpy as np
 
 import pipeline
 from pipeline import Params, ParamsError
+from pipeline import breakpoints
+from pipeline.interactions import detect
 from pipeline.memo import PairingMemo
 from pipeline.pairing import pair
 
@@ -23,6 +25,8 @@ from ..evaluate import OBJECTIVES, ClipScore, clip_dirs, score_clip
 from ..truth import Truth
 
 SENTENCES, CONTACT = OBJECTIVES
+#: cue configurations a clip's memo keeps: every value of the longest window slider and a few more
+CUE_CONFIGS = 128
 
 
 # --- one clip, memoised by what each stage read ----------------------------
@@ -41,17 +45,27 @@ class _Reads:
         self._names: set[str] = set()
 
     def __getattr__(self, name: str):
-        derived = inspect.getattr_static(type(self._target), name, None)
-        if isinstance(derived, property):
-            return derived.fget(self)
-        if isinstance(derived, functools.cached_property):
-            return derived.func(self)
-        if isinstance(derived, types.FunctionType):  # a method: bound to the stand-in
-            return derived.__get__(self)
-        if isinstance(derived, (staticmethod, classmethod)):  # reads no field of the input
-            return getattr(self._target, name)
+        derived = _derived(type(self._target), name)
+        if derived is not None:
+            return derived(self)
         self._names.add(name)
         return getattr(self._target, name)
+
+
+@functools.cache
+def _derived(cls: type, name: str) -> Callable[[_Reads], Any] | None:
+    """How a ``_Reads`` over a ``cls`` computes attribute ``name`` from the fields it
+    reads (a method, a property), or None for a field (recorded, read as it is)."""
+    attr = inspect.getattr_static(cls, name, None)
+    if isinstance(attr, property):
+        return attr.fget
+    if isinstance(attr, functools.cached_property):
+        return attr.func
+    if isinstance(attr, types.FunctionType):  # a method: bound to the stand-in
+        return attr.__get__
+    if isinstance(attr, (staticmethod, classmethod)):  # reads no field of the input
+        return lambda reads: getattr(reads._target, name)
+    return None
 
 
 class _Upstream:
@@ -102,6 +116,18 @@ class _Memo:
 _MISSING = object()
 
 
+class Cancelled(Exception):
+    """A newer change made this sweep pointless."""
+
+
+def _groups(keys) -> list[list[int]]:
+    """Indices of equal keys, each group in order, groups by their first index."""
+    groups: dict = {}
+    for i, k in enumerate(keys):
+        groups.setdefault(k, []).append(i)
+    return list(groups.values())
+
+
 @dataclass
 class ClipEvaluator:
     """One clip: its sentences, and its verdict when it has truth, at any
@@ -118,7 +144,9 @@ class ClipEvaluator:
         self._aligned = self.model.aligned(self.detections.labels)
         self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
         self._pairings = _Memo()
-        self._pairing_memo = PairingMemo(self.detections)  # round 1 and cue values across thresholds and K
+        # round 1 and cue values across thresholds and K, and a cue's values at every
+        # value of a window slider (``along``: tool_motion_window has 101)
+        self._pairing_memo = PairingMemo(self.detections, cue_configs=CUE_CONFIGS)
         self._scores = _Memo()
         self._contact_scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
@@ -138,6 +166,36 @@ class ClipEvaluator:
         """The clip's contact counts and timing (``contact_eval.score_pairing``): Alg. 1 only."""
         pairing = self._pairings.get(params, None, self._pair)
         return self._contact_scores.get(params, pairing, self._contact)
+
+    def along(self, params: Params, name: str, values: Sequence, objective: str = SENTENCES,
+              cancelled: Callable[[], bool] = lambda: False) -> list:
+        """``score`` (or ``contact_score``) at ``params`` with knob ``name`` at each of
+        ``values``, each class of values that give the same result (``pipeline.breakpoints``)
+        scored once: a slider's hundred values are a handful of runs. Equal to scoring
+        every value (``tests/test_sweep.py`` checks it on the sample clips)."""
+        scorer = self.score if objective == SENTENCES else self.contact_score
+        base = self._pairings.get(params, None, self._pair).value
+        keys = breakpoints.pairing_keys(self.detections, params, base, name, values, self._pairing_memo)
+        if keys is None:
+            keys = range(len(values))
+        out: list = [None] * len(values)
+        for group in _groups(keys):
+            if cancelled():
+                raise Cancelled
+            first = params.replace(**{name: values[group[0]]})
+            if objective == SENTENCES and breakpoints.read_by_alg2(name):  # Alg. 2 compares it too
+                found = detect(self.detections, self._pairings.get(first, None, self._pair).value, first)
+                sub = _groups(breakpoints.found_keys(found, name, [values[i] for i in group])
+                              or range(len(group)))
+                for part in sub:
+                    score = scorer(first if part[0] == 0 else params.replace(**{name: values[group[part[0]]]}))
+                    for i in part:
+                        out[group[i]] = score
+                continue
+            score = scorer(first)
+            for i in group:
+                out[i] = score
+        return out
 
     def _contact(self, _params, pairing) -> dict:
         return contact_eval.score_pairing(self.name, self.contact, self.detections, pairing)

@@ -121,21 +121,21 @@ class Sweep:
         return [p for p in self.points if p.rank == top]
 
 
-_SCORER = {SENTENCES: ClipEvaluator.score, CONTACT: ClipEvaluator.contact_score}
-
-
-def _score_group(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
+def _score_group(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Params,
                  objective: str = SENTENCES) -> list[list]:
-    scorer = _SCORER[objective]
-    return [[scorer(ev, p) for p in grid] for ev in evaluators]
+    """Each clip's scores at every point of the grid (``points`` order: first axis
+    slowest), along the last axis at each value of the first (``ClipEvaluator.along``)."""
+    *outer, last = axes
+    rows = points(outer, base) if outer else [base]
+    return [[s for row in rows for s in ev.along(row, last.name, last.values, objective)] for ev in evaluators]
 
 
-_FORKED: tuple | None = None  # what forked workers inherit: (evaluators, grid, objective)
+_FORKED: tuple | None = None  # what forked workers inherit: (evaluators, axes, base, objective)
 
 
 def _forked_group(indices: list[int]) -> list[list]:
-    evaluators, grid, objective = _FORKED
-    return _score_group([evaluators[i] for i in indices], grid, objective)
+    evaluators, axes, base, objective = _FORKED
+    return _score_group([evaluators[i] for i in indices], axes, base, objective)
 
 
 def _groups(evaluators: Sequence[ClipEvaluator], n: int) -> list[list[int]]:
@@ -157,23 +157,24 @@ def workers() -> int:
         return max(1, min(2, os.cpu_count() or 1))
 
 
-def score_grid(evaluators: Sequence[ClipEvaluator], grid: Sequence[Params],
+def score_grid(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Params,
                jobs: int | None = None, objective: str = SENTENCES) -> list[list]:
-    """``scores[clip][point]``: ClipScores, or contact score dicts (``objective``).
+    """``scores[clip][point]`` over the grid of ``axes`` about ``base`` (``points``
+    order): ClipScores, or contact score dicts (``objective``).
     Forks one worker per core when it pays and is safe (fork with other threads
     running is not: then it runs here). By
     default it pays from ``FORK_WORK`` frame-points (about half a second of
     work): below that, starting the workers costs what the second core saves."""
     global _FORKED
-    work = sum(ev.frames for ev in evaluators) * len(grid)
+    work = sum(ev.frames for ev in evaluators) * math.prod(len(a.values) for a in axes)
     if jobs is None:
         jobs = workers() if work >= FORK_WORK else 1
     if jobs < 2 or len(evaluators) < 2 or threading.active_count() > 1:
-        return _score_group(evaluators, grid, objective)
+        return _score_group(evaluators, axes, base, objective)
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
     groups = _groups(evaluators, jobs)
-    _FORKED = (list(evaluators), list(grid), objective)
+    _FORKED = (list(evaluators), list(axes), base, objective)
     try:
         with ProcessPoolExecutor(len(groups), mp_context=multiprocessing.get_context("fork")) as pool:
             parts = list(pool.map(_forked_group, groups))
@@ -208,7 +209,7 @@ def sweep(evaluators: Sequence[ClipEvaluator], axes: Sequence[Axis], base: Param
                           f"runs (at most {MAX_RUNS}); narrow it with --values or --range")
     started = time.perf_counter()
     grid = points(axes, base)
-    scores = score_grid(evaluators, grid, jobs, objective)
+    scores = score_grid(evaluators, axes, base, jobs, objective)
     out = []
     for j, p in enumerate(grid):
         column = [scores[i][j] for i in range(len(evaluators))]

@@ -147,6 +147,10 @@ class Cue:
     #: the round's distance threshold: the pairing knows its verdict from the candidates'
     #: distances alone (a cell beyond its reach is refused by it without measuring)
     gate: bool = False
+    #: ``along(cells, params, name, values)``: ``measure`` at each of ``values`` of knob
+    #: ``name`` in one pass (a list of arrays, as ``measure`` gives), or None when the cue
+    #: has no such pass for that knob (a sweep then measures value by value)
+    along: Callable[[Cells, Any, str, Sequence], list | None] | None = None
 
 
 # ---- admission rules: a knob's value as the bound (floats or arrays alike) ----
@@ -174,15 +178,21 @@ def window_frames(seconds: float, fps: float) -> int:
     return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
 
 
-def window_extent(cells: "Cells", window: int, coords) -> np.ndarray:
+def window_extents(cells: "Cells", windows, coords) -> dict[int, np.ndarray]:
     """How far ``coords(anchor_boxes, object_boxes)`` ``[N, D]`` ranges over
-    frames f - window .. f + window where both boxes are present: the length
-    of the vector of per-coordinate ranges (max - min). 0 with one frame; NaN
-    where the cell's own frame lacks a box."""
+    frames f - w .. f + w where both boxes are present, for each window w of
+    ``windows``: the length of the vector of per-coordinate ranges (max - min).
+    0 with one frame; NaN where the cell's own frame lacks a box.
+
+    One pass for all the windows: the frames at distance
+    k are folded into the running ranges once, and each window's extent is read off
+    when k reaches it (a sweep of a window knob costs one widest window, not the sum
+    of all; min and max do not depend on the order frames are folded in)."""
     p = cells.pairs
     A, T = p.anchor.shape[1], p.other.shape[1]
-    anchors, others = p.padded(window)
-    ia, it = (cells.f + window) * A + cells.a, (cells.f + window) * T + cells.t
+    widest = max(windows)
+    anchors, others = p.padded(widest)
+    ia, it = (cells.f + widest) * A + cells.a, (cells.f + widest) * T + cells.t
 
     def values(k):
         a, b = anchors.take(ia + k * A, axis=0), others.take(it + k * T, axis=0)
@@ -190,20 +200,23 @@ def window_extent(cells: "Cells", window: int, coords) -> np.ndarray:
         return np.where((np.isnan(a[:, :1]) | np.isnan(b[:, :1])), np.nan, v)  # both must be there
     here = values(0)
     low, high = here.copy(), here.copy()
-    for k in range(-window, window + 1):
-        if k:
-            v = values(k)
+    wanted, out = set(windows), {}
+    for k in range(widest + 1):
+        for offset in ((-k, k) if k else ()):
+            v = values(offset)
             np.fmin(low, v, out=low)   # fmin/fmax skip NaN: absent frames do not count
             np.fmax(high, v, out=high)
-    r = high - low
-    total = r[:, 0] * r[:, 0]
-    for d in range(1, r.shape[1]):
-        total = total + r[:, d] * r[:, d]
-    return np.where(np.isnan(here[:, 0]), np.nan, np.sqrt(total))
+        if k in wanted:
+            r = high - low
+            total = r[:, 0] * r[:, 0]
+            for d in range(1, r.shape[1]):
+                total = total + r[:, d] * r[:, d]
+            out[k] = np.where(np.isnan(here[:, 0]), np.nan, np.sqrt(total))
+    return out
 
 
 def window_extent_at(a: Track, b: Track, f: int, window: int, coords) -> float:
-    """``window_extent`` for one cell, as a literal loop."""
+    """``window_extents`` at one window for one cell, as a literal loop."""
     if a[f] is None or b[f] is None:
         return float("nan")
     here = coords(a[f], b[f])

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..boxes import size_at, sizes
-from .base import Cells, Cue, Knob, at_least, window_extent, window_extent_at, window_frames
+from .base import Cells, Cue, Knob, at_least, window_extent_at, window_extents, window_frames
 
 
 def _hand(a, b):
@@ -34,12 +34,26 @@ def _object(a, b):
 
 
 def measure(cells: Cells, params):
-    w = window_frames(params.comotion_window, cells.pairs.fps)
-    moved = window_extent(cells, w, _hand)
-    follow = window_extent(cells, w, _object)
+    return _windows(cells, params, (params.comotion_window,))[0]
+
+
+def along(cells: Cells, params, name: str, values) -> list | None:
+    """``measure`` at many windows in one pass (``window_extents``)."""
+    return _windows(cells, params, values) if name == "comotion_window" else None
+
+
+def _windows(cells: Cells, params, seconds) -> list:
+    ws = [window_frames(s, cells.pairs.fps) for s in seconds]
+    moved_at = window_extents(cells, ws, _hand)
+    follow_at = window_extents(cells, ws, _object)
     a0, _, ok0 = cells.at(0)
-    evidence = ok0 & (moved >= sizes(a0) * params.comotion_min_motion) & (moved > 0)
-    return np.where(evidence, follow / np.where(evidence, moved, 1.0), np.nan)
+    least = sizes(a0) * params.comotion_min_motion
+    out = []
+    for w in ws:
+        moved, follow = moved_at[w], follow_at[w]
+        evidence = ok0 & (moved >= least) & (moved > 0)
+        out.append(np.where(evidence, follow / np.where(evidence, moved, 1.0), np.nan))
+    return out
 
 
 def measure_at(a, b, f, params, diagonal, fps):
@@ -59,6 +73,7 @@ CUES = (Cue(
     measure, measure_at, at_least("comotion_min_follow", unknown_admits=True),
     active=lambda params: params.comotion_window > 0,
     windowed=True,
+    along=along,
     params={
         "comotion_window": Knob(
             float, 0.0, unit="s", min=0.0, max=2.0, step=0.05,

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..boxes import centre_at, centres, size_at, sizes
-from .base import Cells, Cue, Knob, at_least, window_extent, window_extent_at, window_frames
+from .base import Cells, Cue, Knob, at_least, window_extent_at, window_extents, window_frames
 
 
 def _offsets(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -43,11 +43,21 @@ def _touching(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def measure(cells: Cells, params):
-    extent = window_extent(cells, window_frames(params.tool_motion_window, cells.pairs.fps), _offsets)
+    return _windows(cells, (params.tool_motion_window,))[0]
+
+
+def along(cells: Cells, params, name: str, values) -> list | None:
+    """``measure`` at many windows in one pass (``window_extents``)."""
+    return _windows(cells, values) if name == "tool_motion_window" else None
+
+
+def _windows(cells: Cells, seconds) -> list:
+    ws = [window_frames(s, cells.pairs.fps) for s in seconds]
+    extents = window_extents(cells, ws, _offsets)
     a0, b0, ok0 = cells.at(0)
     s = sizes(a0)
     good = ok0 & (s > 0) & ~_touching(a0, b0)
-    return np.where(good, extent / np.where(good, s, 1.0), np.nan)
+    return [np.where(good, extents[w] / np.where(good, s, 1.0), np.nan) for w in ws]
 
 
 def measure_at(a, b, f, params, diagonal, fps):
@@ -68,6 +78,7 @@ CUES = (Cue(
     measure, measure_at, at_least("tool_min_motion", unknown_admits=True),
     active=lambda params: params.tool_min_motion > 0,
     windowed=True,
+    along=along,
     params={
         "tool_motion_window": Knob(
             float, 1.0, unit="s", min=0.0, max=5.0, step=0.05,
