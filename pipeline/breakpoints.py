@@ -17,24 +17,27 @@ equal outputs, so a sweep runs the stages once per key (``collabviz.sweep``).
   decides the usable masks; a distance threshold, or a knob only a cue's
   ``admits``/``active`` read (``first_read_by="pairing"``), decides which
   candidate cells are admitted, then the nearest admitted object per row and the
-  round's K filter; K1 and K2 decide which raw links lie in long enough runs. A
-  knob the pairing ignores has one key; any other knob (a window, the distance
-  measure) gets None: every value is its own class.
+  round's K filter; so does a knob a windowed cue's ``measure`` reads (its window),
+  with that cue measured at every value (in one pass: ``Cue.along``). K1 and K2
+  decide which raw links lie in long enough runs. A knob the pairing ignores has
+  one key; any other knob (the distance measure) gets None: every value is its
+  own class.
 * ``found_keys``: for one pairing, equal keys mean equal Alg. 2 interactions:
   q1 (two persons) and q2 (one person's hands) decide which runs of two hands'
-  interaction are long enough, K2 which free one-hand runs are.
+  interaction are long enough (``Together.run``), K2 which free one-hand runs
+  are (``free_actions``).
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from . import cues as cue_registry
 from .cues import Cells, Cue, Pairs
 from .detections import Detections
-from .interactions import Found
+from .interactions import detect, free_actions
 from .memo import PairingMemo
 from .pairing import NONE, THRESHOLD, Pairing, cue_pairs, keep_runs, pick, reach, round2_links, usable
 from .params import Overridden, Params, fields, ignored_by
@@ -124,8 +127,7 @@ def _admission_keys(det, params, pairing, number, changing, name, values, memo) 
         else:
             got = [changing.measure(cells, at[i]) for i in live]
         varying = {i: np.asarray(g, dtype=float) for i, g in zip(live, got)}
-    kept_of: dict[bytes, bytes] = {}  # the K filter once per distinct raw choice
-    keys = []
+    keys: list[bytes] = []
     step = max(1, CHUNK_CELLS // max(c.primary.size, 1))  # values decided at once, memory bounded
     for lo in range(0, len(at), step):
         chunk = at[lo:lo + step]
@@ -139,16 +141,14 @@ def _admission_keys(det, params, pairing, number, changing, name, values, memo) 
             admitted[j, r, t] = ok
         raw = np.full((len(chunk), F, H), NONE)
         raw[:, c.f, c.hand] = pick(c, admitted)
-        for j, p in enumerate(chunk):
-            chosen = raw[j].tobytes()
-            if chosen not in kept_of:
-                if number == 1:
-                    kept = keep_runs(raw[j], getattr(p, K[1]))
-                else:
-                    links = round2_links(pairing.kept_object, raw[j], T)
-                    kept = np.where(keep_runs(links, getattr(p, K[2])) != NONE, raw[j], NONE)
-                kept_of[chosen] = kept.tobytes()
-            keys.append(kept_of[chosen])
+        k = getattr(params, K[number])  # not the swept knob: the same K for every value
+        links = raw if number == 1 else round2_links(pairing.kept_object, raw, T)
+        # the K filter of every value at once: the values' [frame, hand] tables side by side
+        side_by_side = links.transpose(1, 0, 2).reshape(F, -1)
+        kept = keep_runs(side_by_side, k).reshape(F, len(chunk), H).transpose(1, 0, 2)
+        if number == 2:
+            kept = np.where(kept != NONE, raw, NONE)
+        keys += [kept[j].tobytes() for j in range(len(chunk))]
     return keys
 
 
@@ -161,18 +161,21 @@ def read_by_alg2(name: str) -> bool:
     return name in ALG2 or _first_read_by(name) == "interactions"
 
 
-def found_keys(found: Found, name: str, values: Sequence) -> list[bytes] | None:
-    """Per value of knob ``name``, Alg. 2 on one pairing (``found``, at any of the
-    values): a key, equal for values that find the same interactions; None for a knob
-    Alg. 2 reads that has no rule here."""
+def found_keys(det: Detections, pairing: Pairing, params: Params, name: str, values: Sequence
+               ) -> list[bytes] | None:
+    """Per value of knob ``name``, Alg. 2 on one pairing (``pair(det, params)``, equal
+    at all the values): a key, equal for values that find the same interactions; None
+    for a knob Alg. 2 reads that has no rule here."""
     which = ALG2.get(name)
     if which is None:
         return None if read_by_alg2(name) else [b""] * len(values)
     if which == "free":
-        if found.free is None:
+        free = free_actions(pairing)
+        if free is None:
             return [b""] * len(values)
-        code, run = found.free.code, found.free.run
+        code, run = free.code, free.run
     else:
+        found = detect(det, pairing, params)
         records = [r for r in found.together.values() if r.two_persons == (which == "two_persons")]
         if not records:
             return [b""] * len(values)

@@ -187,18 +187,12 @@ def owner_change(ha: int, hb: int, first: dict[int, int], last: dict[int, int]) 
 def _one_hand(pairing: Pairing, min_frames: int) -> tuple[list[Interaction], FreeActions | None]:
     """A hand's kept (tool, target) pairs while no hand holds the target
     (paper item 4), in runs of at least ``min_frames`` (K2)."""
-    F, H = pairing.kept_object.shape
-    T = pairing.belief.shape[0]
-    if T == 0:
+    free = free_actions(pairing)
+    if free is None:
         return [], None
-    held = np.zeros((F, T + 1), dtype=bool)
-    held[np.arange(F)[:, None], pairing.kept_object + 1] = True
-    held = held[:, 1:]
-    tool, target = pairing.kept_object, pairing.kept_target
-    free = (target != NONE) & ~np.take_along_axis(held, np.maximum(target, 0), axis=1)
-    code = np.where(free, pair_code(tool, target, T), NONE)
-    lengths = run_lengths(code)
-    qualifying = (code != NONE) & (lengths >= min_frames)
+    H = pairing.kept_object.shape[1]
+    tool, target, code = pairing.kept_object, pairing.kept_target, free.code
+    qualifying = (code != NONE) & (free.run >= min_frames)
     out = []
     for h in range(H):
         for c in np.unique(code[qualifying[:, h], h]):
@@ -206,4 +200,20 @@ def _one_hand(pairing: Pairing, min_frames: int) -> tuple[list[Interaction], Fre
             out.append(Interaction(KIND_ORDER[SentenceKind.ONE_HAND], (h,),
                                    (int(tool[fr[0], h]), int(target[fr[0], h])),
                                    int(fr[0]), int(fr[-1]), len(fr)))
-    return out, FreeActions(T, code, lengths)
+    return out, free
+
+
+def free_actions(pairing: Pairing) -> FreeActions | None:
+    """Each hand's kept (tool, target) pair where no hand holds the target, and its
+    runs (what the one-hand rule compares with K2); None without object tracks."""
+    F, _ = pairing.kept_object.shape
+    T = pairing.belief.shape[0]
+    if T == 0:
+        return None
+    held = np.zeros((F, T + 1), dtype=bool)
+    held[np.arange(F)[:, None], pairing.kept_object + 1] = True
+    held = held[:, 1:]
+    tool, target = pairing.kept_object, pairing.kept_target
+    free = (target != NONE) & ~np.take_along_axis(held, np.maximum(target, 0), axis=1)
+    code = np.where(free, pair_code(tool, target, T), NONE)
+    return FreeActions(T, code, run_lengths(code))

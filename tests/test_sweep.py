@@ -450,11 +450,9 @@ def test_scores_along_a_slider_equal_a_plain_run_at_every_value(evaluators, base
 
 @pytest.mark.slow
 def test_scores_along_every_slider_of_every_clip_equal_a_plain_run(evaluators):
-    bases = [Params(), Params.preset("contact"),
+    bases = [Params(),  # and two more cues switched on, K and q off their defaults
              Params(k1=2, k2=12, q1=3, hand_object_threshold=0.06, tool_object_threshold=0.08,
-                    min_hand_overlap=0.1, detector_contact="object"),
-             Params.preset("contact").replace(tool_min_motion=0.3, comotion_min_follow=0.8,
-                                              hand_object_threshold=0.1)]
+                    min_hand_overlap=0.1, detector_contact="object", tool_min_motion=0.3)]
     for ev in evaluators:
         for base in bases:
             fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)

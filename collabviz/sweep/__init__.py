@@ -46,8 +46,8 @@ here, as before the split.
 from __future__ import annotations
 
 from .axes import MAX_GRID_POINTS, Axis, axis, field, points, slider_values
-from .bands import Band, Cancelled, band_range, clip_bands, describe, format_value, intervals, set_bands
-from .evaluator import CONTACT, SENTENCES, ClipEvaluator, choose_objective, load_clips
+from .bands import Band, band_range, clip_bands, describe, format_value, intervals, set_bands
+from .evaluator import CONTACT, SENTENCES, Cancelled, ClipEvaluator, choose_objective, load_clips
 from .grid import FORK_WORK, MAX_RUNS, ContactPoint, Point, Sweep, score_grid, sweep, workers
 from .plot import plot_png, plot_series, y_axis
 from .report import Change, changes, markdown, objective_line, report_lines

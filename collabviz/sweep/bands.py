@@ -12,7 +12,7 @@ from pipeline import Params
 from pipeline import params as params_mod
 
 from .axes import slider_values
-from .evaluator import Cancelled, ClipEvaluator
+from .evaluator import ClipEvaluator
 
 
 # --- per-slider bands for the panel ----------------------------------------

@@ -16,7 +16,6 @@ import numpy as np
 import pipeline
 from pipeline import Params, ParamsError
 from pipeline import breakpoints
-from pipeline.interactions import detect
 from pipeline.memo import PairingMemo
 from pipeline.pairing import pair
 
@@ -184,9 +183,9 @@ class ClipEvaluator:
                 raise Cancelled
             first = params.replace(**{name: values[group[0]]})
             if objective == SENTENCES and breakpoints.read_by_alg2(name):  # Alg. 2 compares it too
-                found = detect(self.detections, self._pairings.get(first, None, self._pair).value, first)
-                sub = _groups(breakpoints.found_keys(found, name, [values[i] for i in group])
-                              or range(len(group)))
+                pairing = self._pairings.get(first, None, self._pair).value
+                sub = _groups(breakpoints.found_keys(self.detections, pairing, first, name,
+                                                     [values[i] for i in group]) or range(len(group)))
                 for part in sub:
                     score = scorer(first if part[0] == 0 else params.replace(**{name: values[group[part[0]]]}))
                     for i in part:
