@@ -3,7 +3,10 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import inspect
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -12,6 +15,7 @@ import numpy as np
 
 import pipeline
 from pipeline import Params, ParamsError
+from pipeline import breakpoints
 from pipeline.memo import PairingMemo
 from pipeline.pairing import pair
 
@@ -20,21 +24,47 @@ from ..evaluate import OBJECTIVES, ClipScore, clip_dirs, score_clip
 from ..truth import Truth
 
 SENTENCES, CONTACT = OBJECTIVES
+#: cue configurations a clip's memo keeps: every value of the longest window slider and a few more
+CUE_CONFIGS = 128
 
 
 # --- one clip, memoised by what each stage read ----------------------------
 
 class _Reads:
     """A stand-in for a stage's input (its Params, or the previous stage's
-    output) that records which fields the stage reads."""
+    output) that records which fields the stage reads.
+
+    A method or property of the input (``Pairing.label``, ``top_labels``) runs
+    on the stand-in, so the fields *it* reads are recorded: a bound method has
+    no content to key on (its digest was the address of a fresh object, so
+    every call missed the memo)."""
 
     def __init__(self, target):
         self._target = target
         self._names: set[str] = set()
 
     def __getattr__(self, name: str):
+        derived = _derived(type(self._target), name)
+        if derived is not None:
+            return derived(self)
         self._names.add(name)
         return getattr(self._target, name)
+
+
+@functools.cache
+def _derived(cls: type, name: str) -> Callable[[_Reads], Any] | None:
+    """How a ``_Reads`` over a ``cls`` computes attribute ``name`` from the fields it
+    reads (a method, a property), or None for a field (recorded, read as it is)."""
+    attr = inspect.getattr_static(cls, name, None)
+    if isinstance(attr, property):
+        return attr.fget
+    if isinstance(attr, functools.cached_property):
+        return attr.func
+    if isinstance(attr, types.FunctionType):  # a method: bound to the stand-in
+        return attr.__get__
+    if isinstance(attr, (staticmethod, classmethod)):  # reads no field of the input
+        return lambda reads: getattr(reads._target, name)
+    return None
 
 
 class _Upstream:
@@ -85,6 +115,18 @@ class _Memo:
 _MISSING = object()
 
 
+class Cancelled(Exception):
+    """A newer change made this sweep pointless."""
+
+
+def _groups(keys) -> list[list[int]]:
+    """Indices of equal keys, each group in order, groups by their first index."""
+    groups: dict = {}
+    for i, k in enumerate(keys):
+        groups.setdefault(k, []).append(i)
+    return list(groups.values())
+
+
 @dataclass
 class ClipEvaluator:
     """One clip: its sentences, and its verdict when it has truth, at any
@@ -101,7 +143,9 @@ class ClipEvaluator:
         self._aligned = self.model.aligned(self.detections.labels)
         self._truth = self.truth if self.truth is not None else Truth(self.name, ())  # parsed once, not per score
         self._pairings = _Memo()
-        self._pairing_memo = PairingMemo(self.detections)  # round 1 and cue values across thresholds and K
+        # round 1 and cue values across thresholds and K, and a cue's values at every
+        # value of a window slider (``along``: tool_motion_window has 101)
+        self._pairing_memo = PairingMemo(self.detections, cue_configs=CUE_CONFIGS)
         self._scores = _Memo()
         self._contact_scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
@@ -121,6 +165,36 @@ class ClipEvaluator:
         """The clip's contact counts and timing (``contact_eval.score_pairing``): Alg. 1 only."""
         pairing = self._pairings.get(params, None, self._pair)
         return self._contact_scores.get(params, pairing, self._contact)
+
+    def along(self, params: Params, name: str, values: Sequence, objective: str = SENTENCES,
+              cancelled: Callable[[], bool] = lambda: False) -> list:
+        """``score`` (or ``contact_score``) at ``params`` with knob ``name`` at each of
+        ``values``, each class of values that give the same result (``pipeline.breakpoints``)
+        scored once: a slider's hundred values are a handful of runs. Equal to scoring
+        every value (``tests/test_sweep.py`` checks it on the sample clips)."""
+        scorer = self.score if objective == SENTENCES else self.contact_score
+        base = self._pairings.get(params, None, self._pair).value
+        keys = breakpoints.pairing_keys(self.detections, params, base, name, values, self._pairing_memo)
+        if keys is None:
+            keys = range(len(values))
+        out: list = [None] * len(values)
+        for group in _groups(keys):
+            if cancelled():
+                raise Cancelled
+            first = params.replace(**{name: values[group[0]]})
+            if objective == SENTENCES and breakpoints.read_by_alg2(name):  # Alg. 2 compares it too
+                pairing = self._pairings.get(first, None, self._pair).value
+                sub = _groups(breakpoints.found_keys(self.detections, pairing, first, name,
+                                                     [values[i] for i in group]) or range(len(group)))
+                for part in sub:
+                    score = scorer(first if part[0] == 0 else params.replace(**{name: values[group[part[0]]]}))
+                    for i in part:
+                        out[group[i]] = score
+                continue
+            score = scorer(first)
+            for i in group:
+                out[i] = score
+        return out
 
     def _contact(self, _params, pairing) -> dict:
         return contact_eval.score_pairing(self.name, self.contact, self.detections, pairing)
