@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .inputfile import text_problem
+from .perception.settings import CACHE_STAMP_TYPES, SETTING_TYPES
 from .types import CONTACT_STATES, Hand, Side
 
 _EMPTY: list = []
@@ -148,7 +149,10 @@ def _no_persons(frames) -> bool:
 
 
 def _schema():
-    """The v1 format as Arrow types (grasp types, read by the careful path only, are left out)."""
+    """The v1 format as Arrow types (grasp types, read by the careful path only, are left out);
+    the header's notes too, or the reader would stop at them: ``detector``'s fields are
+    ``DetectSettings``' own and ``cache``'s the entry stamp's (``perception.settings``), so a
+    setting added there is read here without a second list."""
     import pyarrow as pa
     number, boxes = pa.float64(), pa.list_(pa.float64())
     entry = lambda *fields: pa.list_(pa.struct(list(fields)))  # noqa: E731
@@ -160,9 +164,14 @@ def _schema():
         ("persons", entry(("id", pa.int64()), ("box", boxes), ("score", number)))])
     clip = pa.struct([("name", pa.string()), ("fps", number), ("width", pa.int64()), ("height", pa.int64()),
                       ("num_frames", pa.int64()), ("video", pa.string())])
+    arrow = {str: pa.string(), int: pa.int64(), float: number, bool: pa.bool_()}
+    detector, cache = (pa.struct([(name, arrow[kind]) for name, kind in types.items()])
+                       for types in (SETTING_TYPES, CACHE_STAMP_TYPES))
     return pa.schema([("format", pa.string()), ("version", pa.int64()), ("clip", clip),
                       ("labels", pa.list_(pa.string())), ("frames", pa.list_(frame)),
-                      ("source", pa.string())])   # what ``collabviz import`` read (a note; the careful path skips it)
+                      ("source", pa.string()),    # what ``collabviz import`` read (a note; the careful path skips it)
+                      ("detector", detector),     # ``collabviz detect``'s settings (a note, as ``source``)
+                      ("cache", cache)])          # a detect cache entry's stamp (the careful path skips it too)
 
 
 def gather_arrow(frames, limits: Limits) -> Bulk | None:

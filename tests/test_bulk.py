@@ -192,3 +192,50 @@ def test_hostile_files_are_refused_in_words_not_by_a_crash(tmp_path):
         r = subprocess.run([sys.executable, "-c", script, str(path)],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 0 and not r.stdout, (name, r.returncode, r.stdout, r.stderr[-300:])
+
+
+class ReplayDetector:
+    """Stands in for ``detect.Detector``: each frame's detections from a synthetic
+    clip, so ``detect`` writes its real header (settings, cache stamp) around them."""
+
+    def __init__(self, doc):
+        self.labels = doc["labels"]
+        self._frames = {f["index"]: f for f in doc["frames"]}
+        self._next = 0
+
+    def hand_finder(self):
+        return None
+
+    def frame(self, image, object_tracker, person_tracker, hand_finder=None):
+        found = self._frames.get(self._next, {})
+        self._next += 1
+        return {name: found.get(name, []) for name in ("hands", "objects", "persons")}
+
+    def close(self):
+        pass
+
+
+def test_files_detect_writes_take_the_arrow_path(tmp_path, monkeypatch):
+    """``detect``'s header (``detector``: every setting, of each type; a cache entry's
+    ``cache`` stamp) is in the bulk reader's schema, so its files open in bulk."""
+    import cv2
+    from pipeline.perception.detect import DetectSettings, cached_detections, strip_entry_header
+    doc = with_persons(random_clip(50, seed=7).to_dict())
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(50):
+        cv2.imwrite(str(frames / f"{i:06d}.png"), np.zeros((8, 8, 3), np.uint8))
+    models = {name: tmp_path / f"{name}.bin" for name in ("objects", "poses", "classes", "class_map")}
+    for path in models.values():
+        path.write_bytes(b"model")
+    settings = DetectSettings(**{k: str(v) for k, v in models.items()}, object_score=0.4, palm_interval=3,
+                              persons=2)
+    entry, cached = cached_detections(frames, settings, detector=ReplayDetector(doc))
+    assert not cached
+    written = json.loads(entry.read_text())
+    assert "cache" in written and written["detector"]["palm_interval"] == 3 and written["detector"]["object_score"] == 0.4
+    out = json.dumps(strip_entry_header(written), separators=(",", ":")).encode()  # what ``detect --out`` writes
+    for name, data in (("cache entry", entry.read_bytes()), ("detect --out", out)):
+        read, by_arrow = from_file(data, tmp_path, monkeypatch)
+        assert by_arrow, f"a file detect writes ({name}) must be read by Arrow's path"
+        assert_same(read, dataclasses.replace(careful(json.loads(data), monkeypatch), source="f.json"))

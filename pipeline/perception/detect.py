@@ -43,10 +43,10 @@ from ..atomic import write_text_atomic
 from ..cachedirs import CachePlaceError, entry_stem, note, read_folders, write_folder
 from ..detections import document
 from ..inputfile import not_a_regular_file
-from ..params import Knobs, knob
 from .hands import hand_boxes
 from .models import ModelError, OnnxPoseModel, load_object_detector, read_class_names, share_threads
 from .owners import Wrist, group_by_track, wrist_owners
+from .settings import FILE_SETTINGS, DetectSettings, cache_stamp
 from .tracking import IoUTracker
 
 if TYPE_CHECKING:   # the hand models load with a Detector that has --hands, not with the CLI's flags
@@ -54,45 +54,7 @@ if TYPE_CHECKING:   # the hand models load with a Detector that has --hands, not
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"}
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"}
-FILE_SETTINGS = ("objects", "poses", "hands", "hand_landmarks", "classes", "class_map")  # settings that name files
 ENTRY_SCHEMA = 2  # the layout of a cache entry
-
-
-@dataclass(frozen=True)
-class DetectSettings(Knobs):
-    objects: str | None = knob(None, help="object detector: YOLOX / ultralytics ONNX, or a Darknet .cfg "
-                                          "(its .weights beside it)")
-    poses: str | None = knob(None, help="pose model: MoveNet MultiPose or ultralytics-pose ONNX")
-    hands: str | None = knob(None, help="palm detector: MediaPipe's palm_detection_full ONNX (hands "
-                                        "without a body, as in close-ups)")
-    hand_landmarks: str | None = knob(None, help="hand-landmark model for --hands: MediaPipe's "
-                                                 "hand_landmark_full ONNX (21 keypoints, handedness, and "
-                                                 "hands followed between frames without the palm detector)")
-    classes: str | None = knob(None, help="class names of the object model, one per line "
-                                          "(default: the model's metadata, else COCO's 80)")
-    class_map: str | None = knob(None, help="TOML file mapping model classes to pipeline labels "
-                                            "(default: the shipped COCO kitchen map)")
-    object_score: float = knob(0.3, min=0.0, max=1.0, step=0.05, help="minimum object score")
-    person_score: float = knob(0.25, min=0.0, max=1.0, step=0.05, help="minimum person score")
-    keypoint_score: float = knob(0.2, min=0.0, max=1.0, step=0.05, help="minimum wrist/elbow confidence")
-    hand_score: float = knob(0.5, min=0.0, max=1.0, step=0.05, help="minimum palm score (--hands)")
-    hand_presence: float = knob(0.5, min=0.0, max=1.0, step=0.05,
-                                help="minimum hand presence (--hand-landmarks); below it a hand is lost")
-    palm_interval: int = knob(10, min=0, max=100_000, step=1,
-                              help="look for new hands every N frames while fewer than max_hands are "
-                                   "followed by their landmarks (1: every frame, 0: only when one is lost)")
-    max_hands: int = knob(4, min=1, max=64, step=1, help="most hands the hand detector follows at once")
-    wrist_reach: float = knob(1.0, min=0.0, max=10.0, step=0.1,
-                              help="a detected hand takes a pose wrist at most this many hand sizes away")
-    persons: int = knob(0, min=0, max=64, step=1,
-                        help="hands that no pose wrist claims belong to this many persons (0: as many as "
-                             "their tracks and handedness need; 1: a single cook)")
-    max_frames: int = knob(0, min=0, max=10_000_000, step=1, help="stop after this many frames (0: all)")
-
-    @property
-    def has_models(self) -> bool:
-        """Whether any detector model is named (else there is nothing to detect with)."""
-        return bool(self.objects or self.poses or self.hands)
 
 
 class InputError(ValueError):
@@ -410,11 +372,11 @@ def input_digest(source: Path) -> str:
 def code_fingerprint() -> str:
     """The detector's own source and the shipped class map: a change to how frames
     become detections invalidates every entry."""
-    from . import hand_tracking, hands, landmarks, models, owners, palms, tracking
+    from . import hand_tracking, hands, landmarks, models, owners, palms, settings, tracking
     from .. import detections
     h = hashlib.sha1(f"entry {ENTRY_SCHEMA}".encode())
     for module in (sys.modules[__name__], hands, models, tracking, detections, palms, landmarks,
-                   hand_tracking, owners):
+                   hand_tracking, owners, settings):
         h.update(Path(module.__file__).read_bytes())
     h.update((resources.files("pipeline") / "data" / "coco_classmap.toml").read_bytes())
     return h.hexdigest()
@@ -529,7 +491,7 @@ def cached_detections(source: str | Path, settings: DetectSettings,
         return path, True
     ref = os.path.relpath(src.path, path.parent) if src.kind == "video" else None
     doc = detect(src, settings, progress, video_ref=ref, detector=detector, warn=warn)
-    stamp = json.dumps({"cache": {"key": key, "input": input_digest(src.path)}}, separators=(",", ":"))
+    stamp = json.dumps(cache_stamp(key, input_digest(src.path)), separators=(",", ":"))
     write_text_atomic(path, stamp[:-1] + "," + json.dumps(doc, separators=(",", ":"))[1:])
     return path, False
 
