@@ -149,7 +149,8 @@ def test_coco_results_in_bulk_give_the_objects_of_the_careful_path(tmp_path, cla
 
 @pytest.mark.parametrize("data", [b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3]}]',
                                   b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4], "score": null}]',
-                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4]}]',   # score: 1.0
+                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4]}]',   # no score
+                                  b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 1.01}]',
                                   b'[{"image_id": 999, "category_id": 10, "bbox": [1, 2, 3, 4], "score": 1}]',
                                   b'[{"image_id": 100, "category_id": 11, "bbox": [1, 2, 3, 4], "score": 1}]',
                                   b'[{"image_id": 100, "category_id": 10, "bbox": [1, 2, -3, 4], "score": 1}]',

@@ -226,12 +226,16 @@ def body_25(**changes) -> str:
     (None, COCO_RESULTS.replace('"image_id": 43', '"image_id": "43"'), COCO_DATASET, "[3]: image_id: '43' is not an image"),
     (None, COCO_RESULTS.replace('"bbox": [300.0', '"foo": [300.0'), COCO_DATASET, "[1]: bbox: missing"),
     (None, COCO_RESULTS.replace('"score": 0.91', '"score": NaN'), COCO_DATASET, "[1]: score: expected a finite number"),
+    (None, COCO_RESULTS.replace(', "score": 0.91', ''), COCO_DATASET,
+     "[1]: score: missing (COCO detection results carry each box's score in [0, 1]"),
+    (None, COCO_RESULTS.replace('"score": 0.91', '"score": 1.5'), COCO_DATASET,
+     "[1]: score: expected a finite number in [0, 1], got 1.5"),
     (None, COCO_RESULTS, COCO_DATASET.replace('"P01_000000000001.jpg"', '"P01_last.jpg"'),
      "images[1]: file_name: 'P01_last.jpg' does not end with a frame number"),
     (None, COCO_RESULTS, COCO_DATASET.replace('"categories"', '"cats"'), "categories: missing"),
 ], ids=["pose-ragged", "pose-layout", "hand-length", "nan", "not-numbers", "one-nan", "one-inf", "a-bool",
         "a-string", "no-people", "no-pose", "name",
-        "empty", "category", "image-id", "bbox", "score-nan", "file-name", "no-categories"])
+        "empty", "category", "image-id", "bbox", "score-nan", "no-score", "score-above-1", "file-name", "no-categories"])
 def test_bad_openpose_or_coco_input_is_one_line_and_writes_nothing(tmp_path, frames, results, dataset, needle):
     r = import_openpose(tmp_path, frames, results, dataset)
     one_line(r, needle)

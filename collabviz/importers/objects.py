@@ -2,7 +2,7 @@
 
 * **COCO results** (what Detectron2, MMDetection, YOLOX and ultralytics'
   ``save_json`` write): a JSON list of ``image_id``, ``category_id``,
-  ``bbox`` [x, y, w, h] (pixels), ``score``. ``--categories`` is the COCO
+  ``bbox`` [x, y, w, h] (pixels), ``score`` (required, in [0, 1]). ``--categories`` is the COCO
   dataset file the detector ran on: ``images[]`` (``id``, ``file_name``,
   ``width``, ``height``) puts each image at a frame (the number its file
   name ends with, or with ``--frame-of order`` its place in ``images``), and
@@ -210,6 +210,12 @@ def read_coco(path: Path, args: argparse.Namespace) -> Objects:
     return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size, columns)
 
 
+#: why a result without a score is refused, not scored 1: the COCO results format requires it (in [0, 1],
+#: as Detectron2, MMDetection and ultralytics write it), and a list without scores is most likely
+#: ground-truth annotations, whose boxes are no detector's
+_NO_SCORE = (" (COCO detection results carry each box's score in [0, 1]; ground-truth annotations are not "
+             "detection results)")
+
 #: a COCO result as ``_per_box`` reads them: (frame, box x1 y1 x2 y2, class name index, score) columns
 Results = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]
 
@@ -232,9 +238,9 @@ def _careful_results(path: Path, data: bytes, frame_of_image: dict, names: dict,
         where = f"{path}: [{i}]"
         if not isinstance(r, dict):
             raise BadInput(f"{where}: expected an object with image_id, category_id, bbox, score")
-        for key in ("image_id", "category_id", "bbox"):
+        for key in ("image_id", "category_id", "bbox", "score"):
             if key not in r:
-                raise BadInput(f"{where}: {key}: missing")
+                raise BadInput(f"{where}: {key}: missing{_NO_SCORE if key == 'score' else ''}")
         iid = r["image_id"]
         if iid not in frame_of_image or isinstance(iid, bool):
             raise BadInput(f"{where}: image_id: {show(iid)} is not an image of {categories}")
@@ -242,7 +248,7 @@ def _careful_results(path: Path, data: bytes, frame_of_image: dict, names: dict,
         if cid not in names or isinstance(cid, bool):
             raise BadInput(f"{where}: category_id: {show(cid)} is not a category of {categories}")
         box = _xywh(r["bbox"], where)
-        score = finite(r.get("score", 1.0), where, "score", 0.0, 1e6)
+        score = finite(r["score"], where, "score", 0.0, 1.0)
         rows.append((frame_of_image[iid], box, name_index[names[cid]], score))
     return (np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
             np.array([r[2] for r in rows], dtype=np.intp), np.array([r[3] for r in rows], dtype=float), class_names)
@@ -274,7 +280,7 @@ def _bulk_results(data: bytes, frame_of_image: dict, names: dict) -> Results | N
     xywh = bbox.values.to_numpy().reshape(-1, 4)
     score = rows.field("score").to_numpy()
     if (not np.isfinite(xywh).all() or (np.abs(xywh) > 1e9).any() or (xywh[:, 2:] < 0).any()
-            or not np.isfinite(score).all() or (score < 0).any() or (score > 1e6).any()):
+            or not np.isfinite(score).all() or (score < 0).any() or (score > 1).any()):
         return None
     frame = _looked_up(rows.field("image_id").to_numpy(), frame_of_image)
     class_names = list(dict.fromkeys(names.values()))
