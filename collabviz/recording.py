@@ -77,10 +77,12 @@ def log_result(rec: rr.RecordingStream, result: Result, video: Path | None = Non
     log_content(rec, Content(result, truth, video, sweep))
 
 
-def clip_chunks(content: Content) -> list:
+def clip_chunks(content: Content, embeds_input: bool | None = None) -> list:
     """The views no parameter changes (``live == "clip"``: the video and the boxes) as
     Rerun chunks, built once and sent to any number of recordings with ``send_chunks``
-    (18,000 frames: 0.1 s to send, against 1.3 s to build the box columns again)."""
+    (18,000 frames: 0.1 s to send, against 1.3 s to build the box columns again).
+    ``embeds_input`` True or False: only the views that do or do not embed an input
+    file (``View.embeds_input``; ``chunk_cache`` keeps the others on disk)."""
     import tempfile
     from rerun.chunk import RrdReader
     with tempfile.TemporaryDirectory(prefix="collabviz-clip-") as tmp:
@@ -89,12 +91,13 @@ def clip_chunks(content: Content) -> list:
         rec.set_log_time_enabled(False)
         rec.save(path)
         for view in VIEWS:
-            if view.live == "clip":
+            if view.live == "clip" and embeds_input in (None, view.embeds_input):
                 for layer in view.layers(content):
                     layer.log(rec, "")
         rec.flush()
         rec.disconnect()
-        return RrdReader(str(path)).store().stream().to_chunks()
+        reader = RrdReader(str(path))
+        return reader.store().stream().to_chunks() if reader.recordings() else []   # none: nothing logged (no video)
 
 
 def rrd_bytes(result: Result, video: Path | None = None, truth: Verdict | None = None,

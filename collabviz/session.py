@@ -320,12 +320,13 @@ class TuningSession:
                          generation: int) -> LiveRecording:
         """A new recording for the clip, holding the views no parameter changes."""
         from .layout import blueprint_sender
-        from .recording import clip_chunks, new_recording
+        from .chunk_cache import cached_clip_chunks
+        from .recording import new_recording
         if self._live is not None:
             self._live.rec.disconnect()
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
-            opened.layers = clip_chunks(content)
+            opened.layers = cached_clip_chunks(content)   # built once per detections and code, then read from disk
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)

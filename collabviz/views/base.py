@@ -113,13 +113,16 @@ def no_parts(content: Content, roots: Roots) -> list[tuple[Slot, object]]:
 @dataclass(frozen=True)
 class View:
     """One thing a recording shows: its layers, and its blueprint items by slot.
-    ``compact``: also in the compact layout of the run before (one tab away)."""
+    ``compact``: also in the compact layout of the run before (one tab away).
+    ``embeds_input``: its layers carry an input file's bytes (the video's asset), so
+    they are built each time and never copied into a cache (``chunk_cache``)."""
 
     name: str
     layers: Callable[[Content], list[Layer]] = no_layers
     parts: Callable[[Content, Roots], list[tuple[Slot, object]]] = no_parts
     live: Live = "run"
     compact: bool = False
+    embeds_input: bool = False
 
 
 def digest(*parts) -> bytes:

@@ -12,4 +12,4 @@ def _layers(content: Content):
 
 
 # no blueprint item: the scene view shows everything under scene/
-VIEW = View("video", _layers, live="clip")
+VIEW = View("video", _layers, live="clip", embeds_input=True)   # the asset holds the video's bytes
