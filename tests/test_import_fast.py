@@ -287,3 +287,73 @@ def test_the_columns_checked_in_memory_are_the_written_file(tmp_path, sample):
             np.testing.assert_array_equal(a, b, err_msg=f.name)
         else:
             assert a == b, f.name
+
+
+# ---- the file is written from the columns: the same bytes as orjson of the frames as dicts ----
+
+def _frames_as_dicts(c) -> list[dict]:
+    """The reference: each listed frame's entries as v1 dicts, one Python loop per kind."""
+    from pipeline.types import CONTACT_STATES
+    frames = {int(i): {"index": int(i), "hands": [], "objects": [], "persons": []} for i in c.listed}
+    for f, p, r, box, score, contact in zip(c.hand_frame, c.hand_person, c.hand_right, c.hand_box, c.hand_score,
+                                            c.hand_contact):
+        hand = {"person": int(p), "side": "right" if r else "left", "box": [float(v) for v in box],
+                "score": float(score)}
+        if not np.isnan(contact):
+            hand["contact"] = CONTACT_STATES[int(contact)]
+        frames[int(f)]["hands"].append(hand)
+    for f, t, box, score, probs in zip(c.object_frame, c.object_track, c.object_box, c.object_score, c.object_probs):
+        frames[int(f)]["objects"].append({"track": int(t), "box": [float(v) for v in box], "score": float(score),
+                                          "probs": [float(v) for v in probs]})
+    for f, i, box, score in zip(c.person_frame, c.person_id, c.person_box, c.person_score):
+        frames[int(f)]["persons"].append({"id": int(i), "box": [float(v) for v in box], "score": float(score)})
+    return [frames[int(i)] for i in c.listed]
+
+
+def _columns_of_doc(doc):
+    from pipeline import bulk
+    return bulk.gather(doc["frames"], bulk.Limits(doc["clip"]["num_frames"], len(doc["labels"]), 1e9, 0.01))
+
+
+@pytest.mark.parametrize("case", ["sample import", "contact and persons", "frames out of order", "empty"])
+def test_the_file_written_from_columns_is_the_frames_as_dicts(tmp_path, case):
+    import dataclasses
+    import orjson
+    from pipeline.synthetic import random_clip
+    from collabviz.importers import v1_text
+    if case == "sample import":
+        import argparse
+        from collabviz import importers
+        doc = json.loads((SAMPLE / "detections.json").read_text())
+        keypoints, results, dataset = to_openpose_and_coco(doc, tmp_path / "in")
+        parser = argparse.ArgumentParser()
+        importers.add_commands(parser.add_subparsers(dest="command"))
+        args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
+                                  str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(tmp_path / "c")])
+        (clip,) = openpose.read(args, lambda done, total: None, tmp_path / "c")
+        columns = clip.columns
+    else:
+        doc = random_clip(150, persons=3, seed=9, contact=True).to_dict()
+        for f in doc["frames"]:
+            f["persons"] = [{"id": p, "box": [10.5 * p, -0.0, 10 * p + 50, 90.125], "score": 0.5} for p in (0, 2)]
+        columns = _columns_of_doc(doc)
+        if case == "frames out of order":       # entries not grouped by frame: each frame keeps its own, in order
+            order = np.random.default_rng(1).permutation(len(columns.object_frame))
+            columns = dataclasses.replace(columns, **{f: getattr(columns, f)[order] for f in (
+                "object_frame", "object_track", "object_box", "object_score", "object_probs")})
+        if case == "empty":
+            columns = _columns_of_doc({**doc, "frames": []})
+    assert columns is not None
+    expected = orjson.dumps({"format": "x", "frames": _frames_as_dicts(columns), "source": "s"})
+    assert v1_text.document_bytes(orjson.dumps({"format": "x", "frames": [], "source": "s"}), columns) == expected
+    if case == "contact and persons":
+        assert b'"contact":"' in expected and b'"persons":[{' in expected
+
+
+def test_an_entry_of_a_frame_not_listed_is_refused():
+    import dataclasses
+    from pipeline.synthetic import random_clip
+    from collabviz.importers import v1_text
+    columns = _columns_of_doc(random_clip(30, seed=2).to_dict())
+    with pytest.raises(ValueError, match="not listed"):
+        v1_text.frames_bytes(dataclasses.replace(columns, listed=columns.listed[1:]))

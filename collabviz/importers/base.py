@@ -44,12 +44,14 @@ class Imported:
 
     clip: dict[str, Any]          # the v1 ``clip`` header (name, fps, width, height, num_frames[, video])
     labels: list[str]
-    frames: list[dict[str, Any]]  # v1 frames (``index``, ``hands``, ``objects``[, ``persons``])
+    #: v1 frames (``index``, ``hands``, ``objects``[, ``persons``]); None: ``columns`` are the frames
+    frames: list[dict[str, Any]] | None
     source: str                   # what it was read from, kept in the file (``source``)
     #: other files of the clip folder: name → text (checked by ``CHECKS`` of the registry)
     extra: dict[str, str] = field(default_factory=dict)
-    #: ``frames`` as ``pipeline.bulk.Bulk`` columns, when the importer made them so: checked in
-    #: memory by the loader's bulk checks (``detections_from_columns``), not by re-reading the file
+    #: the frames as ``pipeline.bulk.Bulk`` columns, when the importer made them so: the file is
+    #: written from them (``v1_text``; ``frames`` None) and checked in memory by the loader's bulk
+    #: checks (``detections_from_columns``), not by re-reading the file
     columns: Any = None
 
 

@@ -28,6 +28,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,16 +40,29 @@ AS_IS = "as-is"
 MAX_ROWS = 20_000_000
 
 
+class ObjectColumns(NamedTuple):
+    """The v1 objects as written, one row per object, in frame order (as listed within a
+    frame): box rounded to 3 decimals, score to 4, ``probs`` a belief over the labels."""
+
+    frame: np.ndarray     # int64
+    track: np.ndarray     # int64
+    box: np.ndarray       # [N, 4]
+    score: np.ndarray
+    probs: np.ndarray     # [N, labels]
+
+
 @dataclass(frozen=True)
 class Objects:
     kind: str                        # "COCO results" | "MOT tracks"
     path: Path
     labels: list[str]
-    frames: dict[int, list[dict]]    # frame → v1 objects
-    last: int                        # the last frame with a box (-1: none)
+    columns: ObjectColumns
     size: tuple[int, int] | None     # frame size the file says (COCO images), if any
-    #: the same objects as columns (frame, track, box, score, probs; in ``frames``' order), when read in bulk
-    columns: tuple | None = None
+
+    @property
+    def last(self) -> int:
+        """The last frame with a box (-1: none)."""
+        return int(self.columns.frame.max(initial=-1))
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -206,8 +220,7 @@ def read_coco(path: Path, args: argparse.Namespace) -> Objects:
     results = _bulk_results(data, frame_of_image, names)
     if results is None:
         results = _careful_results(path, data, frame_of_image, names, args.categories)
-    frames, columns = _tracked_columns(*_per_box(*results, labels))
-    return Objects("COCO results", path, labels.labels, frames, max(frames, default=-1), size, columns)
+    return Objects("COCO results", path, labels.labels, _tracked_columns(*_per_box(*results, labels)), size)
 
 
 #: why a result without a score is refused, not scored 1: the COCO results format requires it (in [0, 1],
@@ -449,15 +462,24 @@ def _mot_objects(path: Path, labels: LabelMap, rows: dict[int, list]) -> Objects
                 seen.add(tid)
                 if found is not None:
                     frames.setdefault(f, []).append(_object(tid, box, *found))
-        return Objects("MOT tracks", path, labels.labels, frames, max(frames, default=-1), None)
+        return Objects("MOT tracks", path, labels.labels, _columns_of(frames, len(labels.labels)), None)
     first = max((r[0] for r in given), default=-1) + 1
     untracked = {f: [(box, found) for tid, box, found in rs if tid < 0] for f, rs in rows.items()}
     frames = _tracked(untracked, first)
     for f, rs in rows.items():
         frames.setdefault(f, [])[:0] = [_object(tid, box, *found) for tid, box, found in rs
                                         if tid >= 0 and found is not None]
-    frames = {f: objs for f, objs in frames.items() if objs}
-    return Objects("MOT tracks", path, labels.labels, frames, max(frames, default=-1), None)
+    return Objects("MOT tracks", path, labels.labels, _columns_of(frames, len(labels.labels)), None)
+
+
+def _columns_of(frames: dict[int, list[dict]], num_labels: int) -> ObjectColumns:
+    """v1 objects by frame as columns, frames in order, each frame's objects as listed."""
+    rows = [(f, o) for f in sorted(frames) for o in frames[f]]
+    return ObjectColumns(np.array([f for f, _ in rows], dtype=np.int64),
+                         np.array([o["track"] for _, o in rows], dtype=np.int64),
+                         np.array([o["box"] for _, o in rows], dtype=float).reshape(-1, 4),
+                         np.array([o["score"] for _, o in rows], dtype=float),
+                         np.array([o["probs"] for _, o in rows], dtype=float).reshape(-1, num_labels))
 
 
 def _object(track: int, box, score: float, probs: list[float]) -> dict:
@@ -465,29 +487,30 @@ def _object(track: int, box, score: float, probs: list[float]) -> dict:
 
 
 def _tracked(per_frame: dict[int, list], first_id: int = 0) -> dict[int, list[dict]]:
-    """Track ids for untracked boxes (frame → [(box, (score, probs) or None)])."""
+    """Track ids for untracked boxes (frame → [(box, (score, probs) or None)]), as v1 objects by frame."""
     rows = [(f, box, found) for f in sorted(per_frame) for box, found in per_frame[f] if found is not None]
-    return _tracked_columns(np.array([r[0] for r in rows], dtype=np.int64),
-                            np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
-                            np.array([r[2][0] for r in rows], dtype=float),
-                            [r[2][1] for r in rows], first_id)[0]
+    c = _tracked_columns(np.array([r[0] for r in rows], dtype=np.int64),
+                         np.array([r[1] for r in rows], dtype=float).reshape(-1, 4),
+                         np.array([r[2][0] for r in rows], dtype=float),
+                         [r[2][1] for r in rows], first_id)
+    out: dict[int, list[dict]] = {}
+    for f, tid, b, s, p in zip(c.frame.tolist(), c.track.tolist(), c.box.tolist(), c.score.tolist(),
+                               c.probs.tolist()):
+        out.setdefault(f, []).append({"track": tid, "box": b, "score": s, "probs": p})
+    return out
 
 
-def _tracked_columns(frame: np.ndarray, box: np.ndarray, score: np.ndarray, probs, first_id: int = 0):
-    """(frame → v1 objects, the same as columns): track ids for untracked boxes (rows in frame
-    order, as listed within a frame), frame by frame through every frame between (a track
-    survives gaps up to the tracker's age; ``tracks.track``)."""
-    order = np.argsort(frame, kind="stable")
-    frame, box, score = frame[order], box[order], score[order]
-    probs = [probs[i] for i in order.tolist()] if isinstance(probs, list) else np.asarray(probs)[order]
+def _tracked_columns(frame: np.ndarray, box: np.ndarray, score: np.ndarray, probs, first_id: int = 0) -> ObjectColumns:
+    """Track ids for untracked boxes (rows in frame order, as listed within a frame), frame
+    by frame through every frame between (a track survives gaps up to the tracker's age;
+    ``tracks.track``); the objects as columns, box and score rounded as written."""
     if not len(frame):
-        return {}, None
+        empty = np.zeros(0, dtype=np.int64)
+        return ObjectColumns(empty, empty, np.zeros((0, 4)), np.zeros(0), np.zeros((0, 0)))
+    order = np.argsort(frame, kind="stable")
+    frame, box, score = np.asarray(frame, dtype=np.int64)[order], box[order], score[order]
+    probs = np.asarray(probs, dtype=float).reshape(len(order), -1)[order]
     first = int(frame[0])
     starts = np.searchsorted(frame, np.arange(first, int(frame[-1]) + 2))
-    ids = track(box, starts) + first_id
-    box, score = rounded(box, 3), rounded(score, 4)
-    out: dict[int, list[dict]] = {}
-    plain = probs if isinstance(probs, list) else probs.tolist()
-    for f, tid, b, s, p in zip(frame.tolist(), ids.tolist(), box.tolist(), score.tolist(), plain):
-        out.setdefault(f, []).append({"track": tid, "box": b, "score": s, "probs": p})
-    return out, (frame, ids, box, score, None if isinstance(probs, list) else probs)
+    ids = (track(box, starts) + first_id).astype(np.int64)
+    return ObjectColumns(frame, ids, rounded(box, 3), rounded(score, 4), probs)

@@ -333,22 +333,10 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     row, side = np.nonzero(has_hand)                                  # each person's left, then right
     hand = Columns(frame[row], person.id[row], rounded(people.hand_box[kept][row, side], 3),
                    rounded(people.hand_score[kept][row, side], 4))
-    ids, bodies, scores = person.id.tolist(), person.box.tolist(), person.score.tolist()
-    hand_dicts = [[] for _ in ids]
-    for i, k, box, score in zip(row.tolist(), side.tolist(), hand.box.tolist(), hand.score.tolist()):
-        hand_dicts[i].append({"person": ids[i], "side": ("left", "right")[k], "box": box, "score": score})
-    frames = []
-    for index in range(num_frames):
-        a, b = int(starts[index]), int(starts[index + 1])
-        objs = objects.frames.get(index, [])
-        if a == b and not objs:
-            continue
-        frames.append({"index": index, "hands": [h for i in range(a, b) for h in hand_dicts[i]], "objects": objs,
-                       "persons": [{"id": ids[i], "box": bodies[i], "score": scores[i]} for i in range(a, b)]})
     name = getattr(args, "name", None) or folder.resolve().name
-    return [Imported(clip_header(name, g, num_frames, out), objects.labels, frames,
+    return [Imported(clip_header(name, g, num_frames, out), objects.labels, None,
                      f"OpenPose keypoints {folder} + {objects.kind} {objects.path}",
-                     columns=_bulk(frames, hand, side == 1, person, objects.columns, len(objects.labels)))]
+                     columns=_bulk(hand, side == 1, person, objects.columns, len(objects.labels)))]
 
 
 @dataclass(frozen=True)
@@ -361,17 +349,15 @@ class Columns:
     score: np.ndarray
 
 
-def _bulk(frames: list[dict], hand: Columns, right: np.ndarray, person: Columns, objects, num_labels: int):
-    """The written entries as ``pipeline.bulk.Bulk``, for the loader's checks in memory; None when
-    the objects were not read in bulk (the written file is read back instead)."""
+def _bulk(hand: Columns, right: np.ndarray, person: Columns, objects, num_labels: int):
+    """The clip's entries as ``pipeline.bulk.Bulk``: what the file is written from
+    (``v1_text``) and what the loader's checks run on in memory. A frame is listed when
+    it has a person or an object (a hand comes with its person)."""
     from pipeline.bulk import Bulk
-    if objects is None and any(f["objects"] for f in frames):
-        return None
-    o_frame, o_track, o_box, o_score, o_probs = objects or (np.zeros(0), np.zeros(0), np.zeros((0, 4)), np.zeros(0),
-                                                            np.zeros((0, num_labels)))
     ints = lambda a: np.asarray(a, dtype=np.int64)  # noqa: E731
-    return Bulk(ints([f["index"] for f in frames]), ints(hand.frame), ints(hand.id), right, hand.box, hand.score,
-                ints(o_frame), ints(o_track), o_box, o_score, o_probs,
+    probs = objects.probs if len(objects.frame) else np.zeros((0, num_labels))
+    return Bulk(np.union1d(ints(person.frame), ints(objects.frame)), ints(hand.frame), ints(hand.id), right,
+                hand.box, hand.score, ints(objects.frame), ints(objects.track), objects.box, objects.score, probs,
                 ints(person.frame), ints(person.id), person.box, person.score, np.full(len(hand.frame), np.nan))
 
 

@@ -67,9 +67,7 @@ def write_imported(clips: "list[Imported]", out: Path, importer: str, one_clip: 
                    force: bool = False) -> dict[str, Path]:
     """An importer's clips as v1 files (``detections.document``: the one header), written by
     ``write_clip`` (``out`` is the clip folder) or ``write_clips`` (a folder per clip)."""
-    from pipeline.detections import document
-    files = {c.clip["name"]: {"detections.json": _json_bytes(document(c.clip, c.labels, c.frames, source=c.source)),
-                              **c.extra} for c in clips}
+    files = {c.clip["name"]: {"detections.json": _detections_bytes(c), **c.extra} for c in clips}
     checked = checks()
     if all(_checked_in_memory(c, importer) for c in clips):
         checked = {**checked, "detections.json": lambda path: None}   # the same checks, done on the columns
@@ -92,6 +90,15 @@ def _checked_in_memory(clip: "Imported", importer: str) -> bool:
     except DetectionsError as exc:
         raise UserError(f"{importer}: the clip {clip.clip['name']} it would write does not load: "
                         f"{str(exc).splitlines()[0]}") from None
+
+
+def _detections_bytes(clip: "Imported") -> bytes:
+    """The clip's ``detections.json``: its frames, or its columns (``v1_text``) where it has no frames."""
+    from pipeline.detections import document
+    from .v1_text import document_bytes
+    if clip.frames is not None:
+        return _json_bytes(document(clip.clip, clip.labels, clip.frames, source=clip.source))
+    return document_bytes(_json_bytes(document(clip.clip, clip.labels, [], source=clip.source)), clip.columns)
 
 
 def _json_bytes(doc: dict) -> bytes:
