@@ -242,6 +242,15 @@ def test_bad_openpose_or_coco_input_is_one_line_and_writes_nothing(tmp_path, fra
     assert not (tmp_path / "clip").exists()
 
 
+def test_with_both_inputs_bad_the_objects_file_is_named_first(tmp_path):
+    """The keypoints and the objects are read at once; which problem is told must not
+    depend on which thread finishes first: the objects', as when they were read first."""
+    r = import_openpose(tmp_path, {"P01_000000000000_keypoints.json": body_25(pose_keypoints_2d=[1.0] * 74)},
+                        COCO_RESULTS.replace(', "score": 0.91', ''))
+    one_line(r, "r.json: [1]: score: missing")
+    assert not (tmp_path / "clip").exists()
+
+
 def test_no_size_or_rate_is_named_and_a_video_gives_both(tmp_path):
     dataset = json.loads(COCO_DATASET)
     for im in dataset["images"]:

@@ -306,6 +306,22 @@ def _hands_from_arms(pose, body, threshold, rows, hand_box, hand_score) -> None:
             hand_box[rows[h.person], k], hand_score[rows[h.person], k] = h.box, h.score
 
 
+def _read_both(files: list, args: argparse.Namespace, progress) -> tuple[People, object_sources.Objects]:
+    """The keypoint files' people and the objects file, read at once: Arrow's JSON reader
+    releases the GIL, so one input's parsing overlaps the other's work (18,000 frames: 72 MB
+    of keypoints, 51 MB of COCO results). A problem in the objects file is named first, as
+    when they were read one after the other."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(1, thread_name_prefix="import-objects") as pool:
+        pending = pool.submit(object_sources.read, args)
+        try:
+            people = read_people(files, args.keypoint_score, progress)
+        except BadInput:
+            pending.result()
+            raise
+        return people, pending.result()
+
+
 def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     folder = Path(args.keypoints)
     files = listed(folder, SUFFIX, "OpenPose keypoints (--write_json)")
@@ -315,10 +331,9 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
         if n in by_frame:
             raise BadInput(f"{path}: file name: frame {n} is also {os.path.basename(files[by_frame[n]])}")
         by_frame[n] = k
-    objects = object_sources.read(args)
+    people, objects = _read_both(files, args, progress)
     g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "COCO results" else "")
     num_frames = max(max(by_frame), objects.last) + 1
-    people = read_people(files, args.keypoint_score, progress)
     frame_of_file = np.empty(len(files), dtype=np.intp)
     frame_of_file[list(by_frame.values())] = list(by_frame)
     kept = np.flatnonzero(~np.isnan(people.body[:, 0]))
