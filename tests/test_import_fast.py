@@ -260,21 +260,28 @@ def test_reading_a_chunk_at_a_time_gives_the_same_clip(tmp_path, monkeypatch):
 
 # ---- the written clip is checked on the importer's columns: they must be the file ----
 
-@pytest.mark.parametrize("sample", sorted(p for p in (ROOT / "sample_clips").iterdir()
-                                          if (p / "detections.json").is_file())[:4], ids=lambda p: p.name[:1])
-def test_the_columns_checked_in_memory_are_the_written_file(tmp_path, sample):
+def _read_as_openpose(sample, tmp_path, out):
+    """``openpose.read`` of ``sample`` re-expressed as OpenPose keypoints and COCO results."""
     import argparse
-    import dataclasses
-    import pipeline
-    from pipeline.detections import detections_from_columns, document
     from collabviz import importers
     doc = json.loads((sample / "detections.json").read_text())
     keypoints, results, dataset = to_openpose_and_coco(doc, tmp_path / "in")
     parser = argparse.ArgumentParser()
     importers.add_commands(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
-                              str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(tmp_path / "clip")])
-    (clip,) = openpose.read(args, lambda done, total: None, tmp_path / "clip")
+                              str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(out)])
+    (clip,) = openpose.read(args, lambda done, total: None, out)
+    return clip
+
+
+@pytest.mark.parametrize("sample", sorted(p for p in (ROOT / "sample_clips").iterdir()
+                                          if (p / "detections.json").is_file())[:4], ids=lambda p: p.name[:1])
+def test_the_columns_checked_in_memory_are_the_written_file(tmp_path, sample):
+    import dataclasses
+    import pipeline
+    from pipeline.detections import detections_from_columns, document
+    from collabviz import importers
+    clip = _read_as_openpose(sample, tmp_path, tmp_path / "clip")
     assert clip.columns is not None
     importers.write_imported([clip], tmp_path / "clip", "import openpose", True)
     written = pipeline.load_detections(tmp_path / "clip" / "detections.json")
@@ -322,16 +329,7 @@ def test_the_file_written_from_columns_is_the_frames_as_dicts(tmp_path, case):
     from pipeline.synthetic import random_clip
     from collabviz.importers import v1_text
     if case == "sample import":
-        import argparse
-        from collabviz import importers
-        doc = json.loads((SAMPLE / "detections.json").read_text())
-        keypoints, results, dataset = to_openpose_and_coco(doc, tmp_path / "in")
-        parser = argparse.ArgumentParser()
-        importers.add_commands(parser.add_subparsers(dest="command"))
-        args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
-                                  str(dataset), "--class-map", "as-is", "--fps", "30", "--out", str(tmp_path / "c")])
-        (clip,) = openpose.read(args, lambda done, total: None, tmp_path / "c")
-        columns = clip.columns
+        columns = _read_as_openpose(SAMPLE, tmp_path, tmp_path / "c").columns
     else:
         doc = random_clip(150, persons=3, seed=9, contact=True).to_dict()
         for f in doc["frames"]:
