@@ -306,6 +306,22 @@ def _hands_from_arms(pose, body, threshold, rows, hand_box, hand_score) -> None:
             hand_box[rows[h.person], k], hand_score[rows[h.person], k] = h.box, h.score
 
 
+def _read_both(files: list, args: argparse.Namespace, progress) -> tuple[People, object_sources.Objects]:
+    """The keypoint files' people and the objects file, read at once: Arrow's JSON reader
+    releases the GIL, so one input's parsing overlaps the other's work (18,000 frames: 72 MB
+    of keypoints, 51 MB of COCO results). A problem in the objects file is named first, as
+    when they were read one after the other."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(1, thread_name_prefix="import-objects") as pool:
+        pending = pool.submit(object_sources.read, args)
+        try:
+            people = read_people(files, args.keypoint_score, progress)
+        except BadInput:
+            pending.result()
+            raise
+        return people, pending.result()
+
+
 def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     folder = Path(args.keypoints)
     files = listed(folder, SUFFIX, "OpenPose keypoints (--write_json)")
@@ -315,10 +331,9 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
         if n in by_frame:
             raise BadInput(f"{path}: file name: frame {n} is also {os.path.basename(files[by_frame[n]])}")
         by_frame[n] = k
-    objects = object_sources.read(args)
+    people, objects = _read_both(files, args, progress)
     g = geometry(args, objects.size, "--categories DATASET.json with image sizes" if objects.kind == "COCO results" else "")
     num_frames = max(max(by_frame), objects.last) + 1
-    people = read_people(files, args.keypoint_score, progress)
     frame_of_file = np.empty(len(files), dtype=np.intp)
     frame_of_file[list(by_frame.values())] = list(by_frame)
     kept = np.flatnonzero(~np.isnan(people.body[:, 0]))
@@ -333,22 +348,10 @@ def read(args: argparse.Namespace, progress, out: Path) -> list[Imported]:
     row, side = np.nonzero(has_hand)                                  # each person's left, then right
     hand = Columns(frame[row], person.id[row], rounded(people.hand_box[kept][row, side], 3),
                    rounded(people.hand_score[kept][row, side], 4))
-    ids, bodies, scores = person.id.tolist(), person.box.tolist(), person.score.tolist()
-    hand_dicts = [[] for _ in ids]
-    for i, k, box, score in zip(row.tolist(), side.tolist(), hand.box.tolist(), hand.score.tolist()):
-        hand_dicts[i].append({"person": ids[i], "side": ("left", "right")[k], "box": box, "score": score})
-    frames = []
-    for index in range(num_frames):
-        a, b = int(starts[index]), int(starts[index + 1])
-        objs = objects.frames.get(index, [])
-        if a == b and not objs:
-            continue
-        frames.append({"index": index, "hands": [h for i in range(a, b) for h in hand_dicts[i]], "objects": objs,
-                       "persons": [{"id": ids[i], "box": bodies[i], "score": scores[i]} for i in range(a, b)]})
     name = getattr(args, "name", None) or folder.resolve().name
-    return [Imported(clip_header(name, g, num_frames, out), objects.labels, frames,
+    return [Imported(clip_header(name, g, num_frames, out), objects.labels, None,
                      f"OpenPose keypoints {folder} + {objects.kind} {objects.path}",
-                     columns=_bulk(frames, hand, side == 1, person, objects.columns, len(objects.labels)))]
+                     columns=_bulk(hand, side == 1, person, objects.columns, len(objects.labels)))]
 
 
 @dataclass(frozen=True)
@@ -361,17 +364,15 @@ class Columns:
     score: np.ndarray
 
 
-def _bulk(frames: list[dict], hand: Columns, right: np.ndarray, person: Columns, objects, num_labels: int):
-    """The written entries as ``pipeline.bulk.Bulk``, for the loader's checks in memory; None when
-    the objects were not read in bulk (the written file is read back instead)."""
+def _bulk(hand: Columns, right: np.ndarray, person: Columns, objects, num_labels: int):
+    """The clip's entries as ``pipeline.bulk.Bulk``: what the file is written from
+    (``v1_text``) and what the loader's checks run on in memory. A frame is listed when
+    it has a person or an object (a hand comes with its person)."""
     from pipeline.bulk import Bulk
-    if objects is None and any(f["objects"] for f in frames):
-        return None
-    o_frame, o_track, o_box, o_score, o_probs = objects or (np.zeros(0), np.zeros(0), np.zeros((0, 4)), np.zeros(0),
-                                                            np.zeros((0, num_labels)))
     ints = lambda a: np.asarray(a, dtype=np.int64)  # noqa: E731
-    return Bulk(ints([f["index"] for f in frames]), ints(hand.frame), ints(hand.id), right, hand.box, hand.score,
-                ints(o_frame), ints(o_track), o_box, o_score, o_probs,
+    probs = objects.probs if len(objects.frame) else np.zeros((0, num_labels))
+    return Bulk(np.union1d(ints(person.frame), ints(objects.frame)), ints(hand.frame), ints(hand.id), right,
+                hand.box, hand.score, ints(objects.frame), ints(objects.track), objects.box, objects.score, probs,
                 ints(person.frame), ints(person.id), person.box, person.score, np.full(len(hand.frame), np.nan))
 
 
