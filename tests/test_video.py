@@ -149,22 +149,33 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
 
 # What the viewer meets in the browser: its decoder is configured as Rerun 0.41's
 # web player does (avcC description, optimizeForLatency) and flushed only at the
-# end of a video, so a frame must come out for every sample fed.
-DECODE = """async ([codec, desc, w, h, chunks]) => {
+# end of a video, so a frame must come out for every sample fed. A sample's frame
+# comes out within milliseconds of the decoder taking the sample (its ``dequeue``
+# event: measured 0-16 ms on a loaded machine), so after that event it is given
+# ``settle`` ms more; a frame later than that counts as held. (Waiting a fixed 3 s
+# per sample made the B-frame file, whose frames are held for good, cost 35 s.)
+DECODE = """async ([codec, desc, w, h, chunks, settle]) => {
   const b64 = s => Uint8Array.from(atob(s), c => c.charCodeAt(0));
-  const out = []; let err = null;
+  const out = []; let err = null, taken = 0;
   const dec = new VideoDecoder({output: f => { out.push(f.timestamp); f.close(); }, error: e => { err = String(e); }});
+  dec.ondequeue = () => { taken += 1; };
   dec.configure({codec, description: b64(desc), codedWidth: w, codedHeight: h, optimizeForLatency: true});
   const held = [];
+  const pause = () => new Promise(r => setTimeout(r, 5));
   for (const c of chunks) {
+    const fed = held.length + 1, before = taken, t0 = performance.now();
     dec.decode(new EncodedVideoChunk({type: c.key ? "key" : "delta", timestamp: c.ts, data: b64(c.data)}));
-    const fed = held.length + 1, t0 = performance.now();
-    while (out.length < fed && performance.now() - t0 < 3000) await new Promise(r => setTimeout(r, 20));
+    while (out.length < fed && taken === before && dec.decodeQueueSize > 0 && err === null
+           && performance.now() - t0 < 60000) await pause();
+    const t1 = performance.now();
+    while (out.length < fed && err === null && performance.now() - t1 < settle) await pause();
     held.push(fed - out.length);
   }
   await dec.flush();
   return {held, total: out.length, err};
 }"""
+#: ms a sample's frame may come after the decoder took the sample (60 times the slowest seen)
+SETTLE_MS = 1000
 
 
 def _chunks(path: Path, n: int):
@@ -175,7 +186,8 @@ def _chunks(path: Path, n: int):
         extradata = bytes(s.codec_context.extradata)
         chunks = [{"key": bool(p.is_keyframe), "ts": int(p.pts * s.time_base * 1_000_000),
                    "data": base64.b64encode(bytes(p)).decode()} for p in c.demux(s) if p.size][:n]
-        return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks]
+        return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks,
+                SETTLE_MS]
 
 
 @pytest.mark.slow
@@ -195,11 +207,12 @@ def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp
             browser = launch_chromium(p)
             page = browser.new_page()
             page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
-            original = page.evaluate(DECODE, _chunks(street, 12))
+            original = page.evaluate(DECODE, _chunks(street, 6))    # held from the second sample on
             ready = page.evaluate(DECODE, _chunks(prepared, 12))
             browser.close()
     finally:
         server.shutdown()
     assert original["err"] is None and ready["err"] is None
-    assert max(original["held"]) == 2      # B-frames: the last two samples' frames wait for a flush
+    assert original["held"][-1] == max(original["held"]) == 2   # B-frames: the last two samples' frames wait for a flush
+    assert original["total"] == 6 and ready["total"] == 12      # the flush gives them
     assert ready["held"] == [0] * 12       # the prepared copy: every sample's frame comes out
