@@ -119,14 +119,16 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     """End to end: detect, run --rrd, the viewer serving that file, a screenshot.
     It lands on the last frame, where the viewer flushes its decoder, so the
     original B-frame file shows there too given time (measured: 68-131 s on a
-    loaded machine); the decoder test below is the one that tells them apart."""
+    loaded machine); the decoder test below is the one that tells them apart.
+    Ten frames: the viewer decodes from the keyframe to the last frame, so each
+    frame more is time (50 frames: 162 s, 10: 90 s at a load of 12)."""
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
     playwright = playwright_or_skip()
     det, rrd = tmp_path / "detections.json", tmp_path / "street.rrd"
     cli = [sys.executable, "-m", "collabviz"]
     subprocess.run(cli + ["detect", str(street), "--objects", str(objects), "--poses", str(poses),
-                          "--max-frames", "50", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
+                          "--max-frames", "10", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
     subprocess.run(cli + ["run", str(det), "--rrd", str(rrd), "--quiet"], cwd=ROOT, check=True)
     shown = []
     with RerunWebViewer(files=(rrd,)) as viewer, playwright.sync_playwright() as p:
