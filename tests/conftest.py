@@ -67,6 +67,19 @@ def launch_chromium(p):
     return p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
 
 
+@pytest.fixture(scope="module")
+def chromium():
+    """One headless chromium for a test module's browser tests, each of which opens its own
+    page (``new_page``: a context of its own, so cookies and storage do not leak between them).
+    Per module, not per session: a started sync playwright leaves an asyncio loop running in
+    this thread, and ``asyncio.run`` (nbclient's kernels, ...) in a later test would fail."""
+    playwright = playwright_or_skip()
+    with playwright.sync_playwright() as p:
+        browser = launch_chromium(p)
+        yield browser
+        browser.close()
+
+
 @contextmanager
 def panel_in_browser(clip: Path, height: int):
     """``collabviz tune``'s panel alone (no viewer, no page) on a free loopback port, open

@@ -16,7 +16,7 @@ from collabviz.recording import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
 from collabviz.viewer import RerunWebViewer
 
-from conftest import ROOT, launch_chromium, playwright_or_skip, shared, shared_copy
+from conftest import ROOT, shared, shared_copy
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 
@@ -115,7 +115,7 @@ def scene_pixels(png: bytes) -> tuple[float, float]:
 
 
 @pytest.mark.slow
-def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
+def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path, chromium):
     """End to end: detect, run --rrd, the viewer serving that file, a screenshot.
     It lands on the last frame, where the viewer flushes its decoder, so the
     original B-frame file shows there too given time (measured: 68-131 s on a
@@ -124,16 +124,14 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
     frame more is time (50 frames: 162 s, 10: 90 s at a load of 12)."""
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
-    playwright = playwright_or_skip()
     det, rrd = tmp_path / "detections.json", tmp_path / "street.rrd"
     cli = [sys.executable, "-m", "collabviz"]
     subprocess.run(cli + ["detect", str(street), "--objects", str(objects), "--poses", str(poses),
                           "--max-frames", "10", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
     subprocess.run(cli + ["run", str(det), "--rrd", str(rrd), "--quiet"], cwd=ROOT, check=True)
     shown = []
-    with RerunWebViewer(files=(rrd,)) as viewer, playwright.sync_playwright() as p:
-        browser = launch_chromium(p)
-        page = browser.new_page(viewport={"width": 1400, "height": 900})
+    with RerunWebViewer(files=(rrd,)) as viewer:
+        page = chromium.new_page(viewport={"width": 1400, "height": 900})
         page.goto(viewer.web_url)
         deadline = time.monotonic() + 240  # software rendering and decoding on 2 busy cores
         while time.monotonic() < deadline:
@@ -142,7 +140,7 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
             if shown[-1][0] > 25 and shown[-1][1] < 0.3:
                 break
             time.sleep(2)
-        browser.close()
+        page.close()
     ARTIFACTS.mkdir(exist_ok=True)
     (ARTIFACTS / "street-video.png").write_bytes(png)
     spread, white = shown[-1]
@@ -193,11 +191,10 @@ def _chunks(path: Path, n: int):
 
 
 @pytest.mark.slow
-def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path):
+def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path, chromium):
     import http.server
     import threading
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
-    playwright = playwright_or_skip()
     stat = street.stat()
     prepared = video_payload(str(street), stat.st_mtime_ns, stat.st_size, 40).source
     (tmp_path / "index.html").write_text("<html></html>")  # WebCodecs needs a secure context: loopback http
@@ -205,13 +202,11 @@ def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
-        with playwright.sync_playwright() as p:
-            browser = launch_chromium(p)
-            page = browser.new_page()
-            page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
-            original = page.evaluate(DECODE, _chunks(street, 6))    # held from the second sample on
-            ready = page.evaluate(DECODE, _chunks(prepared, 12))
-            browser.close()
+        page = chromium.new_page()
+        page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
+        original = page.evaluate(DECODE, _chunks(street, 6))    # held from the second sample on
+        ready = page.evaluate(DECODE, _chunks(prepared, 12))
+        page.close()
     finally:
         server.shutdown()
     assert original["err"] is None and ready["err"] is None

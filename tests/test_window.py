@@ -7,7 +7,7 @@ import urllib.request
 import pytest
 
 
-from conftest import ROOT, launch_chromium, page_request, playwright_or_skip, window_running
+from conftest import ROOT, page_request, window_running
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 ARTIFACTS = ROOT / "test-artifacts"
@@ -20,18 +20,9 @@ def running():
 
 
 @pytest.fixture(scope="module")
-def browser():
-    playwright = playwright_or_skip()
-    with playwright.sync_playwright() as p:
-        b = launch_chromium(p)
-        yield b
-        b.close()
-
-
-@pytest.fixture(scope="module")
-def page(running, browser):
+def page(running, chromium):
     """One page for every browser check: the viewer's wasm compiles once (tens of seconds on 2 busy cores)."""
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page = chromium.new_page(viewport={"width": 1280, "height": 800})
     page.set_default_timeout(120_000)  # the software-rendered viewer and other work share 2 cores
     page.goto(running.url)
     page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
@@ -125,7 +116,7 @@ def wait_for_frame(page, frame, timeout=20.0):
 
 @pytest.mark.slow
 def test_a_sentence_click_moves_the_viewers_time_and_shows_why(running, page):
-    page.set_viewport_size({"width": 1600, "height": 1000})
+    page.set_viewport_size({"width": 1280, "height": 800})
     page.get_by_role("button", name="RH_P1 spoon Stir pot").click()
     wait_for_frame(page, 0)
     page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
@@ -175,50 +166,46 @@ TREE_TAB = """async () => {   // the name of the tab in front in the viewer's tr
 }"""
 
 
-def test_clip_l_at_1280x800_follows_the_chosen_sentence_and_says_when_video_loads(running, browser):
-    """A fresh load: the first screenshot shows video pixels or the 'loading video' note; choosing
-    sentence 2 brings its tree to the front and link-change steps keep it chosen; a reload
-    starts on the chosen sentence's frame, paused."""
+def test_clip_l_at_1280x800_follows_the_chosen_sentence_and_says_when_video_loads(running, page):
+    """Choosing sentence 2 brings its tree to the front and link-change steps keep it chosen; a
+    reload (a fresh load: the first screenshot shows video pixels or the 'loading video' note)
+    starts on the chosen sentence's frame, paused, and says when the video arrives. On the
+    module's page: a first load of its own cost 30-60 s of wasm and viewer start on 2 busy cores."""
     ARTIFACTS.mkdir(exist_ok=True)
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
-    page.set_default_timeout(120_000)
-    try:
-        page.goto(running.url)
-        page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
-                               timeout=180_000)
-        page.screenshot(path=str(ARTIFACTS / "window-l-first.png"))
-        note_visible = page.locator("#video-note").is_visible()
-        assert note_visible or page.evaluate("window.collabviz.videoShown === true")
-        page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
-        wait_for_frame(page, 7)
-        page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
+    page.set_viewport_size({"width": 1280, "height": 800})
+    page.get_by_role("button", name="LH_P1 bowl Pour pot").click()
+    wait_for_frame(page, 7)
+    page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
+    assert page.evaluate(TREE_TAB) == "[2] tree"
+    page.screenshot(path=str(ARTIFACTS / "window-l-sentence-2.png"))
+    changes = running.page.window.explanation.change_frames.tolist()
+    frame = 7
+    for _ in range(2):
+        page.get_by_role("button", name="link change ▶").click()
+        frame = min(f for f in changes if f > frame)
+        wait_for_frame(page, frame)
+        page.wait_for_function(f"document.getElementById('frame').textContent.startsWith('frame {frame}')")
+        assert page.locator("button.sentence.chosen").inner_text().startswith("[2]")
+        assert running.page.window.current.sentence == 2
+        assert f"frame {frame}" in page.locator("#explain .change").inner_text()
         assert page.evaluate(TREE_TAB) == "[2] tree"
-        page.screenshot(path=str(ARTIFACTS / "window-l-sentence-2.png"))
-        changes = running.page.window.explanation.change_frames.tolist()
-        frame = 7
-        for _ in range(2):
-            page.get_by_role("button", name="link change ▶").click()
-            frame = min(f for f in changes if f > frame)
-            wait_for_frame(page, frame)
-            page.wait_for_function(f"document.getElementById('frame').textContent.startsWith('frame {frame}')")
-            assert page.locator("button.sentence.chosen").inner_text().startswith("[2]")
-            assert running.page.window.current.sentence == 2
-            assert f"frame {frame}" in page.locator("#explain .change").inner_text()
-            assert page.evaluate(TREE_TAB) == "[2] tree"
-        page.screenshot(path=str(ARTIFACTS / "window-l-link-change.png"))
-        page.reload()
-        page.wait_for_function("window.collabviz && window.collabviz.ready", timeout=180_000)
-        seen = wait_for_frame(page, frame, timeout=60)
-        page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
-        assert page.evaluate(TREE_TAB) == "[2] tree"
-        state = page.evaluate("pb.decode(window.collabviz.handle.viewer_state())[3].map((r) => String(pb.decode(r)[5]?.[0]))")
-        assert seen and "2" not in state   # PLAY_STATE_PLAYING = 2: paused, not playing on
-        # the video arrives: the note goes away and the scene shows pictures (software rendering: slow)
-        page.wait_for_function("window.collabviz.videoShown === true", timeout=150_000)
-        assert not page.locator("#video-note").is_visible()
-        page.screenshot(path=str(ARTIFACTS / "window-l-video.png"))
-    finally:
-        page.close()
+    page.screenshot(path=str(ARTIFACTS / "window-l-link-change.png"))
+    page.reload()
+    page.wait_for_function("window.collabviz && (window.collabviz.ready || window.collabviz.error)",
+                           timeout=180_000)
+    assert page.evaluate("window.collabviz.error") is None
+    page.screenshot(path=str(ARTIFACTS / "window-l-first.png"))
+    note_visible = page.locator("#video-note").is_visible()
+    assert note_visible or page.evaluate("window.collabviz.videoShown === true")
+    seen = wait_for_frame(page, frame, timeout=60)
+    page.wait_for_function("window.collabviz.shownSentence === 2", timeout=60_000)
+    assert page.evaluate(TREE_TAB) == "[2] tree"
+    state = page.evaluate("pb.decode(window.collabviz.handle.viewer_state())[3].map((r) => String(pb.decode(r)[5]?.[0]))")
+    assert seen and "2" not in state   # PLAY_STATE_PLAYING = 2: paused, not playing on
+    # the video arrives: the note goes away and the scene shows pictures (software rendering: slow)
+    page.wait_for_function("window.collabviz.videoShown === true", timeout=150_000)
+    assert not page.locator("#video-note").is_visible()
+    page.screenshot(path=str(ARTIFACTS / "window-l-video.png"))
 
 
 def test_no_viser_notice_covers_the_panel(page):
