@@ -193,21 +193,50 @@ def test_the_notebooks_are_saved_without_outputs():
         assert code and all(not c.outputs and c.execution_count is None for c in code), book.name
 
 
-@pytest.mark.parametrize("name", ["tour", "long_clip", "batch_parquet"])
-def test_the_notebook_runs_top_to_bottom_in_a_real_kernel(name, tmp_path, monkeypatch):
+NOTEBOOK_NAMES = ("tour", "long_clip", "batch_parquet")
+
+
+@pytest.fixture(scope="module")
+def executed(tmp_path_factory):
+    """Every notebook run top to bottom, each in a fresh kernel of its own (its own IPython
+    folder, collabviz cache and working folder), the three side by side: a kernel's start and
+    imports are most of its time, so one after another they took 29 s on 2 idle cores.
+    Returns name -> the executed notebook, or the exception its run raised."""
+    import asyncio
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
-    for var in ("JUPYTER_RUNTIME_DIR", "JUPYTER_DATA_DIR", "JUPYTER_CONFIG_DIR", "IPYTHONDIR"):
-        monkeypatch.setenv(var, str(tmp_path / var.lower()))
-    monkeypatch.setenv("COLLABVIZ_NOTEBOOK_FRAMES", "1500")   # the long clip, shortened for the suite
-    monkeypatch.setenv("COLLABVIZ_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
-                                     resources={"metadata": {"path": str(tmp_path)}})
-    client.execute()
+    jupyter = tmp_path_factory.mktemp("jupyter")   # the connection files this process writes
+    runs = {}
+    for name in NOTEBOOK_NAMES:
+        folder = tmp_path_factory.mktemp(name)
+        env = dict(os.environ, IPYTHONDIR=str(folder / "ipythondir"), COLLABVIZ_CACHE_DIR=str(folder / "cache"),
+                   COLLABVIZ_NOTEBOOK_FRAMES="1500",   # the long clip, shortened for the suite
+                   PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+                   **{f"JUPYTER_{k}_DIR": str(jupyter / k.lower()) for k in ("RUNTIME", "DATA", "CONFIG")})
+        nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+        client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                         resources={"metadata": {"path": str(folder)}})
+        runs[name] = (client, env)
+
+    async def run_all():
+        return await asyncio.gather(*(client.async_execute(env=env) for client, env in runs.values()),
+                                    return_exceptions=True)
+
+    with pytest.MonkeyPatch.context() as mp:
+        for k in ("RUNTIME", "DATA", "CONFIG"):
+            mp.setenv(f"JUPYTER_{k}_DIR", str(jupyter / k.lower()))
+        outcomes = asyncio.run(run_all())
+    return dict(zip(NOTEBOOK_NAMES, outcomes))
+
+
+@pytest.mark.parametrize("name", NOTEBOOK_NAMES)
+def test_the_notebook_runs_top_to_bottom_in_a_real_kernel(name, executed):
+    nb = executed[name]
+    if isinstance(nb, BaseException):
+        raise nb
     errors = [o for c in nb.cells for o in c.get("outputs", []) if o.output_type == "error"]
     assert errors == []
+    assert all(c.execution_count for c in nb.cells if c.cell_type == "code")   # every cell ran
     shown = "".join(json.dumps(o.get("data", {})) for c in nb.cells for o in c.get("outputs", []))
     if name == "tour":
         assert "application/vnd.jupyter.widget-view+json" in shown     # the viewer and the panel
