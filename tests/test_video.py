@@ -16,7 +16,7 @@ from collabviz.recording import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
 from collabviz.viewer import RerunWebViewer
 
-from conftest import ROOT, launch_chromium, playwright_or_skip, shared, shared_copy
+from conftest import ROOT, shared, shared_copy
 
 CLIP_L = ROOT / "sample_clips" / "l-not-touching-the-bowl"
 
@@ -115,23 +115,23 @@ def scene_pixels(png: bytes) -> tuple[float, float]:
 
 
 @pytest.mark.slow
-def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
+def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path, chromium):
     """End to end: detect, run --rrd, the viewer serving that file, a screenshot.
     It lands on the last frame, where the viewer flushes its decoder, so the
     original B-frame file shows there too given time (measured: 68-131 s on a
-    loaded machine); the decoder test below is the one that tells them apart."""
+    loaded machine); the decoder test below is the one that tells them apart.
+    Ten frames: the viewer decodes from the keyframe to the last frame, so each
+    frame more is time (50 frames: 162 s, 10: 90 s at a load of 12)."""
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
     objects, poses = shared("models", "yolox_nano.onnx"), shared("models", "movenet-multipose.onnx")
-    playwright = playwright_or_skip()
     det, rrd = tmp_path / "detections.json", tmp_path / "street.rrd"
     cli = [sys.executable, "-m", "collabviz"]
     subprocess.run(cli + ["detect", str(street), "--objects", str(objects), "--poses", str(poses),
-                          "--max-frames", "50", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
+                          "--max-frames", "10", "--out", str(det), "--quiet"], cwd=ROOT, check=True)
     subprocess.run(cli + ["run", str(det), "--rrd", str(rrd), "--quiet"], cwd=ROOT, check=True)
     shown = []
-    with RerunWebViewer(files=(rrd,)) as viewer, playwright.sync_playwright() as p:
-        browser = launch_chromium(p)
-        page = browser.new_page(viewport={"width": 1400, "height": 900})
+    with RerunWebViewer(files=(rrd,)) as viewer:
+        page = chromium.new_page(viewport={"width": 1400, "height": 900})
         page.goto(viewer.web_url)
         deadline = time.monotonic() + 240  # software rendering and decoding on 2 busy cores
         while time.monotonic() < deadline:
@@ -140,7 +140,7 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
             if shown[-1][0] > 25 and shown[-1][1] < 0.3:
                 break
             time.sleep(2)
-        browser.close()
+        page.close()
     ARTIFACTS.mkdir(exist_ok=True)
     (ARTIFACTS / "street-video.png").write_bytes(png)
     spread, white = shown[-1]
@@ -149,22 +149,33 @@ def test_the_street_video_shows_its_pixels_in_the_browser(tmp_path):
 
 # What the viewer meets in the browser: its decoder is configured as Rerun 0.41's
 # web player does (avcC description, optimizeForLatency) and flushed only at the
-# end of a video, so a frame must come out for every sample fed.
-DECODE = """async ([codec, desc, w, h, chunks]) => {
+# end of a video, so a frame must come out for every sample fed. A sample's frame
+# comes out within milliseconds of the decoder taking the sample (its ``dequeue``
+# event: measured 0-16 ms on a loaded machine), so after that event it is given
+# ``settle`` ms more; a frame later than that counts as held. (Waiting a fixed 3 s
+# per sample made the B-frame file, whose frames are held for good, cost 35 s.)
+DECODE = """async ([codec, desc, w, h, chunks, settle]) => {
   const b64 = s => Uint8Array.from(atob(s), c => c.charCodeAt(0));
-  const out = []; let err = null;
+  const out = []; let err = null, taken = 0;
   const dec = new VideoDecoder({output: f => { out.push(f.timestamp); f.close(); }, error: e => { err = String(e); }});
+  dec.ondequeue = () => { taken += 1; };
   dec.configure({codec, description: b64(desc), codedWidth: w, codedHeight: h, optimizeForLatency: true});
   const held = [];
+  const pause = () => new Promise(r => setTimeout(r, 5));
   for (const c of chunks) {
+    const fed = held.length + 1, before = taken, t0 = performance.now();
     dec.decode(new EncodedVideoChunk({type: c.key ? "key" : "delta", timestamp: c.ts, data: b64(c.data)}));
-    const fed = held.length + 1, t0 = performance.now();
-    while (out.length < fed && performance.now() - t0 < 3000) await new Promise(r => setTimeout(r, 20));
+    while (out.length < fed && taken === before && dec.decodeQueueSize > 0 && err === null
+           && performance.now() - t0 < 60000) await pause();
+    const t1 = performance.now();
+    while (out.length < fed && err === null && performance.now() - t1 < settle) await pause();
     held.push(fed - out.length);
   }
   await dec.flush();
   return {held, total: out.length, err};
 }"""
+#: ms a sample's frame may come after the decoder took the sample (60 times the slowest seen)
+SETTLE_MS = 1000
 
 
 def _chunks(path: Path, n: int):
@@ -175,15 +186,15 @@ def _chunks(path: Path, n: int):
         extradata = bytes(s.codec_context.extradata)
         chunks = [{"key": bool(p.is_keyframe), "ts": int(p.pts * s.time_base * 1_000_000),
                    "data": base64.b64encode(bytes(p)).decode()} for p in c.demux(s) if p.size][:n]
-        return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks]
+        return ["avc1." + extradata[1:4].hex(), base64.b64encode(extradata).decode(), s.width, s.height, chunks,
+                SETTLE_MS]
 
 
 @pytest.mark.slow
-def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path):
+def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp_path, chromium):
     import http.server
     import threading
     street = shared_copy(tmp_path / "in", "videos", "street-people.mp4")
-    playwright = playwright_or_skip()
     stat = street.stat()
     prepared = video_payload(str(street), stat.st_mtime_ns, stat.st_size, 40).source
     (tmp_path / "index.html").write_text("<html></html>")  # WebCodecs needs a secure context: loopback http
@@ -191,15 +202,14 @@ def test_the_browsers_decoder_gives_a_frame_per_sample_of_the_prepared_video(tmp
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
-        with playwright.sync_playwright() as p:
-            browser = launch_chromium(p)
-            page = browser.new_page()
-            page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
-            original = page.evaluate(DECODE, _chunks(street, 12))
-            ready = page.evaluate(DECODE, _chunks(prepared, 12))
-            browser.close()
+        page = chromium.new_page()
+        page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
+        original = page.evaluate(DECODE, _chunks(street, 6))    # held from the second sample on
+        ready = page.evaluate(DECODE, _chunks(prepared, 12))
+        page.close()
     finally:
         server.shutdown()
     assert original["err"] is None and ready["err"] is None
-    assert max(original["held"]) == 2      # B-frames: the last two samples' frames wait for a flush
+    assert original["held"][-1] == max(original["held"]) == 2   # B-frames: the last two samples' frames wait for a flush
+    assert original["total"] == 6 and ready["total"] == 12      # the flush gives them
     assert ready["held"] == [0] * 12       # the prepared copy: every sample's frame comes out
