@@ -208,7 +208,9 @@ def full_rerun(grpc_url: str, clip, params, model, name: str) -> None:
     and a new recording with everything in it (video, boxes, every layer)."""
     import pipeline
     from .clip import verdict
-    from .recording import Content, blueprint, log_result, new_recording
+    from .layout import blueprint
+    from .recording import log_result, new_recording
+    from .views.base import Content
     result = pipeline.run(clip.detections, params, model)
     truth = verdict(clip, result)
     rec = new_recording(name)

@@ -39,19 +39,15 @@ import rerun as rr
 from pipeline.atomic import atomic_path
 from pipeline.result import Result
 
-from .layout import APP_ID, blueprint, blueprint_sender
+from .layout import APP_ID, blueprint
 from .truth import Verdict
-from .views.base import Content, Roots
+from .views.base import Content
 from .views.registry import VIEWS
-from .views.focus import log_focus
-from .views.lanes import lane_rows
-from .views.sentences import tree_layout
-from .views.style import PERSON_COLOURS, WRONG_COLOUR, person_colour, sentence_colour
 from .views.sweep import SweepBands
 
-__all__ = ("APP_ID", "PERSON_COLOURS", "WRONG_COLOUR", "Content", "Roots", "SweepBands", "blueprint",
-           "blueprint_sender", "clip_chunks", "lane_rows", "log_focus", "log_result", "new_recording",
-           "person_colour", "rrd_bytes", "sentence_colour", "tree_layout", "write_rrd")
+# each name has one home: the views' own names (lane_rows, tree_layout, the colours,
+# log_focus, Content, Roots) are imported from their view modules, the layout's from layout
+__all__ = ("clip_chunks", "log_content", "log_result", "new_recording", "rrd_bytes", "write_rrd")
 
 
 def new_recording(name: str) -> rr.RecordingStream:

@@ -101,7 +101,7 @@ class Window:
         if outcome is None or expl is None:
             return {"generation": 0, "header_html": "<p>running…</p>", "sentences": [], "missing": [],
                     "focus": None}
-        from .recording import sentence_colour
+        from .views.style import sentence_colour
         people = [s.hands[0].person for s in outcome.result.sentences]
         return {
             "generation": outcome.generation,
@@ -191,7 +191,7 @@ class Window:
                 or kind != "Recording" or not recording_id or not 1 <= sentence <= len(outcome.result.sentences)):
             return False
         import rerun as rr
-        from .recording import log_focus
+        from .views.focus import log_focus
         rec = rr.RecordingStream(app, recording_id=recording_id, send_properties=False)
         rec.set_log_time_enabled(False)
         rec.connect_grpc(self.grpc_url)

@@ -10,7 +10,8 @@ from rerun.chunk import RrdReader
 
 from pipeline import Params, run
 from pipeline.synthetic import random_clip
-from collabviz.recording import tree_layout, write_rrd
+from collabviz.recording import write_rrd
+from collabviz.views.sentences import tree_layout
 
 from conftest import ROOT
 
@@ -108,7 +109,7 @@ def test_sentences_pack_into_as_few_timeline_rows_as_never_overlap():
 
     from pipeline.types import Hand, Side
 
-    from collabviz.recording import lane_rows
+    from collabviz.views.lanes import lane_rows
     rng = random.Random(3)
     hand = Hand(0, Side.RIGHT)
     for _ in range(50):
@@ -187,7 +188,8 @@ def test_no_two_box_labels_overlap_in_the_first_frame(tmp_path):
 
 
 def test_sentence_bars_are_red_when_not_in_the_truth_and_no_person_is_red():
-    from collabviz.recording import PERSON_COLOURS, WRONG_COLOUR, lane_rows
+    from collabviz.views.lanes import lane_rows
+    from collabviz.views.style import PERSON_COLOURS, WRONG_COLOUR
     import pipeline
     from collabviz.clip import open_clip, verdict
     clip = open_clip(ROOT / "sample_clips" / "l-not-touching-the-bowl")

@@ -12,7 +12,7 @@ import pytest
 
 from collabviz import video as video_mod
 from collabviz.clip import open_clip
-from collabviz.recording import blueprint
+from collabviz.layout import blueprint
 from collabviz.video import mp4_facts, video_payload, web_playable
 from collabviz.viewer import RerunWebViewer
 
