@@ -40,7 +40,7 @@ from pipeline.grammar import preload
 from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
-from .views.base import Content, Roots
+from .views.base import Content, Roots, ViewMemo
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -74,6 +74,7 @@ class OpenClip:
     input: ClipInput
     runs: Incremental
     layers: list | None = None  # the clip layers as Rerun chunks, built on the first send
+    memo: ViewMemo = field(default_factory=ViewMemo)  # what the views built for its earlier runs
 
 
 @dataclass
@@ -214,7 +215,7 @@ class TuningSession:
         truth = verdict(opened.input, result)
         overtaken, live, roots = self._overtaken(), None, None
         content = Content(result, truth, opened.input.video, self.sweep_for(clip_name, result), live=True,
-                          sentence_tabs=SENTENCE_TABS)
+                          sentence_tabs=SENTENCE_TABS, memo=opened.memo)
         if self.connect is not None and not overtaken:  # rerun loads only when a run is recorded
             live, roots = self._send(generation, clip_name, opened, content)
         shown = time.perf_counter()  # the viewer has this run's views

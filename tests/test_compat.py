@@ -85,3 +85,25 @@ def test_rerun_compat_names_the_release_line_it_was_written_for(monkeypatch):
     monkeypatch.setattr(rr, "__version__", "0.99.0")
     with pytest.raises(compat.CompatError, match="0.41"):
         compat.line_strip_type()
+
+
+def test_rerun_blueprint_sender_sends_only_what_a_layout_changes():
+    """Views get ids from their place in the layout, and only blueprint entities whose
+    components differ from the last layout's go out: an unchanged layout sends nothing,
+    a moved origin one entity (the gRPC server keeps every blueprint message for good)."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+    from collabviz.compat.rerun import BlueprintSender
+
+    def layout(a, b):
+        return rrb.Blueprint(rrb.Horizontal(rrb.TextDocumentView(origin=a, name="a"),
+                                            rrb.TextDocumentView(origin=b, name="b")))
+    rec = rr.RecordingStream("collabviz-canary-diff", send_properties=False)
+    out = rec.binary_stream()
+    sender = BlueprintSender(rec, "collabviz-canary-diff")
+    assert sender.send(layout("x", "y"))
+    first, size = sender.entities_sent, len(out.read(flush=True) or b"")
+    assert not sender.send(layout("x", "y")) and sender.sent == 1 and sender.entities_sent == first
+    assert not out.read(flush=True)
+    assert sender.send(layout("x", "z")) and sender.sent == 2 and sender.entities_sent == first + 1
+    assert 0 < len(out.read(flush=True) or b"") < size / 2

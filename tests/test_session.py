@@ -12,6 +12,8 @@ from pipeline import Params
 from pipeline.synthetic import random_clip
 from collabviz import session as session_mod
 from collabviz.recording import write_rrd
+from collabviz.views.base import Content
+from collabviz.views.sentences import sentences_document
 from collabviz.session import TuningSession
 
 from conftest import ROOT
@@ -74,7 +76,12 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
     assert links(first) in paths and links(q) not in paths and links(k) in paths
     assert q.roots.of("links/hand_object") == first.roots.of("links/hand_object") == f"runs/{first.generation}/"
     assert k.roots.of("distance/hand_object") == first.roots.of("distance/hand_object")  # K1 moves no distance
-    assert f"/runs/{q.generation}/run/params" in paths and f"/runs/{q.generation}/sentences/all" in paths
+    assert f"/runs/{q.generation}/run/params" in paths
+    # the all-sentences document is sent again only when its text changes
+    doc = lambda o: sentences_document(Content(o.result, live=True))  # noqa: E731
+    for before, after in ((first, q), (q, k)):
+        assert f"/{after.roots.of('sentences/all')}sentences/all" in paths
+        assert (after.roots.of("sentences/all") == before.roots.of("sentences/all")) == (doc(after) == doc(before))
     rows = [name for name in q.roots.layers if name.startswith("lanes/")]
     assert first.result.sentences and rows and all(
         f"/{q.roots.of(name)}sentences/{name}" in paths for name in rows)
@@ -184,3 +191,22 @@ def test_a_run_shows_its_own_sweep_again_after_another_replaced_it(long_clip, tm
     logged = sum(c.num_rows for c in RrdReader(str(files[0])).store().stream().to_chunks()
                  if c.entity_path == "/sweep/k1")                     # each log a row (the store merges chunks)
     assert logged == 3 and shown == sweep_of(name, Params()).key
+
+
+def test_a_run_that_moves_no_view_sends_only_the_tabs_names(long_clip, tmp_path):
+    """Every layer of a re-run with the same parameters is where the run before put
+    it, so its layout differs only in the two tabs' names (this run, the one before):
+    two blueprint entities, not the ~30 of a whole layout."""
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        run(session, "long", Params(q1=14))
+        run(session, "long", Params(q1=14))
+        live = session._live
+        before, layouts = live.blueprints.entities_sent, live.blueprints.sent
+        again = run(session, "long", Params(q1=14))
+        assert live.blueprints.entities_sent - before == 2 and live.blueprints.sent == layouts + 1
+        changed = run(session, "long", Params(q1=14, k1=8))   # the links move: their views follow
+        assert changed.roots.of("links/hand_object") != again.roots.of("links/hand_object")
+        assert live.blueprints.entities_sent - before > 3
+    finally:
+        session.close()

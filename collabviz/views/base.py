@@ -39,6 +39,7 @@ class Content:
     sweep: SweepBands | None = None      # the panel's sweep of this clip and parameters, when known
     live: bool = False
     sentence_tabs: int | None = None
+    memo: ViewMemo | None = field(default=None, compare=False)  # the live session's, across its runs
 
     @property
     def wrong(self) -> tuple:
@@ -50,6 +51,20 @@ class Content:
         """The sentences that get views of their own (trees, bars, commands)."""
         s = self.result.sentences
         return s if self.sentence_tabs is None else s[: self.sentence_tabs]
+
+
+class ViewMemo:
+    """What the views built for earlier runs of a clip, for later runs to re-use: the
+    live session keeps one per clip and passes it in ``Content.memo`` (an export builds
+    everything afresh). Each entry is keyed by the stage outputs it is built from, so
+    a run that keeps a sentence builds nothing for it again: a sentence's markdown by
+    its number, kind, tokens, span, action distribution and the very ``Parse`` object
+    the pipeline's parse memo handed out (the entry holds it, so its ``id`` is not
+    reused while the entry lives)."""
+
+    def __init__(self, size: int = 4096):
+        from pipeline.lru import LRU
+        self.markdown = LRU(size)
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,8 @@ def _parts(content: Content, roots: Roots):
     sentences = content.result.sentences
     rows = len(lane_rows(sentences)) if roots.live else len(sentences)
     if not rows:   # Rerun's empty timeline says "No state data. Drag a state entity…"
-        return [("lanes", rrb.TextDocumentView(origin=f"{roots.run}{ALL_SENTENCES}", name="sentences"))]
+        return [("lanes", rrb.TextDocumentView(origin=f"{roots.of(ALL_SENTENCES)}{ALL_SENTENCES}",
+                                               name="sentences"))]
     if not roots.live:
         return [("lanes", rrb.StateTimelineView(origin=f"{roots.run}sentences/lanes", name="sentences"))]
     lanes = [f"+ /{roots.of(f'lanes/{r}')}sentences/lanes/{r}" for r in range(1, rows + 1)]

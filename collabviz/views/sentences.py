@@ -15,7 +15,8 @@ from pipeline import markup
 from pipeline.result import Result
 
 from ..video import TIMELINE
-from .base import Content, Roots, View, layer
+from .base import Content, Roots, View, digest, layer
+from .run import document_layer
 
 ALL_SENTENCES = "sentences/all"
 NO_SENTENCES = "no sentences in this run"
@@ -63,12 +64,30 @@ class SentenceView:
     probs: bytes | None = None  # float32 action distribution
 
 
-def sentence_view(n: int, s, actions: Sequence[str]) -> SentenceView:
+def sentence_view(n: int, s, content: Content) -> SentenceView:
     tree = tree_layout(s.parse.tree) if s.parse is not None else None
     probs = s.action_probs.astype(np.float32).tobytes() if s.action_probs is not None else None
     return SentenceView(n, " ".join(s.tokens), s.start, s.end, s.hands[0].person,
-                        sentence_markdown(n, s, actions), tree,
+                        markdown_of(content, n, s), tree,
                         s.parse.bracketed if s.parse is not None else None, probs)
+
+
+def markdown_of(content: Content, n: int, s) -> str:
+    """Sentence ``n``'s markdown, from ``content.memo`` when an earlier run built it
+    from the same stage outputs (``ViewMemo``)."""
+    actions = content.result.actions.actions
+    if content.memo is None:
+        return sentence_markdown(n, s, actions)
+    probs = None if s.action_probs is None else s.action_probs.tobytes()
+    key = (n, s.kind, s.tokens, s.start, s.end, probs, id(s.parse), s.parse_error, actions)
+    return content.memo.markdown.get_or_make(key, lambda: (s.parse, sentence_markdown(n, s, actions)))[1]
+
+
+def sentences_document(content: Content) -> str:
+    """Every sentence's summary in one document (the live layout gives only the first
+    few sentences tabs of their own)."""
+    parts = [markdown_of(content, n, s) for n, s in enumerate(content.result.sentences, 1)]
+    return "\n\n---\n\n".join(parts) or NO_SENTENCES
 
 
 
@@ -86,22 +105,16 @@ def log_sentence_details(rec: rr.RecordingStream, v: SentenceView, root: str = "
             static=True)
 
 
-NO_SENTENCES = "no sentences in this run"
+def sentence_events(result: Result) -> tuple[tuple[int, ...], tuple[str, ...]]:
+    """Each sentence's start frame and its log line."""
+    starts = tuple(s.start for s in result.sentences)
+    events = tuple(f"[{n}] {s.kind.value}: {' '.join(s.tokens)} (frames {s.start}-{s.end})"
+                   for n, s in enumerate(result.sentences, 1))
+    return starts, events
 
 
-def log_sentences_document(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
-    """Every sentence's summary in one scrollable document (the live layout gives
-    only the first few sentences tabs of their own)."""
-    actions = result.actions.actions
-    parts = [sentence_markdown(n, s, actions) for n, s in enumerate(result.sentences, 1)]
-    rec.log(f"{root}{ALL_SENTENCES}", rr.TextDocument("\n\n---\n\n".join(parts) or NO_SENTENCES,
-                                                      media_type="text/markdown"), static=True)
-
-def log_sentence_events(rec: rr.RecordingStream, result: Result, root: str = "") -> None:
+def log_sentence_events(rec: rr.RecordingStream, starts: Sequence[int], events: Sequence[str], root: str = "") -> None:
     """A log line at each sentence's start (one column for the whole run)."""
-    starts = [s.start for s in result.sentences]
-    events = [f"[{n}] {s.kind.value}: {' '.join(s.tokens)} (frames {s.start}-{s.end})"
-              for n, s in enumerate(result.sentences, 1)]
     if events:
         rec.send_columns(f"{root}sentences/events", indexes=[rr.TimeColumn(TIMELINE, sequence=starts)],
                          columns=rr.TextLog.columns(text=events, level=["INFO"] * len(events)))
@@ -126,8 +139,7 @@ def sentence_markdown(n: int, s, actions: Sequence[str]) -> str:
 
 
 def _sentence_layers(content: Content):
-    actions = content.result.actions.actions
-    views = [sentence_view(n, s, actions) for n, s in enumerate(content.shown, 1)]
+    views = [sentence_view(n, s, content) for n, s in enumerate(content.shown, 1)]
     return [layer(f"sentence/{v.n}", v, log_sentence_details, v) for v in views]
 
 
@@ -146,18 +158,21 @@ def _sentence_parts(content: Content, roots: Roots):
 def _all_layers(content: Content):
     """Live, the "all sentences" tab; in an export, the sentences view's note when there are none."""
     if content.live or not content.result.sentences:
-        return [layer(ALL_SENTENCES, None, log_sentences_document, content.result)]
+        # keyed by its text: a run that changes no sentence sends it no more
+        return [document_layer(ALL_SENTENCES, sentences_document(content))]
     return []
 
 
 def _all_parts(content: Content, roots: Roots):
     if not roots.live:
         return []
-    return [("results", rrb.TextDocumentView(origin=f"{roots.run}{ALL_SENTENCES}", name="all sentences"))]
+    return [("results", rrb.TextDocumentView(origin=f"{roots.of(ALL_SENTENCES)}{ALL_SENTENCES}",
+                                             name="all sentences"))]
 
 
 def _event_layers(content: Content):
-    return [layer("sentences/events", None, log_sentence_events, content.result)]
+    starts, events = sentence_events(content.result)
+    return [layer("sentences/events", digest(starts, events), log_sentence_events, starts, events)]
 
 
 SENTENCES = View("sentence", _sentence_layers, _sentence_parts)
