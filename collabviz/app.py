@@ -104,13 +104,15 @@ def start(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, with_vie
     first = clip_name(clip) if clip is not None else DEMO_CLIP
     if first not in clips:
         first = sorted(clips)[0]
-    open_clip(clips[first], detector_args)  # fail fast (or detect a video once) before any server starts
+    opened = open_clip(clips[first], detector_args)  # fail fast (or detect a video once) before any server starts
     access = access or Access.new(host)
+    frames = opened.detections.num_frames   # the viewer's memory is sized from the clip the panel opens with
     with ExitStack() as stack:
-        viewer = stack.enter_context(RerunWebViewer(host=host)) if with_viewer else None
+        viewer = stack.enter_context(RerunWebViewer.for_clip(frames, host=host)) if with_viewer else None
         server = guarded_server(host, free_port(host) if with_page else port, panel_gate(access))
         stack.callback(server.stop)
-        session = TuningSession(clips, viewer.grpc_url if viewer else None)
+        session = TuningSession(clips, viewer.grpc_url if viewer else None,
+                                **({"recording_budget": viewer.recording_budget} if viewer else {}))
         stack.callback(session.close)
         panel = Panel(server, session, first, viewer.web_url if viewer else None)
         stack.callback(panel.close)

@@ -160,8 +160,8 @@ def tune_cases() -> list[dict]:
     clip = SAMPLE_CLIPS / DEMO_CLIP
     if not clip.exists():
         return [skipped("tune", f"{clip} is absent")]
-    with RerunWebViewer() as viewer:
-        session = TuningSession({DEMO_CLIP: Path(clip)}, viewer.grpc_url)
+    with RerunWebViewer.for_clip(100) as viewer:
+        session = TuningSession({DEMO_CLIP: Path(clip)}, viewer.grpc_url, recording_budget=viewer.recording_budget)
         try:
             session.request(DEMO_CLIP, Params())
             session.wait_idle(30)
@@ -251,20 +251,20 @@ def long_clip_cases(changes: int = 20, memory_changes: int = 0) -> list[dict]:
 
             def json_loads():
                 loads.append(timed(lambda: json.loads(path.read_bytes())))
-            with RerunWebViewer() as viewer:
+            with RerunWebViewer.for_clip(LONG_FRAMES) as viewer:   # sized as app.start sizes it
                 def open_in(session, name: str) -> float:
                     t = time.perf_counter()
                     session.request(name, pipeline.Params())
                     session.wait_idle(300)
                     return time.perf_counter() - t
-                session = TuningSession(clips, viewer.grpc_url)
+                session = TuningSession(clips, viewer.grpc_url, recording_budget=viewer.recording_budget)
                 json_loads()
                 first = open_in(session, "long")          # nothing cached: JSON, validation, first run
                 open_in(session, "short")
                 json_loads()
                 again = open_in(session, "long")          # the panel's clip picker, back to the long clip
                 session.close()
-                session = TuningSession(clips, viewer.grpc_url)
+                session = TuningSession(clips, viewer.grpc_url, recording_budget=viewer.recording_budget)
                 json_loads()
                 fresh = open_in(session, "long")          # a new session: only the detections cache helps
                 # each open is one sample, so its yardstick is a typical sample too: the median
@@ -334,8 +334,8 @@ def notebook_cases(changes: int = 20) -> list[dict]:
         path = Path(tmp) / "long.json"
         path.write_text(json.dumps(random_clip(LONG_FRAMES, persons=2, objects=12, seed=LONG_FRAMES).to_dict()))
         sequence = long_clip_changes(changes)
-        with RerunWebViewer() as viewer:
-            session = TuningSession({"long": path}, viewer.grpc_url)
+        with RerunWebViewer.for_clip(LONG_FRAMES) as viewer:
+            session = TuningSession({"long": path}, viewer.grpc_url, recording_budget=viewer.recording_budget)
             try:
                 session.request("long", pipeline.Params())
                 session.wait_idle(300)
@@ -380,8 +380,8 @@ def clip_in_session(frames: int, changes: int) -> dict:
         os.environ["COLLABVIZ_CACHE_DIR"] = str(Path(tmp) / "cache")
         path = Path(tmp) / "clip.json"
         path.write_text(json.dumps(random_clip(frames, persons=2, objects=12, seed=frames).to_dict()))
-        with RerunWebViewer() as viewer:
-            session = TuningSession({"clip": path}, viewer.grpc_url)
+        with RerunWebViewer.for_clip(frames) as viewer:
+            session = TuningSession({"clip": path}, viewer.grpc_url, recording_budget=viewer.recording_budget)
             try:
                 t = time.perf_counter()
                 session.request("clip", pipeline.Params())

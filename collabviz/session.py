@@ -14,9 +14,13 @@ video and boxes once, then each run's layers under ``runs/<n>/``, and only
 those whose key an earlier run has not sent already (a q1 change sends no
 links, a K1 change no cue values of unchanged links, an unchanged row of
 sentences nothing), with a blueprint pointing at them and, one tab away, at
-the run before. After ``RUNS_PER_RECORDING`` runs the next run starts a fresh
-recording, so neither the viewer nor this process holds more than that many
-runs of a clip.
+the run before (``compat.rerun.BlueprintSender`` sends only the blueprint
+entities a layout changes). A run's layers go out through a ``RunStream``
+(``run_stream.py``: temporal, so the viewer's server may drop them, and
+counted); once a recording has been sent ``recording_budget`` bytes (half the
+server's memory limit: ``viewer.memory_limit_for``) the next run starts a
+fresh one, so the server only ever drops older recordings' data, never the
+current one's, and neither it nor this process holds more than about its limit.
 
 The panel's sweeps (``bands.py``) arrive through ``log_sweep``; the session
 keeps the newest few by clip and parameters and passes them, as ``Content``,
@@ -40,6 +44,7 @@ from pipeline.grammar import preload
 from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
+from .run_stream import RunStream
 from .views.base import Content, Roots, ViewMemo
 
 if TYPE_CHECKING:
@@ -49,7 +54,7 @@ if TYPE_CHECKING:
     from .truth import Verdict
     from .views.sweep import SweepBands
 
-RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
+DEFAULT_RECORDING_BUDGET = 64 << 20   # bytes a live recording is sent before the next run starts a new one
 SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (every tree: the window)
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 MAX_WRITES = 200          # exports, and parameter saves, per session (the panel's file-writing buttons)
@@ -74,6 +79,7 @@ class OpenClip:
     input: ClipInput
     runs: Incremental
     layers: list | None = None  # the clip layers as Rerun chunks, built on the first send
+    layers_bytes: int = 0       # their Arrow bytes (what a new recording is sent first)
     memo: ViewMemo = field(default_factory=ViewMemo)  # what the views built for its earlier runs
 
 
@@ -84,6 +90,8 @@ class LiveRecording:
     clip: str
     rec: rr.RecordingStream
     blueprints: BlueprintSender
+    stream: RunStream               # what the runs' layers log into (counted, temporal)
+    clip_bytes: int = 0             # the clip's layers, sent when the recording started
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
     top: dict[str, object] = field(default_factory=dict)   # layer → the key of what its top entities show
@@ -91,19 +99,26 @@ class LiveRecording:
     before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
     sweep: SweepBands | None = None                # the panel's sweep its top entities show
 
+    @property
+    def bytes(self) -> int:
+        """What this recording has been sent: the clip's layers and its runs' (Arrow bytes)."""
+        return self.clip_bytes + self.stream.bytes
+
 
 class TuningSession:
     def __init__(self, clips: dict[str, Path], grpc_url: str | None = None,
                  export_dir: Path = Path("collabviz-exports"), debounce_s: float = 0.01,
                  on_outcome: Callable[[Outcome, Outcome | None], None] | None = None,
                  on_progress: Callable[[str], None] | None = None,
-                 connect: Callable[[rr.RecordingStream], None] | None = None):
+                 connect: Callable[[rr.RecordingStream], None] | None = None,
+                 recording_budget: int = DEFAULT_RECORDING_BUDGET):
         self.clip_paths = clips
         self.grpc_url = grpc_url
         self.export_dir = Path(export_dir)
         self.debounce_s = debounce_s
         self.on_outcome = on_outcome
         self.on_progress = on_progress
+        self.recording_budget = recording_budget   # half the viewer server's memory limit (viewer.py)
         # how a live recording reaches the viewer: gRPC to ``grpc_url``, or (tests) any sink
         self.connect = connect or (None if grpc_url is None else (lambda rec: rec.connect_grpc(grpc_url)))  # "opening …" messages while a clip loads (first open of a long file)
         self.model = pipeline.ActionModel.default()
@@ -279,7 +294,7 @@ class TuningSession:
 
     def _live_for(self, clip_name: str, opened: OpenClip, content: Content, generation: int) -> LiveRecording:
         live = self._live
-        if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
+        if live is None or live.clip != clip_name or live.bytes >= self.recording_budget:
             live = self._start_recording(clip_name, opened, content, generation)
         live.runs += 1
         return live
@@ -310,10 +325,10 @@ class TuningSession:
         A layer without a key is logged anew under ``root`` every time."""
         for layer in layers:
             if layer.key is None:
-                layer.log(live.rec, root)
+                layer.log(live.stream, root)
                 continue
             if (layer.name, layer.key) not in live.sent:
-                layer.log(live.rec, root)
+                layer.log(live.stream, root)
                 live.sent[layer.name, layer.key] = root
             at[layer.name] = live.sent[layer.name, layer.key]
 
@@ -327,10 +342,11 @@ class TuningSession:
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
             opened.layers = clip_chunks(content)
+            opened.layers_bytes = sum(chunk.to_record_batch().nbytes for chunk in opened.layers)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
-        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec))
+        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec), RunStream(rec), opened.layers_bytes)
         return self._live
 
     def spend(self, what: str) -> None:

@@ -96,11 +96,25 @@ def die_with_parent():
     return preexec
 
 
+#: the viewer's gRPC server keeps what a live session sends up to a memory limit sized
+#: from the clip: a run's per-frame layers cost ~0.1 KB a frame each and the clip's
+#: ~0.8 KB, so 8 KiB a frame holds the clip and a few dozen runs; at least 128 MiB
+MEMORY_PER_FRAME, MEMORY_FLOOR = 8 << 10, 128 << 20
+
+
+def memory_limit_for(frames: int) -> int:
+    """The server's memory limit (bytes) for a session on a clip of ``frames`` frames.
+    Over it the server drops the oldest messages (``run_stream.py``), so the viewer
+    stays about this size however many changes are made."""
+    return max(MEMORY_FLOOR, MEMORY_PER_FRAME * frames)
+
+
 class RerunWebViewer:
-    """``with RerunWebViewer() as v: ...`` — v.grpc_url for the SDK, v.web_url for a browser."""
+    """``with RerunWebViewer() as v: ...`` — v.grpc_url for the SDK, v.web_url for a browser.
+    ``memory_limit``: the server's, in bytes or as rerun writes it ("1GiB")."""
 
     def __init__(self, host: str = "127.0.0.1", grpc_port: int | None = None,
-                 web_port: int | None = None, memory_limit: str = "1GiB", files: tuple[Path, ...] = ()):
+                 web_port: int | None = None, memory_limit: int | str = "1GiB", files: tuple[Path, ...] = ()):
         self.host = host
         self.files = tuple(str(f) for f in files)  # .rrd files the server loads and serves
         self.grpc_port = grpc_port or free_port(host)
@@ -108,6 +122,26 @@ class RerunWebViewer:
         self.memory_limit = memory_limit
         self.proc: subprocess.Popen | None = None
         self._home: str | None = None
+
+    @classmethod
+    def for_clip(cls, frames: int, **kw) -> "RerunWebViewer":
+        """The viewer of a tuning session on a clip of ``frames`` frames (``memory_limit_for``)."""
+        return cls(memory_limit=memory_limit_for(frames), **kw)
+
+    @property
+    def recording_budget(self) -> int:
+        """Bytes a live recording is sent before the session starts a fresh one
+        (``TuningSession.recording_budget``): half the server's limit, the other half
+        for what is left of the recording before and the blueprints and store infos
+        the server never drops, so the current recording always fits whole."""
+        limit = self.memory_limit
+        return (limit if isinstance(limit, int) else 1 << 30) // 2
+
+    @property
+    def memory_limit_arg(self) -> str:
+        """``memory_limit`` as the ``rerun`` command takes it (bytes: whole MiB)."""
+        limit = self.memory_limit
+        return limit if isinstance(limit, str) else f"{max(1, limit >> 20)}MiB"
 
     @property
     def grpc_url(self) -> str:
@@ -127,7 +161,7 @@ class RerunWebViewer:
         self.proc = subprocess.Popen(
             [str(binary), "--serve-web", "--bind", self.host, "--port", str(self.grpc_port),
              "--web-viewer-port", str(self.web_port), "--hide-welcome-screen",
-             "--server-memory-limit", self.memory_limit, "--newest-first", *self.files],
+             "--server-memory-limit", self.memory_limit_arg, "--newest-first", *self.files],
             env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             start_new_session=True, preexec_fn=die_with_parent())
         try:

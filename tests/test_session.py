@@ -87,19 +87,31 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
         f"/{q.roots.of(name)}sentences/{name}" in paths for name in rows)
 
 
-def test_old_runs_are_evicted_into_a_fresh_recording(long_clip, tmp_path, monkeypatch):
-    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 3)
+def test_a_recording_sent_its_budget_gives_way_to_a_fresh_one(long_clip, tmp_path):
+    """Once a live recording has been sent ``recording_budget`` bytes (the clip's and
+    its runs' layers) the next run starts a fresh one, complete on its own, and the
+    panel side forgets the old runs' roots; below the budget the recording goes on."""
     session, files = live_session({"long": long_clip}, tmp_path)
     try:
-        outcomes = [run(session, "long", Params(k1=k)) for k in range(2, 9)]
-        live_runs = {f"runs/{o.generation}/" for o in outcomes[-1:]}
-        assert set(session._live.sent.values()) == live_runs  # the panel side forgets old runs too
+        run(session, "long", Params(k1=2))
+        first = session._live
+        session.recording_budget = first.bytes + (first.bytes - first.clip_bytes) // 2  # about one run more
+        steps = []
+        for k in range(3, 9):
+            before = session._live
+            full = before.bytes >= session.recording_budget
+            outcome = run(session, "long", Params(k1=k))
+            steps.append((full, session._live is not before, outcome))
+        since = max((i for i, (_, restarted, _) in enumerate(steps) if restarted), default=0)
+        assert set(session._live.sent.values()) <= {f"runs/{o.generation}/" for _, _, o in steps[since:]}
     finally:
         session.close()
-    assert len(files) == 3                                   # 3 + 3 + 1 runs
+    assert all(full == restarted for full, restarted, _ in steps)
+    assert 2 <= sum(restarted for _, restarted, _ in steps) < len(steps)   # some restarts, not every run
+    assert len(files) == 1 + sum(restarted for _, restarted, _ in steps)
     last = entities(files[-1])
     assert "/scene/hands" in last                            # each recording complete on its own
-    assert not [p for p in last if p.startswith(f"/runs/{outcomes[0].generation}/")]
+    assert not [p for p in last if p.startswith("/runs/1/")]
 
 
 def test_the_export_after_changes_equals_a_fresh_export(long_clip, tmp_path):
@@ -156,11 +168,10 @@ def test_the_sweep_gets_its_views_when_it_first_arrives(long_clip, tmp_path):
 
 
 def test_a_fresh_recording_gets_the_sweep_already_known(long_clip, tmp_path, monkeypatch):
-    """After the 50-run rollover (or a clip switch) the new recording is not
+    """After a recording's budget is spent (or a clip switch) the new recording is not
     left without the sweep the panel computed for these parameters; an export of
     the run has it too, and a run at other parameters has none."""
-    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 1)
-    session, files = live_session({"long": long_clip}, tmp_path)
+    session, files = live_session({"long": long_clip}, tmp_path, recording_budget=1)  # a recording a run
     try:
         first = run(session, "long", Params(k1=4))
         session.log_sweep("long", sweep_of(first.result.detections.clip.name, Params(k1=4)))
