@@ -59,6 +59,8 @@ SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (e
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 MAX_WRITES = 200          # exports, and parameter saves, per session (the panel's file-writing buttons)
 KEPT_SWEEPS = 16          # the panel's sweeps kept for exports and fresh recordings (newest)
+FIXED_ROOT = "live/"          # where the newest run's ``fixed`` views' layers are (each run logs over the last)
+BEFORE_ROOT = "live/before/"  # and those of the run before's compact tab
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,7 @@ class LiveRecording:
     clip_bytes: int = 0             # the clip's layers, sent when the recording started
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
+    fixed: dict[tuple[str, str], object] = field(default_factory=dict)  # (fixed root, layer) → the key it shows
     top: dict[str, object] = field(default_factory=dict)   # layer → the key of what its top entities show
     previous: tuple[Content, Roots] | None = None  # the newest run sent, and where its layers are
     before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
@@ -250,11 +253,23 @@ class TuningSession:
                 live.sweep = content.sweep
         self._send_views(live, content, ("run",), root, at)
         roots = Roots(f"run #{generation}", root, at)
+        before = self._move_to_before(live) if live.previous is not None else None
         with self._layout_lock:
-            live.before, live.previous = live.previous, (content, roots)
+            live.before, live.previous = before, (content, roots)
             self._send_layout(live)
         live.rec.flush(timeout_sec=10)
         return live, roots
+
+    def _move_to_before(self, live: LiveRecording) -> tuple[Content, Roots]:
+        """The run before, its compact tab's ``fixed`` layers logged at ``BEFORE_ROOT``
+        (the newest run has logged over them at ``FIXED_ROOT``)."""
+        from .views.registry import VIEWS
+        content, roots = live.previous
+        moved: dict[str, str] = {}
+        for view in VIEWS:
+            if view.live == "run" and view.fixed and view.compact:
+                self._send_fixed(live, view.layers(content), BEFORE_ROOT, moved)
+        return content, dataclasses.replace(roots, layers={**roots.layers, **moved})
 
     def _send_layout(self, live: LiveRecording) -> None:
         from .layout import blueprint
@@ -306,6 +321,8 @@ class TuningSession:
         for view in VIEWS:
             if view.live == "top" and view.live in when:
                 self._send_top(live, view.layers(content))
+            elif view.live in when and view.fixed:
+                self._send_fixed(live, view.layers(content), FIXED_ROOT, at)
             elif view.live in when:
                 self._send_layers(live, view.layers(content), root, at)
 
@@ -318,6 +335,16 @@ class TuningSession:
             if live.top.get(layer.name) != layer.key:
                 layer.log(live.rec, "")
                 live.top[layer.name] = layer.key
+
+    @staticmethod
+    def _send_fixed(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:
+        """Log each layer at ``root`` unless that root shows its key already (a view
+        that reads latest-at shows the newest logged); note where each one is."""
+        for layer in layers:
+            if layer.key is None or live.fixed.get((root, layer.name)) != layer.key:
+                layer.log(live.stream, root)
+                live.fixed[root, layer.name] = layer.key
+            at[layer.name] = root
 
     @staticmethod
     def _send_layers(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:

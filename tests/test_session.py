@@ -32,6 +32,11 @@ def content(path) -> list:
     return sorted(out)
 
 
+def rows_of(path, entity: str) -> int:
+    """How many rows ``entity`` was logged with in the recording at ``path``."""
+    return sum(c.num_rows for c in RrdReader(str(path)).store().stream().to_chunks() if c.entity_path == entity)
+
+
 def entities(path) -> set[str]:
     return {c.entity_path for c in RrdReader(str(path)).store().stream().to_chunks()}
 
@@ -76,12 +81,14 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
     assert links(first) in paths and links(q) not in paths and links(k) in paths
     assert q.roots.of("links/hand_object") == first.roots.of("links/hand_object") == f"runs/{first.generation}/"
     assert k.roots.of("distance/hand_object") == first.roots.of("distance/hand_object")  # K1 moves no distance
-    assert f"/runs/{q.generation}/run/params" in paths
-    # the all-sentences document is sent again only when its text changes
+    # documents, trees and bars are at fixed roots, each run's over the last (the run
+    # before's parameters beside them, for its tab), and logged only when they change
+    assert {"/live/run/params", "/live/before/run/params", "/live/sentences/all"} <= paths
+    assert q.roots.of("run/params") == q.roots.of("sentences/all") == "live/"
     doc = lambda o: sentences_document(Content(o.result, live=True))  # noqa: E731
-    for before, after in ((first, q), (q, k)):
-        assert f"/{after.roots.of('sentences/all')}sentences/all" in paths
-        assert (after.roots.of("sentences/all") == before.roots.of("sentences/all")) == (doc(after) == doc(before))
+    changes = sum(doc(after) != doc(before) for before, after in ((first, q), (q, k)))
+    assert rows_of(files[0], "/live/sentences/all") == 1 + changes
+    assert rows_of(files[0], "/live/run/params") == 3                 # the parameters change every run
     rows = [name for name in q.roots.layers if name.startswith("lanes/")]
     assert first.result.sentences and rows and all(
         f"/{q.roots.of(name)}sentences/{name}" in paths for name in rows)
@@ -221,3 +228,47 @@ def test_a_run_that_moves_no_view_sends_only_the_tabs_names(long_clip, tmp_path)
         assert live.blueprints.entities_sent - before > 3
     finally:
         session.close()
+
+
+def test_a_late_viewer_gets_the_current_run_whole_once_the_server_drops_old_data(tmp_path, monkeypatch):
+    """The viewer's server holds at most its memory limit and then drops the oldest
+    messages; a viewer that connects late (a page reload) still gets the current
+    recording whole: the clip's boxes at every frame and the newest run's layers. A
+    second ``rerun`` process saving what the server replays stands in for the page."""
+    import re
+    import signal
+    import subprocess
+    import time
+    from collabviz.viewer import RerunWebViewer, free_port, rerun_binary
+    monkeypatch.setenv("COLLABVIZ_CACHE_DIR", str(tmp_path / "cache"))
+    long_clip = tmp_path / "long.json"
+    long_clip.write_text(json.dumps(random_clip(2000, seed=11).to_dict()))
+    out = tmp_path / "late.rrd"
+    with RerunWebViewer(memory_limit=8 << 20) as viewer:      # 8 MiB: a dozen runs of this clip
+        session = TuningSession({"long": long_clip}, viewer.grpc_url, recording_budget=viewer.recording_budget)
+        try:
+            for i in range(60):
+                newest = run(session, "long", Params(k1=1 + i % 40, q1=1 + i % 37))
+            assert newest.generation > 40 and session._live.runs < 40   # recordings came and went
+        finally:
+            session.close()
+        late = subprocess.Popen([str(rerun_binary()), viewer.grpc_url, "--save", str(out), "--bind", "127.0.0.1",
+                                 "--port", str(free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            size, deadline = -1, time.monotonic() + 30
+            while time.monotonic() < deadline and (size <= 0 or out.stat().st_size != size):
+                size = out.stat().st_size if out.exists() else -1
+                time.sleep(1)                                   # until the replay has stopped growing
+        finally:
+            late.send_signal(signal.SIGINT)
+            late.wait(10)
+    printed = subprocess.run([str(rerun_binary()), "rrd", "print", str(out)], capture_output=True, text=True,
+                             check=True).stdout
+    rows: dict[str, int] = {}
+    for n, path in re.findall(r"with (\d+) rows .* - (/\S+) - ", printed):
+        rows[path] = rows.get(path, 0) + int(n)
+    assert rows.get("/scene/hands", 0) >= newest.result.detections.num_frames   # every frame's boxes
+    for layer in ("links/hand_object", "lanes/1"):
+        assert any(p.startswith(f"/{newest.roots.of(layer)}") for p in rows), layer
+    assert {"/live/run/params", "/live/sentences/all"} <= set(rows)
+    assert not [p for p in rows if p.startswith("/runs/1/")]    # the oldest runs were dropped

@@ -128,13 +128,18 @@ def no_parts(content: Content, roots: Roots) -> list[tuple[Slot, object]]:
 @dataclass(frozen=True)
 class View:
     """One thing a recording shows: its layers, and its blueprint items by slot.
-    ``compact``: also in the compact layout of the run before (one tab away)."""
+    ``compact``: also in the compact layout of the run before (one tab away).
+    ``fixed``: every view of it reads its entities latest-at (no plot or timeline
+    over a range), so the live session logs each run's over the last at one root
+    (``session.FIXED_ROOT``, the run before's compact views at ``BEFORE_ROOT``) and the
+    layout's views of it never move: only a layer whose key changed is logged."""
 
     name: str
     layers: Callable[[Content], list[Layer]] = no_layers
     parts: Callable[[Content, Roots], list[tuple[Slot, object]]] = no_parts
     live: Live = "run"
     compact: bool = False
+    fixed: bool = False   # latest-at only (documents, trees, bars): live, at fixed roots, each run over the last
 
 
 def digest(*parts) -> bytes:

@@ -62,5 +62,5 @@ def _params_parts(content: Content, roots: Roots):
     return [("results", rrb.TextDocumentView(origin=f"{roots.of('run/params')}run/params", name="parameters"))]
 
 
-VERDICT = View("run/verdict", _verdict_layers, _verdict_parts)
-PARAMS = View("run/params", _params_layers, _params_parts, compact=True)
+VERDICT = View("run/verdict", _verdict_layers, _verdict_parts, fixed=True)
+PARAMS = View("run/params", _params_layers, _params_parts, compact=True, fixed=True)

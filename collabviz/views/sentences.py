@@ -175,6 +175,6 @@ def _event_layers(content: Content):
     return [layer("sentences/events", digest(starts, events), log_sentence_events, starts, events)]
 
 
-SENTENCES = View("sentence", _sentence_layers, _sentence_parts)
-ALL = View("sentences/all", _all_layers, _all_parts)
+SENTENCES = View("sentence", _sentence_layers, _sentence_parts, fixed=True)
+ALL = View("sentences/all", _all_layers, _all_parts, fixed=True)
 EVENTS = View("sentences/events", _event_layers)   # the time panel lists them
