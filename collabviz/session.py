@@ -13,9 +13,12 @@ export (``views.registry.VIEWS``, each logged as its ``View.live`` says): the
 video and boxes once, then each run's layers under ``runs/<n>/``, and only
 those whose key an earlier run has not sent already (a q1 change sends no
 links, a K1 change no cue values of unchanged links, an unchanged row of
-sentences nothing), with a blueprint pointing at them and, one tab away, at
-the run before (``compat.rerun.BlueprintSender`` sends only the blueprint
-entities a layout changes). A run's layers go out through a ``RunStream``
+sentences nothing); the views read latest-at (documents, trees, bars:
+``View.fixed``) instead log each run over the last at ``FIXED_ROOT``, where only
+a changed key is logged again. A blueprint points at them and, one tab away, at
+the run before; ``compat.rerun.BlueprintSender`` sends only the blueprint
+entities a layout changes (the views whose layers moved, the tabs' names), and
+a sentence's markdown is built once per parse (``views.base.ViewMemo``). A run's layers go out through a ``RunStream``
 (``run_stream.py``: temporal, so the viewer's server may drop them, and
 counted); once a recording has been sent ``recording_budget`` bytes (half the
 server's memory limit: ``viewer.memory_limit_for``) the next run starts a

@@ -98,7 +98,7 @@ class Layer:
 
     name: str
     key: Hashable | None
-    log: Callable[[rr.RecordingStream, str], None]  # logs the layer under a root
+    log: Callable[[rr.RecordingStream, str], None]  # logs the layer under a root (live: into a RunStream)
 
 
 def layer(name: str, key: Hashable | None, log: Callable, *args) -> Layer:

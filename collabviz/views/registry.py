@@ -4,8 +4,9 @@ Both ways of building a recording iterate ``VIEWS``: the export
 (``recording.log_result``, ``write_rrd``) logs every view's layers at the top,
 and the live session (``session.py``) logs each view as its ``live`` says
 (``clip``: once per recording; ``run``: under each run's root, re-using an
-earlier root when the layer's key is equal; ``after``: likewise once the layout
-is out; ``top``: at the top when its key changes). ``layout.py`` builds the
+earlier root when the layer's key is equal, or at one fixed root, over the run
+before, for a ``fixed`` view; ``after``: likewise once the layout is out;
+``top``: at the top when its key changes). ``layout.py`` builds the
 blueprint from every view's ``parts``, in this order within each slot.
 
 Adding a view is one module in this package (its ``View``) and one line below
