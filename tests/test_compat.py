@@ -73,7 +73,7 @@ def test_rerun_blueprint_sender_keeps_threads_flat_over_many_layouts():
     sender = BlueprintSender(rec, "collabviz-canary")
     sender.send(layout(0))
     before = threads()
-    for n in range(20):
+    for n in range(1, 21):              # each layout new (an unchanged one is not sent at all)
         sender.send(layout(n))
     assert sender.sent == 21 and threads() <= before + 1
 
