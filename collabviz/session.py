@@ -18,9 +18,9 @@ sentences nothing); the views read latest-at (documents, trees, bars:
 a changed key is logged again. A blueprint points at them and, one tab away, at
 the run before; ``compat.rerun.BlueprintSender`` sends only the blueprint
 entities a layout changes (the views whose layers moved, the tabs' names), and
-a sentence's markdown is built once per parse (``views.base.ViewMemo``). A run's layers go out through a ``RunStream``
-(``run_stream.py``: temporal, so the viewer's server may drop them, and
-counted); once a recording has been sent ``recording_budget`` bytes (half the
+a sentence's markdown is built once per parse (``views.base.ViewMemo``). A run's
+layers go out through a ``RunStream`` (``run_stream.py``: temporal, so the
+viewer's server may drop them, and counted); once a recording has been sent ``recording_budget`` bytes (half the
 server's memory limit: ``viewer.memory_limit_for``) the next run starts a
 fresh one, so the server only ever drops older recordings' data, never the
 current one's, and neither it nor this process holds more than about its limit.
