@@ -13,10 +13,17 @@ export (``views.registry.VIEWS``, each logged as its ``View.live`` says): the
 video and boxes once, then each run's layers under ``runs/<n>/``, and only
 those whose key an earlier run has not sent already (a q1 change sends no
 links, a K1 change no cue values of unchanged links, an unchanged row of
-sentences nothing), with a blueprint pointing at them and, one tab away, at
-the run before. After ``RUNS_PER_RECORDING`` runs the next run starts a fresh
-recording, so neither the viewer nor this process holds more than that many
-runs of a clip.
+sentences nothing); the views read latest-at (documents, trees, bars:
+``View.fixed``) instead log each run over the last at ``FIXED_ROOT``, where only
+a changed key is logged again. A blueprint points at them and, one tab away, at
+the run before; ``compat.rerun.BlueprintSender`` sends only the blueprint
+entities a layout changes (the views whose layers moved, the tabs' names), and
+a sentence's markdown is built once per parse (``views.base.ViewMemo``). A run's
+layers go out through a ``RunStream`` (``run_stream.py``: temporal, so the
+viewer's server may drop them, and counted); once a recording has been sent ``recording_budget`` bytes (half the
+server's memory limit: ``viewer.memory_limit_for``) the next run starts a
+fresh one, so the server only ever drops older recordings' data, never the
+current one's, and neither it nor this process holds more than about its limit.
 
 The panel's sweeps (``bands.py``) arrive through ``log_sweep``; the session
 keeps the newest few by clip and parameters and passes them, as ``Content``,
@@ -40,7 +47,8 @@ from pipeline.grammar import preload
 from pipeline.incremental import Incremental
 
 from .clip import ClipInput, open_clip, verdict
-from .views.base import Content, Roots
+from .run_stream import RunStream
+from .views.base import Content, Roots, ViewMemo
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -49,11 +57,13 @@ if TYPE_CHECKING:
     from .truth import Verdict
     from .views.sweep import SweepBands
 
-RUNS_PER_RECORDING = 50   # then a fresh recording: bounds what the viewer and this process hold
+DEFAULT_RECORDING_BUDGET = 64 << 20   # bytes a live recording is sent before the next run starts a new one
 SENTENCE_TABS = 6         # per-sentence tree/command tabs in the live layout (every tree: the window)
 OPEN_CLIPS = 3            # clips whose detections and caches stay in memory
 MAX_WRITES = 200          # exports, and parameter saves, per session (the panel's file-writing buttons)
 KEPT_SWEEPS = 16          # the panel's sweeps kept for exports and fresh recordings (newest)
+FIXED_ROOT = "live/"          # where the newest run's ``fixed`` views' layers are (each run logs over the last)
+BEFORE_ROOT = "live/before/"  # and those of the run before's compact tab
 
 
 @dataclass(frozen=True)
@@ -74,6 +84,8 @@ class OpenClip:
     input: ClipInput
     runs: Incremental
     layers: list | None = None  # the clip layers as Rerun chunks, built on the first send
+    layers_bytes: int = 0       # their Arrow bytes (what a new recording is sent first)
+    memo: ViewMemo = field(default_factory=ViewMemo)  # what the views built for its earlier runs
 
 
 @dataclass
@@ -83,12 +95,20 @@ class LiveRecording:
     clip: str
     rec: rr.RecordingStream
     blueprints: BlueprintSender
+    stream: RunStream               # what the runs' layers log into (counted, temporal)
+    clip_bytes: int = 0             # the clip's layers, sent when the recording started
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
+    fixed: dict[tuple[str, str], object] = field(default_factory=dict)  # (fixed root, layer) → the key it shows
     top: dict[str, object] = field(default_factory=dict)   # layer → the key of what its top entities show
     previous: tuple[Content, Roots] | None = None  # the newest run sent, and where its layers are
     before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
     sweep: SweepBands | None = None                # the panel's sweep its top entities show
+
+    @property
+    def bytes(self) -> int:
+        """What this recording has been sent: the clip's layers and its runs' (Arrow bytes)."""
+        return self.clip_bytes + self.stream.bytes
 
 
 class TuningSession:
@@ -96,13 +116,15 @@ class TuningSession:
                  export_dir: Path = Path("collabviz-exports"), debounce_s: float = 0.01,
                  on_outcome: Callable[[Outcome, Outcome | None], None] | None = None,
                  on_progress: Callable[[str], None] | None = None,
-                 connect: Callable[[rr.RecordingStream], None] | None = None):
+                 connect: Callable[[rr.RecordingStream], None] | None = None,
+                 recording_budget: int = DEFAULT_RECORDING_BUDGET):
         self.clip_paths = clips
         self.grpc_url = grpc_url
         self.export_dir = Path(export_dir)
         self.debounce_s = debounce_s
         self.on_outcome = on_outcome
         self.on_progress = on_progress
+        self.recording_budget = recording_budget   # half the viewer server's memory limit (viewer.py)
         # how a live recording reaches the viewer: gRPC to ``grpc_url``, or (tests) any sink
         self.connect = connect or (None if grpc_url is None else (lambda rec: rec.connect_grpc(grpc_url)))  # "opening …" messages while a clip loads (first open of a long file)
         self.model = pipeline.ActionModel.default()
@@ -214,7 +236,7 @@ class TuningSession:
         truth = verdict(opened.input, result)
         overtaken, live, roots = self._overtaken(), None, None
         content = Content(result, truth, opened.input.video, self.sweep_for(clip_name, result), live=True,
-                          sentence_tabs=SENTENCE_TABS)
+                          sentence_tabs=SENTENCE_TABS, memo=opened.memo)
         if self.connect is not None and not overtaken:  # rerun loads only when a run is recorded
             live, roots = self._send(generation, clip_name, opened, content)
         shown = time.perf_counter()  # the viewer has this run's views
@@ -234,11 +256,23 @@ class TuningSession:
                 live.sweep = content.sweep
         self._send_views(live, content, ("run",), root, at)
         roots = Roots(f"run #{generation}", root, at)
+        before = self._move_to_before(live) if live.previous is not None else None
         with self._layout_lock:
-            live.before, live.previous = live.previous, (content, roots)
+            live.before, live.previous = before, (content, roots)
             self._send_layout(live)
         live.rec.flush(timeout_sec=10)
         return live, roots
+
+    def _move_to_before(self, live: LiveRecording) -> tuple[Content, Roots]:
+        """The run before, its compact tab's ``fixed`` layers logged at ``BEFORE_ROOT``
+        (the newest run has logged over them at ``FIXED_ROOT``)."""
+        from .views.registry import VIEWS
+        content, roots = live.previous
+        moved: dict[str, str] = {}
+        for view in VIEWS:
+            if view.live == "run" and view.fixed and view.compact:
+                self._send_fixed(live, view.layers(content), BEFORE_ROOT, moved)
+        return content, dataclasses.replace(roots, layers={**roots.layers, **moved})
 
     def _send_layout(self, live: LiveRecording) -> None:
         from .layout import blueprint
@@ -278,7 +312,7 @@ class TuningSession:
 
     def _live_for(self, clip_name: str, opened: OpenClip, content: Content, generation: int) -> LiveRecording:
         live = self._live
-        if live is None or live.clip != clip_name or live.runs >= RUNS_PER_RECORDING:
+        if live is None or live.clip != clip_name or live.bytes >= self.recording_budget:
             live = self._start_recording(clip_name, opened, content, generation)
         live.runs += 1
         return live
@@ -290,6 +324,8 @@ class TuningSession:
         for view in VIEWS:
             if view.live == "top" and view.live in when:
                 self._send_top(live, view.layers(content))
+            elif view.live in when and view.fixed:
+                self._send_fixed(live, view.layers(content), FIXED_ROOT, at)
             elif view.live in when:
                 self._send_layers(live, view.layers(content), root, at)
 
@@ -304,15 +340,25 @@ class TuningSession:
                 live.top[layer.name] = layer.key
 
     @staticmethod
+    def _send_fixed(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:
+        """Log each layer at ``root`` unless that root shows its key already (a view
+        that reads latest-at shows the newest logged); note where each one is."""
+        for layer in layers:
+            if layer.key is None or live.fixed.get((root, layer.name)) != layer.key:
+                layer.log(live.stream, root)
+                live.fixed[root, layer.name] = layer.key
+            at[layer.name] = root
+
+    @staticmethod
     def _send_layers(live: LiveRecording, layers, root: str, at: dict[str, str]) -> None:
         """Log each layer the recording lacks under ``root``; note where each one is.
         A layer without a key is logged anew under ``root`` every time."""
         for layer in layers:
             if layer.key is None:
-                layer.log(live.rec, root)
+                layer.log(live.stream, root)
                 continue
             if (layer.name, layer.key) not in live.sent:
-                layer.log(live.rec, root)
+                layer.log(live.stream, root)
                 live.sent[layer.name, layer.key] = root
             at[layer.name] = live.sent[layer.name, layer.key]
 
@@ -327,10 +373,11 @@ class TuningSession:
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
             opened.layers = cached_clip_chunks(content)   # built once per detections and code, then read from disk
+            opened.layers_bytes = sum(chunk.to_record_batch().nbytes for chunk in opened.layers)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
-        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec))
+        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec), RunStream(rec), opened.layers_bytes)
         return self._live
 
     def spend(self, what: str) -> None:

@@ -12,6 +12,8 @@ from pipeline import Params
 from pipeline.synthetic import random_clip
 from collabviz import session as session_mod
 from collabviz.recording import write_rrd
+from collabviz.views.base import Content
+from collabviz.views.sentences import sentences_document
 from collabviz.session import TuningSession
 
 from conftest import ROOT
@@ -28,6 +30,11 @@ def content(path) -> list:
                      for name in batch.schema.names if name != "rerun.controls.RowId")
         out.append((chunk.entity_path, chunk.is_static, cols))
     return sorted(out)
+
+
+def rows_of(path, entity: str) -> int:
+    """How many rows ``entity`` was logged with in the recording at ``path``."""
+    return sum(c.num_rows for c in RrdReader(str(path)).store().stream().to_chunks() if c.entity_path == entity)
 
 
 def entities(path) -> set[str]:
@@ -74,25 +81,44 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
     assert links(first) in paths and links(q) not in paths and links(k) in paths
     assert q.roots.of("links/hand_object") == first.roots.of("links/hand_object") == f"runs/{first.generation}/"
     assert k.roots.of("distance/hand_object") == first.roots.of("distance/hand_object")  # K1 moves no distance
-    assert f"/runs/{q.generation}/run/params" in paths and f"/runs/{q.generation}/sentences/all" in paths
+    # documents, trees and bars are at fixed roots, each run's over the last (the run
+    # before's parameters beside them, for its tab), and logged only when they change
+    assert {"/live/run/params", "/live/before/run/params", "/live/sentences/all"} <= paths
+    assert q.roots.of("run/params") == q.roots.of("sentences/all") == "live/"
+    doc = lambda o: sentences_document(Content(o.result, live=True))  # noqa: E731
+    changes = sum(doc(after) != doc(before) for before, after in ((first, q), (q, k)))
+    assert rows_of(files[0], "/live/sentences/all") == 1 + changes
+    assert rows_of(files[0], "/live/run/params") == 3                 # the parameters change every run
     rows = [name for name in q.roots.layers if name.startswith("lanes/")]
     assert first.result.sentences and rows and all(
         f"/{q.roots.of(name)}sentences/{name}" in paths for name in rows)
 
 
-def test_old_runs_are_evicted_into_a_fresh_recording(long_clip, tmp_path, monkeypatch):
-    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 3)
+def test_a_recording_sent_its_budget_gives_way_to_a_fresh_one(long_clip, tmp_path):
+    """Once a live recording has been sent ``recording_budget`` bytes (the clip's and
+    its runs' layers) the next run starts a fresh one, complete on its own, and the
+    panel side forgets the old runs' roots; below the budget the recording goes on."""
     session, files = live_session({"long": long_clip}, tmp_path)
     try:
-        outcomes = [run(session, "long", Params(k1=k)) for k in range(2, 9)]
-        live_runs = {f"runs/{o.generation}/" for o in outcomes[-1:]}
-        assert set(session._live.sent.values()) == live_runs  # the panel side forgets old runs too
+        run(session, "long", Params(k1=2))
+        first = session._live
+        session.recording_budget = first.bytes + (first.bytes - first.clip_bytes) // 2  # about one run more
+        steps = []
+        for k in range(3, 9):
+            before = session._live
+            full = before.bytes >= session.recording_budget
+            outcome = run(session, "long", Params(k1=k))
+            steps.append((full, session._live is not before, outcome))
+        since = max((i for i, (_, restarted, _) in enumerate(steps) if restarted), default=0)
+        assert set(session._live.sent.values()) <= {f"runs/{o.generation}/" for _, _, o in steps[since:]}
     finally:
         session.close()
-    assert len(files) == 3                                   # 3 + 3 + 1 runs
+    assert all(full == restarted for full, restarted, _ in steps)
+    assert 2 <= sum(restarted for _, restarted, _ in steps) < len(steps)   # some restarts, not every run
+    assert len(files) == 1 + sum(restarted for _, restarted, _ in steps)
     last = entities(files[-1])
     assert "/scene/hands" in last                            # each recording complete on its own
-    assert not [p for p in last if p.startswith(f"/runs/{outcomes[0].generation}/")]
+    assert not [p for p in last if p.startswith("/runs/1/")]
 
 
 def test_the_export_after_changes_equals_a_fresh_export(long_clip, tmp_path):
@@ -149,11 +175,10 @@ def test_the_sweep_gets_its_views_when_it_first_arrives(long_clip, tmp_path):
 
 
 def test_a_fresh_recording_gets_the_sweep_already_known(long_clip, tmp_path, monkeypatch):
-    """After the 50-run rollover (or a clip switch) the new recording is not
+    """After a recording's budget is spent (or a clip switch) the new recording is not
     left without the sweep the panel computed for these parameters; an export of
     the run has it too, and a run at other parameters has none."""
-    monkeypatch.setattr(session_mod, "RUNS_PER_RECORDING", 1)
-    session, files = live_session({"long": long_clip}, tmp_path)
+    session, files = live_session({"long": long_clip}, tmp_path, recording_budget=1)  # a recording a run
     try:
         first = run(session, "long", Params(k1=4))
         session.log_sweep("long", sweep_of(first.result.detections.clip.name, Params(k1=4)))
@@ -184,3 +209,66 @@ def test_a_run_shows_its_own_sweep_again_after_another_replaced_it(long_clip, tm
     logged = sum(c.num_rows for c in RrdReader(str(files[0])).store().stream().to_chunks()
                  if c.entity_path == "/sweep/k1")                     # each log a row (the store merges chunks)
     assert logged == 3 and shown == sweep_of(name, Params()).key
+
+
+def test_a_run_that_moves_no_view_sends_only_the_tabs_names(long_clip, tmp_path):
+    """Every layer of a re-run with the same parameters is where the run before put
+    it, so its layout differs only in the two tabs' names (this run, the one before):
+    two blueprint entities, not the ~30 of a whole layout."""
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        run(session, "long", Params(q1=14))
+        run(session, "long", Params(q1=14))
+        live = session._live
+        before, layouts = live.blueprints.entities_sent, live.blueprints.sent
+        again = run(session, "long", Params(q1=14))
+        assert live.blueprints.entities_sent - before == 2 and live.blueprints.sent == layouts + 1
+        changed = run(session, "long", Params(q1=14, k1=8))   # the links move: their views follow
+        assert changed.roots.of("links/hand_object") != again.roots.of("links/hand_object")
+        assert live.blueprints.entities_sent - before > 3
+    finally:
+        session.close()
+
+
+def test_a_late_viewer_gets_the_current_run_whole_once_the_server_drops_old_data(tmp_path, monkeypatch):
+    """The viewer's server holds at most its memory limit and then drops the oldest
+    messages; a viewer that connects late (a page reload) still gets the current
+    recording whole: the clip's boxes at every frame and the newest run's layers. A
+    second ``rerun`` process saving what the server replays stands in for the page."""
+    import re
+    import signal
+    import subprocess
+    import time
+    from collabviz.viewer import RerunWebViewer, free_port, rerun_binary
+    monkeypatch.setenv("COLLABVIZ_CACHE_DIR", str(tmp_path / "cache"))
+    long_clip = tmp_path / "long.json"
+    long_clip.write_text(json.dumps(random_clip(2000, seed=11).to_dict()))
+    out = tmp_path / "late.rrd"
+    with RerunWebViewer(memory_limit=8 << 20) as viewer:      # 8 MiB: a dozen runs of this clip
+        session = TuningSession({"long": long_clip}, viewer.grpc_url, recording_budget=viewer.recording_budget)
+        try:
+            for i in range(60):
+                newest = run(session, "long", Params(k1=1 + i % 40, q1=1 + i % 37))
+            assert newest.generation > 40 and session._live.runs < 40   # recordings came and went
+        finally:
+            session.close()
+        late = subprocess.Popen([str(rerun_binary()), viewer.grpc_url, "--save", str(out), "--bind", "127.0.0.1",
+                                 "--port", str(free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            size, deadline = -1, time.monotonic() + 30
+            while time.monotonic() < deadline and (size <= 0 or out.stat().st_size != size):
+                size = out.stat().st_size if out.exists() else -1
+                time.sleep(1)                                   # until the replay has stopped growing
+        finally:
+            late.send_signal(signal.SIGINT)
+            late.wait(10)
+    printed = subprocess.run([str(rerun_binary()), "rrd", "print", str(out)], capture_output=True, text=True,
+                             check=True).stdout
+    rows: dict[str, int] = {}
+    for n, path in re.findall(r"with (\d+) rows .* - (/\S+) - ", printed):
+        rows[path] = rows.get(path, 0) + int(n)
+    assert rows.get("/scene/hands", 0) >= newest.result.detections.num_frames   # every frame's boxes
+    for layer in ("links/hand_object", "lanes/1"):
+        assert any(p.startswith(f"/{newest.roots.of(layer)}") for p in rows), layer
+    assert {"/live/run/params", "/live/sentences/all"} <= set(rows)
+    assert not [p for p in rows if p.startswith("/runs/1/")]    # the oldest runs were dropped

@@ -39,6 +39,7 @@ class Content:
     sweep: SweepBands | None = None      # the panel's sweep of this clip and parameters, when known
     live: bool = False
     sentence_tabs: int | None = None
+    memo: ViewMemo | None = field(default=None, compare=False)  # the live session's, across its runs
 
     @property
     def wrong(self) -> tuple:
@@ -50,6 +51,20 @@ class Content:
         """The sentences that get views of their own (trees, bars, commands)."""
         s = self.result.sentences
         return s if self.sentence_tabs is None else s[: self.sentence_tabs]
+
+
+class ViewMemo:
+    """What the views built for earlier runs of a clip, for later runs to re-use: the
+    live session keeps one per clip and passes it in ``Content.memo`` (an export builds
+    everything afresh). Each entry is keyed by the stage outputs it is built from, so
+    a run that keeps a sentence builds nothing for it again: a sentence's markdown by
+    its number, kind, tokens, span, action distribution and the very ``Parse`` object
+    the pipeline's parse memo handed out (the entry holds it, so its ``id`` is not
+    reused while the entry lives)."""
+
+    def __init__(self, size: int = 4096):
+        from pipeline.lru import LRU
+        self.markdown = LRU(size)
 
 
 @dataclass(frozen=True)
@@ -83,7 +98,7 @@ class Layer:
 
     name: str
     key: Hashable | None
-    log: Callable[[rr.RecordingStream, str], None]  # logs the layer under a root
+    log: Callable[[rr.RecordingStream, str], None]  # logs the layer under a root (live: into a RunStream)
 
 
 def layer(name: str, key: Hashable | None, log: Callable, *args) -> Layer:
@@ -115,7 +130,11 @@ class View:
     """One thing a recording shows: its layers, and its blueprint items by slot.
     ``compact``: also in the compact layout of the run before (one tab away).
     ``embeds_input``: its layers carry an input file's bytes (the video's asset), so
-    they are built each time and never copied into a cache (``chunk_cache``)."""
+    they are built each time and never copied into a cache (``chunk_cache``).
+    ``fixed``: every view of it reads its entities latest-at (no plot or timeline
+    over a range), so the live session logs each run's over the last at one root
+    (``session.FIXED_ROOT``, the run before's compact views at ``BEFORE_ROOT``) and the
+    layout's views of it never move: only a layer whose key changed is logged."""
 
     name: str
     layers: Callable[[Content], list[Layer]] = no_layers
@@ -123,6 +142,7 @@ class View:
     live: Live = "run"
     compact: bool = False
     embeds_input: bool = False
+    fixed: bool = False   # latest-at only (documents, trees, bars): live, at fixed roots, each run over the last
 
 
 def digest(*parts) -> bytes:
