@@ -107,8 +107,9 @@ def start(clip: Path | None, host: str = "127.0.0.1", port: int = 8080, with_vie
     opened = open_clip(clips[first], detector_args)  # fail fast (or detect a video once) before any server starts
     access = access or Access.new(host)
     frames = opened.detections.num_frames   # the viewer's memory is sized from the clip the panel opens with
+    video_bytes = opened.video.stat().st_size if opened.video is not None else 0  # its asset: the file's bytes
     with ExitStack() as stack:
-        viewer = stack.enter_context(RerunWebViewer.for_clip(frames, host=host)) if with_viewer else None
+        viewer = stack.enter_context(RerunWebViewer.for_clip(frames, video_bytes, host=host)) if with_viewer else None
         server = guarded_server(host, free_port(host) if with_page else port, panel_gate(access))
         stack.callback(server.stop)
         session = TuningSession(clips, viewer.grpc_url if viewer else None,

@@ -20,8 +20,9 @@ the run before; ``compat.rerun.BlueprintSender`` sends only the blueprint
 entities a layout changes (the views whose layers moved, the tabs' names), and
 a sentence's markdown is built once per parse (``views.base.ViewMemo``). A run's
 layers go out through a ``RunStream`` (``run_stream.py``: temporal, so the
-viewer's server may drop them, and counted); once a recording has been sent ``recording_budget`` bytes (half the
-server's memory limit: ``viewer.memory_limit_for``) the next run starts a
+viewer's server may drop them, and counted); once a recording's runs have been sent ``recording_budget`` bytes (half
+the server's memory limit: ``viewer.memory_limit_for``, which also makes room
+for two copies of the clip's own layers, its video among them) the next run starts a
 fresh one, so the server only ever drops older recordings' data, never the
 current one's, and neither it nor this process holds more than about its limit.
 
@@ -109,6 +110,12 @@ class LiveRecording:
     def bytes(self) -> int:
         """What this recording has been sent: the clip's layers and its runs' (Arrow bytes)."""
         return self.clip_bytes + self.stream.bytes
+
+    @property
+    def runs_bytes(self) -> int:
+        """What its runs have been sent (the budget's measure: the clip's layers, a
+        video's bytes among them, are sent once per recording whatever the budget)."""
+        return self.stream.bytes
 
 
 class TuningSession:
@@ -312,7 +319,7 @@ class TuningSession:
 
     def _live_for(self, clip_name: str, opened: OpenClip, content: Content, generation: int) -> LiveRecording:
         live = self._live
-        if live is None or live.clip != clip_name or live.bytes >= self.recording_budget:
+        if live is None or live.clip != clip_name or live.runs_bytes >= self.recording_budget:
             live = self._start_recording(clip_name, opened, content, generation)
         live.runs += 1
         return live

@@ -102,11 +102,13 @@ def die_with_parent():
 MEMORY_PER_FRAME, MEMORY_FLOOR = 8 << 10, 128 << 20
 
 
-def memory_limit_for(frames: int) -> int:
-    """The server's memory limit (bytes) for a session on a clip of ``frames`` frames.
-    Over it the server drops the oldest messages (``run_stream.py``), so the viewer
-    stays about this size however many changes are made."""
-    return max(MEMORY_FLOOR, MEMORY_PER_FRAME * frames)
+def memory_limit_for(frames: int, video_bytes: int = 0) -> int:
+    """The server's memory limit (bytes) for a session on a clip of ``frames`` frames
+    whose video file has ``video_bytes``. Over it the server drops the oldest messages
+    (``run_stream.py``), so the viewer stays about this size however many changes are
+    made. A video is a static asset the server drops last, and a fresh recording sends
+    it again while the one before still holds it: room for two copies comes on top."""
+    return max(MEMORY_FLOOR, MEMORY_PER_FRAME * frames) + 2 * video_bytes
 
 
 class RerunWebViewer:
@@ -124,9 +126,9 @@ class RerunWebViewer:
         self._home: str | None = None
 
     @classmethod
-    def for_clip(cls, frames: int, **kw) -> "RerunWebViewer":
+    def for_clip(cls, frames: int, video_bytes: int = 0, **kw) -> "RerunWebViewer":
         """The viewer of a tuning session on a clip of ``frames`` frames (``memory_limit_for``)."""
-        return cls(memory_limit=memory_limit_for(frames), **kw)
+        return cls(memory_limit=memory_limit_for(frames, video_bytes), **kw)
 
     @property
     def recording_budget(self) -> int:
@@ -134,8 +136,20 @@ class RerunWebViewer:
         (``TuningSession.recording_budget``): half the server's limit, the other half
         for what is left of the recording before and the blueprints and store infos
         the server never drops, so the current recording always fits whole."""
+        return self.memory_limit_bytes // 2
+
+    @property
+    def memory_limit_bytes(self) -> int:
+        """``memory_limit`` in bytes ("512MiB", "1GiB", "2GB" or a number as rerun reads them)."""
         limit = self.memory_limit
-        return (limit if isinstance(limit, int) else 1 << 30) // 2
+        if isinstance(limit, int):
+            return limit
+        import re
+        m = re.fullmatch(r"\s*([0-9.]+)\s*([KMGT]?)(i?)B?\s*", limit, re.IGNORECASE)
+        if m is None:
+            raise ValueError(f"memory limit {limit!r}: expected bytes, or a number with KiB/MiB/GiB/TiB or KB/MB/GB/TB")
+        power = " KMGT".index(m.group(2).upper() or " ")
+        return int(float(m.group(1)) * (1024 if m.group(3) else 1000) ** power)
 
     @property
     def memory_limit_arg(self) -> str:
