@@ -2,8 +2,10 @@
 under runs/<n>/, and exports equal to a fresh run's. Real Rerun recordings,
 read back with RrdReader (the live one written to a file instead of a viewer)."""
 
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
@@ -95,18 +97,18 @@ def test_the_clip_is_sent_once_and_a_q_change_sends_no_links(long_clip, tmp_path
 
 
 def test_a_recording_sent_its_budget_gives_way_to_a_fresh_one(long_clip, tmp_path):
-    """Once a live recording has been sent ``recording_budget`` bytes (the clip's and
-    its runs' layers) the next run starts a fresh one, complete on its own, and the
-    panel side forgets the old runs' roots; below the budget the recording goes on."""
+    """Once a live recording's runs have been sent ``recording_budget`` bytes the next
+    run starts a fresh one, complete on its own, and the panel side forgets the old
+    runs' roots; below the budget the recording goes on."""
     session, files = live_session({"long": long_clip}, tmp_path)
     try:
         run(session, "long", Params(k1=2))
         first = session._live
-        session.recording_budget = first.bytes + (first.bytes - first.clip_bytes) // 2  # about one run more
+        session.recording_budget = first.runs_bytes + first.runs_bytes // 2  # about one run more
         steps = []
         for k in range(3, 9):
             before = session._live
-            full = before.bytes >= session.recording_budget
+            full = before.runs_bytes >= session.recording_budget
             outcome = run(session, "long", Params(k1=k))
             steps.append((full, session._live is not before, outcome))
         since = max((i for i, (_, restarted, _) in enumerate(steps) if restarted), default=0)
@@ -119,6 +121,24 @@ def test_a_recording_sent_its_budget_gives_way_to_a_fresh_one(long_clip, tmp_pat
     last = entities(files[-1])
     assert "/scene/hands" in last                            # each recording complete on its own
     assert not [p for p in last if p.startswith("/runs/1/")]
+
+
+
+def test_a_clip_larger_than_the_budget_still_keeps_its_recording_between_runs(long_clip, tmp_path):
+    """The clip's own layers (a video's bytes among them) go out once per recording
+    whatever their size: a budget smaller than they are must not start a fresh
+    recording, and re-send them, at every run; the runs alone are measured."""
+    session, files = live_session({"long": long_clip}, tmp_path)
+    try:
+        run(session, "long", Params(k1=2))
+        first = session._live
+        session.recording_budget = max(1, first.clip_bytes // 2)   # the clip alone is over it
+        assert first.runs_bytes < session.recording_budget
+        run(session, "long", Params(k1=3))
+        assert session._live is first
+    finally:
+        session.close()
+    assert len(files) == 1
 
 
 def test_the_export_after_changes_equals_a_fresh_export(long_clip, tmp_path):
@@ -272,3 +292,39 @@ def test_a_late_viewer_gets_the_current_run_whole_once_the_server_drops_old_data
         assert any(p.startswith(f"/{newest.roots.of(layer)}") for p in rows), layer
     assert {"/live/run/params", "/live/sentences/all"} <= set(rows)
     assert not [p for p in rows if p.startswith("/runs/1/")]    # the oldest runs were dropped
+
+
+def test_the_viewer_is_sized_for_the_clip_and_two_copies_of_its_video():
+    """A fresh recording re-sends the video while the one before still holds it (static:
+    the server drops it last), so the limit makes room for two copies; the budget is half
+    the limit, read from rerun's own spelling of it."""
+    from collabviz.viewer import MEMORY_FLOOR, MEMORY_PER_FRAME, RerunWebViewer, memory_limit_for
+    assert memory_limit_for(100) == MEMORY_FLOOR
+    assert memory_limit_for(100_000, 50 << 20) == 100_000 * MEMORY_PER_FRAME + (100 << 20)
+    assert RerunWebViewer.for_clip(100_000, 50 << 20).recording_budget == memory_limit_for(100_000, 50 << 20) // 2
+    assert [RerunWebViewer(memory_limit=m).recording_budget for m in ("4GiB", "512MiB", "1GB")] == \
+        [2 << 30, 256 << 20, 500_000_000]
+    with pytest.raises(ValueError):
+        RerunWebViewer(memory_limit="lots").memory_limit_bytes
+
+
+def test_a_sentence_without_a_tree_clears_the_tree_the_fixed_root_showed(tmp_path):
+    """At a fixed root sentence 3's tree view shows whatever was logged there last: a
+    run whose sentence 3 has no parse (or no eq. 1 bars) must clear them, not leave the
+    run before's sentence 3 on screen."""
+    import rerun as rr
+    from rerun.chunk import RrdReader
+    from collabviz.views.sentences import SentenceView, log_sentence_details
+    rec = rr.RecordingStream("collabviz-test", recording_id="t", send_properties=False)
+    stream = rec.binary_stream()
+    tree = ([0, 1], ["S", "V"], [[0.0, 0.0], [0.0, 1.0]], [(0, 1)])
+    with_tree = SentenceView(3, "RH_P1 knife Cut tomato", 0, 9, 1, "md", tree, "(S (V Cut))",
+                             np.array([0.25, 0.75], dtype=np.float32).tobytes())
+    log_sentence_details(rec, with_tree, "live/")
+    log_sentence_details(rec, dataclasses.replace(with_tree, tree=None, bracketed=None, probs=None), "live/")
+    path = tmp_path / "r.rrd"
+    path.write_bytes(stream.read(flush=True))
+    rec.disconnect()
+    cleared = {c.entity_path for c in RrdReader(str(path)).store().stream().to_chunks()
+               if "Clear:is_recursive" in c.to_record_batch().schema.names}
+    assert cleared == {"/live/sentences/3/tree", "/live/sentences/3/actions"}
