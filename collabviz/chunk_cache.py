@@ -54,10 +54,12 @@ def chunk_dir() -> Path:
 def code_fingerprint() -> bytes:
     """Every module the layers may be drawn by, and the chunk encoding's version."""
     import hashlib
+    import pyarrow as pa
     import rerun as rr
     import pipeline
     from . import __version__
-    h = hashlib.sha1(f"schema {SCHEMA} collabviz {__version__} rerun {rr.__version__}".encode(),
+    h = hashlib.sha1(f"schema {SCHEMA} collabviz {__version__} rerun {rr.__version__} pyarrow {pa.__version__}"
+                     .encode(),
                      usedforsecurity=False)
     for package in (Path(__file__).parent, Path(pipeline.__file__).parent):
         for source in sorted(package.rglob("*.py")):
@@ -88,12 +90,19 @@ def cached_clip_chunks(content: Content) -> list:
     if entry.exists():
         try:
             chunks = read_entry(entry, key)
-            os.utime(entry)  # most recently used
-            return embedded + chunks
         except Exception as exc:  # noqa: BLE001 - whatever a damaged file raises: build again
-            entry.unlink(missing_ok=True)
+            try:
+                entry.unlink(missing_ok=True)
+            except OSError:
+                pass   # a cache this process cannot change only costs speed
             cachedirs.note(f"{entry}: damaged viewer cache entry ({type(exc).__name__}: {str(exc)[:80]}); "
                            "removed, building the boxes again")
+        else:
+            try:
+                os.utime(entry)  # most recently used
+            except OSError:
+                pass
+            return embedded + chunks
     chunks = clip_chunks(content, embeds_input=False)
     try:
         write_entry(chunks, entry, key)
@@ -119,13 +128,23 @@ def read_entry(entry: Path, key: str) -> list:
     """The entry's chunks; ValueError if it was written under another key."""
     import warnings
     from rerun.chunk import RrdReader
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")   # rerun's "no footer" on a truncated file: damaged, said once, by the caller
+    # rerun warns ("no footer") on a truncated file: that is a damaged entry, said once, by
+    # the caller. Warnings are recorded, not turned into errors: the filters are the
+    # process's, and another thread's warning in this window must stay a warning.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         reader = RrdReader(str(entry))
         found = [r.recording_id for r in reader.recordings()]
-        if found != [key]:
-            raise ValueError(f"it holds other chunks (recording {found[:1]}, not {key[:12]}…)")
-        return reader.store().stream().to_chunks()
+        chunks = reader.store().stream().to_chunks() if found == [key] else None
+    readers = [w for w in caught if w.category.__name__ == "RerunWarning" or "/rerun/" in (w.filename or "")]
+    for w in caught:
+        if w not in readers:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if readers:
+        raise ValueError(str(readers[0].message))
+    if chunks is None:
+        raise ValueError(f"it holds other chunks (recording {found[:1]}, not {key[:12]}…)")
+    return chunks
 
 
 def _evict(directory: Path) -> None:

@@ -20,8 +20,9 @@ boxes. So the layers of a run go through a ``RunStream``:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
+from .compat.rerun import component_batches
 from .video import TIMELINE
 
 if TYPE_CHECKING:
@@ -37,7 +38,7 @@ class RunStream:
         self.bytes = 0
 
     def log(self, path: str, *entities, static: bool = False) -> None:
-        self.bytes += sum(batch.as_arrow_array().nbytes for batch in _batches(entities))
+        self.bytes += sum(batch.as_arrow_array().nbytes for batch in component_batches(entities))
         if not static:
             self.rec.log(path, *entities)
             return
@@ -50,8 +51,3 @@ class RunStream:
     def send_columns(self, path: str, indexes, columns, **kw) -> None:
         self.bytes += sum(c.as_arrow_array().nbytes for c in (*indexes, *columns))
         self.rec.send_columns(path, indexes=indexes, columns=columns, **kw)
-
-
-def _batches(entities) -> Iterable:
-    for entity in entities:
-        yield from (entity.as_component_batches() if hasattr(entity, "as_component_batches") else entity)

@@ -131,3 +131,24 @@ def test_a_cache_that_cannot_be_written_only_costs_speed(tmp_path, monkeypatch):
     monkeypatch.delenv("COLLABVIZ_CACHE", raising=False)
     c = content()
     assert data(chunk_cache.cached_clip_chunks(c)) == data(recording.clip_chunks(c))
+
+
+def test_an_entry_this_process_cannot_touch_or_remove_is_still_read(cache, builds, monkeypatch):
+    """A cache another user owns (or a read-only one): marking a sound entry as recently
+    used fails, and that is no reason to call it damaged; nor is failing to remove a
+    damaged one a reason to stop."""
+    import os
+    from pathlib import Path
+    c = content()
+    chunk_cache.cached_clip_chunks(c)
+    builds.clear()
+
+    def refused(*a, **k):
+        raise PermissionError("read-only cache")
+    monkeypatch.setattr(os, "utime", refused)
+    monkeypatch.setattr(Path, "unlink", refused)
+    assert data(chunk_cache.cached_clip_chunks(c)) == data(recording.clip_chunks(c))
+    assert [e for e, _ in builds] == [True, None]   # the video's views, then the test's own build: none from the cache
+    entry, = cache.glob("*.rrd")
+    entry.write_bytes(b"damaged")
+    assert data(chunk_cache.cached_clip_chunks(c)) == data(recording.clip_chunks(c))

@@ -72,3 +72,22 @@ def test_a_source_that_cannot_even_start_is_an_error_not_a_hang():
     caller.start()
     caller.join(WAIT_S)
     assert raised == ["cannot open the video"]
+
+
+def test_detect_s_frame_limit_lets_the_reader_close_the_decoder_on_its_own_thread():
+    """``detect`` reads the first ``max_frames`` frames: the limit must pass ``close``
+    on (an ``islice`` has none), so the decoder closes where it is read, when the
+    caller stops, not whenever the generator happens to be collected."""
+    from pipeline.perception.detect import _first
+    closed = []
+
+    def frames():
+        try:
+            yield from range(100)
+        finally:
+            closed.append(threading.current_thread().name)
+    decoded = _first(frames(), 5)   # held by the caller, as detect holds it
+    with closing(read_ahead(decoded)) as items:
+        assert next(items) == 0     # then the models fail: the caller stops before the limit
+    assert closed == ["read-ahead"]
+    del decoded

@@ -70,14 +70,15 @@ class BlueprintSender:
         for path, entities, static in calls.calls:
             batches = _batches(entities)
             if not _same(self._last.get((path, static)), batches):
-                changed.append((path, entities, static))
-                self._last[path, static] = batches
+                changed.append((path, entities, static, batches))
         if not changed:
             return False
         self.stream.set_time("blueprint", sequence=self.sent)
-        for path, entities, static in changed:
+        for path, entities, static, _ in changed:
             self.stream.log(path, *entities, static=static)
         self._bindings.send_blueprint(self.storage.storage, True, True, recording=self.rec.to_native())
+        for path, _, static, batches in changed:   # what the viewer has, once it was sent
+            self._last[path, static] = batches
         self.sent += 1
         self.entities_sent += len(changed)
         return True
@@ -108,14 +109,15 @@ def _stable_ids(node, place: str) -> None:
         _stable_ids(child, f"{place}/{i}")
 
 
+def component_batches(entities):
+    """The component batches ``log(path, *entities)`` sends (archetypes and batches alike)."""
+    for entity in entities:
+        yield from (entity.as_component_batches() if hasattr(entity, "as_component_batches") else entity)
+
+
 def _batches(entities) -> list:
     """The components ``entities`` log, as (descriptor, Arrow array) pairs."""
-    out = []
-    for entity in entities:
-        batches = entity.as_component_batches() if hasattr(entity, "as_component_batches") else entity
-        for batch in batches:
-            out.append((str(batch.component_descriptor()), batch.as_arrow_array()))
-    return out
+    return [(str(batch.component_descriptor()), batch.as_arrow_array()) for batch in component_batches(entities)]
 
 
 def _same(before: list | None, now: list) -> bool:

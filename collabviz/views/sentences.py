@@ -93,14 +93,20 @@ def sentences_document(content: Content) -> str:
 
 
 def log_sentence_details(rec: rr.RecordingStream, v: SentenceView, root: str = "") -> None:
-    """Sentence ``v.n``'s parse tree, eq. (1) bars and summary."""
+    """Sentence ``v.n``'s parse tree, eq. (1) bars and summary. A tree or bars it lacks
+    are cleared: at a fixed root (``View.fixed``) the run before's sentence ``v.n`` may
+    have had them, and its view must not go on showing another sentence's."""
     if v.tree is not None:
         ids, labels, positions, edges = v.tree
         rec.log(f"{root}sentences/{v.n}/tree", rr.GraphNodes(ids, labels=labels, positions=positions),
                 rr.GraphEdges(edges, graph_type="directed"), static=True)
+    else:
+        rec.log(f"{root}sentences/{v.n}/tree", rr.Clear(recursive=False), static=True)
     if v.probs is not None:
         rec.log(f"{root}sentences/{v.n}/actions", rr.BarChart(np.frombuffer(v.probs, dtype=np.float32)),
                 static=True)
+    else:
+        rec.log(f"{root}sentences/{v.n}/actions", rr.Clear(recursive=False), static=True)
     rec.log(f"{root}sentences/{v.n}/summary", rr.TextDocument(v.markdown, media_type="text/markdown"),
             static=True)
 

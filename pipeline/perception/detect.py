@@ -337,10 +337,18 @@ def detect(source: FrameSource, settings: DetectSettings,
             detector.close()
 
 
+def _first(frames, n: int | None):
+    """The first ``n`` of ``frames`` (all for None), as a generator whose ``close``
+    closes ``frames`` (an ``islice`` has none), so read-ahead's reader thread closes
+    the decoder where it reads it, at the limit or on an error."""
+    with closing(frames):
+        yield from islice(frames, n)
+
+
 def _detect(source, settings, progress, video_ref, detector, warn) -> dict:
     object_tracker, person_tracker, hand_finder = IoUTracker(), IoUTracker(), detector.hand_finder()
     frames, start, count = [], time.perf_counter(), 0
-    decoded = islice(source.frames(), settings.max_frames or None)
+    decoded = _first(source.frames(), settings.max_frames or None)
     with closing(read_ahead(decoded)) as images:  # the next frame decodes while the models run
         for image in images:
             found = detector.frame(image, object_tracker, person_tracker, hand_finder)
