@@ -24,8 +24,10 @@ from ..evaluate import OBJECTIVES, ClipScore, clip_dirs, score_clip
 from ..truth import Truth
 
 SENTENCES, CONTACT = OBJECTIVES
-#: cue configurations a clip's memo keeps: every value of the longest window slider and a few more
-CUE_CONFIGS = 128
+#: cue configurations a clip's memo keeps: every value of the longest window slider and a few more;
+#: together they keep at most as many cue values as the panel's memo (8 configurations x 2M
+#: cells, 16 bytes a cell: ~256 MB a clip), so a long clip's bands cannot take gigabytes
+CUE_CONFIGS, CUE_CELLS = 128, 8 * 2_000_000
 
 
 # --- one clip, memoised by what each stage read ----------------------------
@@ -145,7 +147,7 @@ class ClipEvaluator:
         self._pairings = _Memo()
         # round 1 and cue values across thresholds and K, and a cue's values at every
         # value of a window slider (``along``: tool_motion_window has 101)
-        self._pairing_memo = PairingMemo(self.detections, cue_configs=CUE_CONFIGS)
+        self._pairing_memo = PairingMemo(self.detections, cue_configs=CUE_CONFIGS, max_cells=CUE_CELLS // CUE_CONFIGS)
         self._scores = _Memo()
         self._contact_scores = _Memo()
         self.runs = 0        # how many times Alg. 1 actually ran
