@@ -40,13 +40,14 @@ def _sequential(boxes, starts):
     return np.concatenate([tracker.update(boxes[a:b]) for a, b in zip(starts[:-1], starts[1:])] or [[]])
 
 
-def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids():
-    rng = np.random.default_rng(3)
+@pytest.mark.parametrize("seed, dropout", [(3, 0.1), (4, 0.02), (5, 0.3), (6, 0.6)])
+def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids(seed, dropout):
+    rng = np.random.default_rng(seed)
     F, K = 600, 6
     centre = rng.uniform(50, 1000, (K, 2)) + np.cumsum(rng.normal(0, 3, (F, K, 2)), axis=0)
     centre[300:, 0] += 400                                      # a jump: new tracks
     size = rng.uniform(20, 80, (K, 2))
-    seen = rng.random((F, K)) > 0.1                             # dropouts
+    seen = rng.random((F, K)) > dropout                         # dropouts: windows of frames with boxes missed
     seen[100:130, 2] = False                                    # a gap longer than the tracker's age
     seen[200:, 5] &= False
     seen[400:410, 1] = seen[400:410, 3] = True

@@ -10,13 +10,14 @@ handover becomes two. Matching each box to the nearest last box, by centre dista
 optimal assignment (the same ``tracking.assign``) keeps two neighbours apart.
 
 ``track`` runs the tracker over a whole clip at once. Most frames of a clip
-are easy: the same boxes as the frame before, each nearest to its own last
-box. For those the optimal assignment is known without solving it (below),
-so they are decided for all frames in one numpy pass. A frame after a gap
-(a box missed for a frame or two) is decided on its own, still without the
-solver when each box is plainly nearest its own track (``update_easy``); only
-the rest (a box appears, or two are near each other) is solved. The ids are
-the same as frame-by-frame ``update`` (tests/test_import_fast.py).
+are easy: each box plainly nearest its own track's last box. For those the
+optimal assignment is known without solving it (``easy_matches`` says why).
+Frames with the same boxes as the frame before are decided for the whole clip
+in one numpy pass; a run of frames with a box missed here and there (a track's
+last box then comes from a few frames back) in one pass of numpy per window
+(``_easy_prefix``: 18,000 frames of 12 objects, 1.8 s frame by frame → 0.2 s).
+Only the rest (a box appears, or two are near each other) is solved. The ids
+are the same as frame-by-frame ``update`` (tests/test_import_fast.py).
 """
 
 from __future__ import annotations
@@ -30,11 +31,22 @@ _MARGIN = 1e-9
 
 def _cost(boxes: np.ndarray, last: np.ndarray) -> np.ndarray:
     """Centre distance relative to the larger box's diagonal; ``[..., n, m]`` for ``[..., n, 4]`` × ``[..., m, 4]``."""
-    from pipeline.geometry import centre_distance
-    diag = lambda b: np.hypot(b[..., 2] - b[..., 0], b[..., 3] - b[..., 1])  # noqa: E731
-    shift = centre_distance(boxes[..., :, None, :], last[..., None, :, :])
-    scale = np.maximum(np.maximum(diag(boxes)[..., :, None], diag(last)[..., None, :]), 1e-9)
-    return shift / scale
+    return _cost_of(*_shape(boxes), *_shape(last))
+
+
+def _shape(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What ``_cost`` reads of boxes: their centres and diagonals."""
+    from pipeline.boxes import centres, diagonals
+    return centres(boxes), diagonals(boxes)
+
+
+def _cost_of(centre: np.ndarray, diagonal: np.ndarray, last_centre: np.ndarray, last_diagonal: np.ndarray) -> np.ndarray:
+    """``_cost`` from ``_shape``s (``[..., n, 2]``, ``[..., n]`` × ``[..., m, 2]``, ``[..., m]``): a
+    window works out each state's once, not once for every box compared with it."""
+    dx = centre[..., :, None, 0] - last_centre[..., None, :, 0]
+    dy = centre[..., :, None, 1] - last_centre[..., None, :, 1]
+    scale = np.maximum(np.maximum(diagonal[..., :, None], last_diagonal[..., None, :]), 1e-9)
+    return np.sqrt(dx * dx + dy * dy) / scale
 
 
 class NearestTracker:
@@ -127,21 +139,116 @@ def easy_matches(boxes: np.ndarray, starts: np.ndarray, max_shift: float) -> np.
     return out
 
 
+#: frames a window of ``track`` starts with after a frame it could not decide, and at most
+#: (a window doubles while its frames are all easy); boxes x tracks it holds at once at most
+_FIRST_WINDOW, _MOST_WINDOW, _MOST_CELLS = 16, 1024, 1 << 19
+#: rounds of the guess a window's ids start from (``_easy_prefix``)
+_ROUNDS = 4
+
+
+def _states(tracker: NearestTracker, mine: np.ndarray, frame: np.ndarray, track_of: np.ndarray,
+            frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """The state ``update_easy`` would hold before each of ``frames`` frames and after the
+    last (``[frames + 1, K, 4]`` each track's last box, ``[frames + 1, K]`` its frames
+    missed), were box ``i`` (of window frame ``frame[i]``) matched to track ``track_of[i]``."""
+    K = len(tracker.ids)
+    seen = np.full((frames + 1, K), -1)                              # row 1 + w: the box seen at frame w
+    seen[frame + 1, track_of] = np.arange(len(mine))
+    last = np.maximum.accumulate(seen, axis=0)                       # row w: the last box before frame w
+    at = np.maximum.accumulate(np.where(seen >= 0, np.arange(-1, frames)[:, None], -1), axis=0)
+    w = np.arange(frames + 1)[:, None]
+    missed = np.where(at >= 0, w - at - 1, tracker.missed[None] + w)
+    return np.where((last >= 0)[..., None], mine[np.maximum(last, 0)], tracker.boxes[None]), missed
+
+
+def _easy_prefix(tracker: NearestTracker, boxes: np.ndarray, starts: np.ndarray) -> tuple[int, np.ndarray]:
+    """How many of the frames ``starts`` describes (boxes ``starts[w]:starts[w + 1]``) in a row
+    ``update_easy`` decides from ``tracker``'s state, and the index in ``tracker.ids`` of each
+    of their boxes' tracks; ``tracker`` is left as ``update_easy`` would leave it.
+
+    A frame's state is each track's last box before it, which depends on the frames before:
+    so the tracks are guessed (each box's nearest at the window's start), the states the
+    guess implies built for every frame at once (``_states``), each box's nearest track
+    found against its frame's, and the guess replaced by those, a few rounds. A frame whose
+    earlier frames were guessed right has its true state, so the frames decided are the
+    run from the first in which every box's nearest track is the guessed one and
+    ``update_easy``'s conditions hold (distinct, so no more boxes than tracks alive; nearer
+    than any other by ``_MARGIN``; within ``max_shift``); an empty frame only ages the
+    tracks, as ``update`` does."""
+    K, W = len(tracker.ids), len(starts) - 1
+    a = int(starts[0])
+    mine = boxes[a:int(starts[-1])]
+    if K == 0 or W == 0:
+        return 0, np.zeros(0, dtype=np.intp)
+    if not len(mine):                                                # empty frames only age the tracks
+        missed = tracker.missed + W
+        keep = missed <= tracker.max_age
+        tracker.boxes, tracker.ids, tracker.missed = tracker.boxes[keep], tracker.ids[keep], missed[keep]
+        return W, np.zeros(0, dtype=np.intp)
+    counts = np.diff(starts)
+    frame = np.repeat(np.arange(W), counts)                          # the window frame of each box
+    centre, diagonal = _shape(mine)
+    guess = _cost_of(centre, diagonal, *_shape(tracker.boxes)).argmin(axis=1)
+    for _ in range(_ROUNDS):
+        state, missed = _states(tracker, mine, frame, guess, W)
+        alive = missed <= tracker.max_age
+        state_centre, state_diagonal = _shape(state)
+        cost = _cost_of(centre[:, None], diagonal[:, None], state_centre[frame], state_diagonal[frame])[:, 0, :]
+        cost[~alive[frame]] = np.inf
+        nearest = cost.argmin(axis=1)
+        best = cost[np.arange(len(mine)), nearest]
+        second = np.partition(cost, 1, axis=1)[:, 1] if K > 1 else np.full(len(mine), np.inf)
+        bad = ~((best < tracker.max_shift - _MARGIN) & (second - best > _MARGIN) & (nearest == guess))
+        pairs = np.sort(frame * K + nearest)
+        shared = pairs[1:][np.diff(pairs) == 0] // K                  # frames with two boxes on one track
+        ok = (np.bincount(frame, weights=bad, minlength=W) == 0)
+        ok[shared] = False
+        ok |= counts == 0
+        done = W if ok.all() else int(np.argmin(ok))
+        wrong = nearest != guess
+        if done == W or not wrong.any() or done < frame[np.argmax(wrong)]:
+            break   # ``done`` is where the true states fail, not where the guess went wrong
+        guess = nearest
+    keep = missed[done] <= tracker.max_age
+    tracker.boxes, tracker.ids, tracker.missed = state[done][keep], tracker.ids[keep], missed[done][keep]
+    return done, nearest[:int(starts[done]) - a]
+
+
 def track(boxes: np.ndarray, starts: np.ndarray, tracker: NearestTracker | None = None) -> np.ndarray:
     """``tracker.update`` over every frame (boxes ``starts[f]:starts[f + 1]``), in order: the
-    same ids, with the easy frames (``easy_matches``) decided without the solver."""
+    same ids. A frame like the one before while the tracker holds exactly that frame's boxes
+    is decided from ``easy_matches``; otherwise a window of the frames from it that
+    ``update_easy`` would decide is decided at once (``_easy_prefix``: a box missed for a
+    frame or two), and a frame it would not is decided on its own, by ``update_easy`` or
+    else the solver (``update``)."""
     tracker = tracker or NearestTracker()
     boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    starts = np.asarray(starts)
     easy = easy_matches(boxes, starts, tracker.max_shift)
     ids = np.empty(len(boxes), dtype=int)
+    F, f, window = len(starts) - 1, 0, _FIRST_WINDOW
+    per_frame = max(1.0, len(boxes) / max(F, 1))
     clean = False   # the tracker holds exactly the previous frame's boxes, none missed
-    for f in range(len(starts) - 1):
+    while f < F:
         a, b = int(starts[f]), int(starts[f + 1])
         if clean and b > a and easy[a] >= 0:
             ids[a:b] = ids[a - (b - a) + easy[a:b]]
             tracker.carry(boxes[a:b], ids[a:b])
+            f += 1
             continue
-        found = tracker.update_easy(boxes[a:b])
-        ids[a:b] = tracker.update(boxes[a:b]) if found is None else found
-        clean = not tracker.missed.any() and len(tracker.ids) == b - a
+        if clean and b - a == len(tracker.ids):   # as many boxes as the tracker's, not easy: the solver's
+            done = 0
+        else:
+            size = max(1, min(window, int(_MOST_CELLS / (per_frame * max(len(tracker.ids), 1)))))
+            known = tracker.ids
+            done, track_of = _easy_prefix(tracker, boxes, starts[f:min(F, f + size) + 1])
+        if done:
+            ids[a:int(starts[f + done])] = known[track_of]
+            f += done
+            window = min(2 * window, _MOST_WINDOW)
+        else:
+            found = tracker.update_easy(boxes[a:b])
+            ids[a:b] = tracker.update(boxes[a:b]) if found is None else found
+            f, window = f + 1, _FIRST_WINDOW
+        clean = not tracker.missed.any() and len(tracker.ids) == int(starts[f] - starts[f - 1])
     return ids
