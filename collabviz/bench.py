@@ -920,6 +920,7 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
     ends, so the importer, which finds identities itself, rightly starts a new track
     there, and the 18,000 frames' ~230 tracks exceed the v1 loader's memory limit; the
     yardstick's 12 tracks would not be the same clip."""
+    import gc
     import json as json_mod
     import tempfile
     from pathlib import Path
@@ -937,10 +938,13 @@ def import_cases(frames: int = IMPORT_FRAMES) -> list[dict]:
         v1.parent.mkdir()
         v1.write_text(json_mod.dumps(doc))
         keypoints, results, dataset = to_openpose_and_coco(doc, tmp / "openpose", top=2)
+        fps = doc["clip"]["fps"]
+        del doc          # as in the command's own process: millions of live objects make every collection slow
+        gc.collect()
         open_s = best_of(lambda: pipeline.load_detections(v1), 2)
         t = time.perf_counter()
         args = parser.parse_args(["import", "openpose", str(keypoints), "--objects", str(results), "--categories",
-                                  str(dataset), "--class-map", "as-is", "--fps", str(doc["clip"]["fps"]),
+                                  str(dataset), "--class-map", "as-is", "--fps", str(fps),
                                   "--out", str(tmp / "imported"), "--quiet"])
         importers.run_import(importers.BY_NAME["openpose"], args)   # the command without its "wrote" on stdout
         import_s = time.perf_counter() - t
