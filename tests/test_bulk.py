@@ -239,3 +239,25 @@ def test_files_detect_writes_take_the_arrow_path(tmp_path, monkeypatch):
         read, by_arrow = from_file(data, tmp_path, monkeypatch)
         assert by_arrow, f"a file detect writes ({name}) must be read by Arrow's path"
         assert_same(read, dataclasses.replace(careful(json.loads(data), monkeypatch), source="f.json"))
+
+
+def test_the_unique_check_finds_a_pair_twice_whatever_the_ranges():
+    """One integer key where the ranges fit, numpy's row-wise unique where they do not: the
+    same answer as ``np.unique(axis=0)`` either way (ids as large as int64 holds included)."""
+    from pipeline.bulk import Doubt, _unique
+    rng = np.random.default_rng(1)
+    for _ in range(400):
+        n = int(rng.integers(1, 40))
+        wide = rng.random() < 0.3
+        cols = [rng.integers(-2**62, 2**62, n) if wide and k == 0 else rng.integers(-3, int(rng.integers(1, 6)), n)
+                for k in range(int(rng.integers(1, 4)))]
+        if wide and n > 1 and rng.random() < 0.5:
+            for c in cols:
+                c[-1] = c[0]                                # the same row twice, far apart in range
+        twice = len(np.unique(np.stack(cols, axis=1), axis=0)) != n
+        try:
+            _unique(*cols)
+            found = False
+        except Doubt:
+            found = True
+        assert found == twice, cols
