@@ -91,3 +91,14 @@ def test_detect_s_frame_limit_lets_the_reader_close_the_decoder_on_its_own_threa
         assert next(items) == 0     # then the models fail: the caller stops before the limit
     assert closed == ["read-ahead"]
     del decoded
+
+
+def test_the_frame_limit_takes_frames_that_cannot_be_closed():
+    """An image or image folder's frames are a list's iterator, which has no ``close``:
+    the limit reads them all the same (every ``collabviz detect`` of an image went through here)."""
+    from pipeline.perception.detect import _first
+    assert list(_first(iter([1, 2, 3]), 2)) == [1, 2]
+    assert list(_first(iter([1, 2, 3]), None)) == [1, 2, 3]
+    limited = _first(iter([1, 2, 3]), 2)
+    assert next(limited) == 1
+    limited.close()                 # closed early, as read-ahead closes it

@@ -339,10 +339,15 @@ def detect(source: FrameSource, settings: DetectSettings,
 
 def _first(frames, n: int | None):
     """The first ``n`` of ``frames`` (all for None), as a generator whose ``close``
-    closes ``frames`` (an ``islice`` has none), so read-ahead's reader thread closes
-    the decoder where it reads it, at the limit or on an error."""
-    with closing(frames):
+    closes ``frames`` where they can be closed (a decoder; an image folder's list
+    iterator cannot; an ``islice`` has no ``close``), so read-ahead's reader thread
+    closes the decoder where it reads it, at the limit or on an error."""
+    try:
         yield from islice(frames, n)
+    finally:
+        close = getattr(frames, "close", None)
+        if close is not None:
+            close()
 
 
 def _detect(source, settings, progress, video_ref, detector, warn) -> dict:
