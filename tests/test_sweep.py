@@ -450,11 +450,14 @@ def test_scores_along_a_slider_equal_a_plain_run_at_every_value(evaluators, base
 
 @pytest.mark.slow
 def test_scores_along_every_slider_of_every_clip_equal_a_plain_run(evaluators):
+    """Every slider's values on every clip, from one of two bases in turn (every clip from
+    both took 2.5 minutes of plain runs, a quarter of the suite; the test above holds the
+    two clips with the most classes from the defaults and the contact preset)."""
     bases = [Params(),  # and two more cues switched on, K and q off their defaults
              Params(k1=2, k2=12, q1=3, hand_object_threshold=0.06, tool_object_threshold=0.08,
                     min_hand_overlap=0.1, detector_contact="object", tool_min_motion=0.3)]
-    for ev in evaluators:
-        for base in bases:
+    for n, ev in enumerate(evaluators):
+        for base in bases[n % 2:n % 2 + 1]:
             fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
             for f in pipeline.params.fields():
                 values = S.slider_values(f, ev.frames)
