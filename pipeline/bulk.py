@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
 
+import math
+
 import numpy as np
 
 from .inputfile import text_problem
@@ -402,7 +404,7 @@ def _unique(*columns: np.ndarray) -> None:
     ints = [c.astype(np.int64) for c in columns]
     low = [int(c.min()) for c in ints]
     spans = [int(c.max()) - lo + 1 for c, lo in zip(ints, low)]
-    if np.prod([float(s) for s in spans]) < 2.0 ** 62:
+    if math.prod(spans) < 2 ** 62:
         key = np.zeros(len(ints[0]), dtype=np.int64)
         for c, lo, span in zip(ints, low, spans):
             key = key * span + (c - lo)

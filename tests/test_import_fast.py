@@ -64,6 +64,33 @@ def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids(seed, dropout):
     assert np.array_equal(boxes, given)                        # the caller's boxes untouched
 
 
+
+def test_an_exact_tie_is_broken_as_the_frame_by_frame_tracker_breaks_it():
+    """M's centre is exactly between P's and Q's: the solver breaks the tie by the tracker's
+    row order, so the whole-clip tracker must keep the rows where ``update`` keeps them
+    (it once rewrote them in the frame's box order: M took the other track)."""
+    P, Q, M = [0, 0, 10, 10], [20, 0, 30, 10], [10, 0, 20, 10]
+    boxes, starts = np.array([P, Q, Q, P, M], dtype=float), np.array([0, 2, 4, 5])
+    assert track(boxes, starts).tolist() == _sequential(boxes, starts).tolist() == [0, 1, 1, 0, 0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_whole_number_boxes_with_ties_and_twins_give_the_frame_by_frame_ids(seed):
+    """Boxes on a 10 px grid (exact ties between neighbours) and identical twins."""
+    rng = np.random.default_rng(seed)
+    F, K = 300, 8
+    centre = np.round((rng.uniform(0, 200, (K, 2)) + np.cumsum(rng.normal(0, 3, (F, K, 2)), axis=0)) / 10) * 10
+    centre[:, 1] = centre[:, 0]                                  # a twin of track 0
+    size = np.round(rng.uniform(10, 60, (K, 2)) / 10) * 10
+    seen = rng.random((F, K)) > rng.choice([0.05, 0.3])
+    rows, starts = [], [0]
+    for f in range(F):
+        rows += [np.r_[centre[f, k] - size[k] / 2, centre[f, k] + size[k] / 2] for k in rng.permutation(K) if seen[f, k]]
+        starts.append(len(rows))
+    boxes, starts = np.array(rows), np.array(starts)
+    assert np.array_equal(track(boxes, starts), _sequential(boxes, starts))
+
+
 SAMPLE = ROOT / "sample_clips" / "a-stir-and-cut"
 
 

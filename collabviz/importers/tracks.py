@@ -102,11 +102,17 @@ class NearestTracker:
         self.boxes, self.ids, self.missed = self.boxes[alive], self.ids[alive], self.missed[alive]
         return ids.tolist()
 
-    def carry(self, boxes: np.ndarray, ids: np.ndarray) -> None:
+    def carry(self, boxes: np.ndarray, rows: np.ndarray) -> None:
         """The state ``update`` leaves after a frame whose every box matched a track and every
-        track a box: exactly these boxes, none missed."""
-        self.boxes, self.ids = boxes.copy(), ids.copy()   # ``update`` writes into its own
-        self.missed = np.zeros(len(ids), dtype=int)
+        track a box, from one where none was missed: box ``i`` in row ``rows[i]`` (its
+        track's). The rows keep their order, as ``update``'s do: the solver breaks an exact
+        tie by it."""
+        self.boxes[rows] = boxes          # the tracker's own array (``update`` makes a new one)
+
+    def rows_of(self, ids: np.ndarray) -> np.ndarray:
+        """The row of each of these tracks (every one of them alive)."""
+        order = np.argsort(self.ids)
+        return order[np.searchsorted(self.ids, ids, sorter=order)]
 
 
 def easy_matches(boxes: np.ndarray, starts: np.ndarray, max_shift: float) -> np.ndarray:
@@ -198,7 +204,8 @@ def _easy_prefix(tracker: NearestTracker, boxes: np.ndarray, starts: np.ndarray)
         nearest = cost.argmin(axis=1)
         best = cost[np.arange(len(mine)), nearest]
         second = np.partition(cost, 1, axis=1)[:, 1] if K > 1 else np.full(len(mine), np.inf)
-        bad = ~((best < tracker.max_shift - _MARGIN) & (second - best > _MARGIN) & (nearest == guess))
+        with np.errstate(invalid="ignore"):   # every track dead: inf - inf, refused either way
+            bad = ~((best < tracker.max_shift - _MARGIN) & (second - best > _MARGIN) & (nearest == guess))
         pairs = np.sort(frame * K + nearest)
         shared = pairs[1:][np.diff(pairs) == 0] // K                  # frames with two boxes on one track
         ok = (np.bincount(frame, weights=bad, minlength=W) == 0)
@@ -227,21 +234,24 @@ def track(boxes: np.ndarray, starts: np.ndarray, tracker: NearestTracker | None 
     easy = easy_matches(boxes, starts, tracker.max_shift)
     ids = np.empty(len(boxes), dtype=int)
     F, f, window = len(starts) - 1, 0, _FIRST_WINDOW
-    per_frame = max(1.0, len(boxes) / max(F, 1))
     clean = False   # the tracker holds exactly the previous frame's boxes, none missed
+    rows = None     # then: the tracker's row of each of them
     while f < F:
         a, b = int(starts[f]), int(starts[f + 1])
         if clean and b > a and easy[a] >= 0:
-            ids[a:b] = ids[a - (b - a) + easy[a:b]]
-            tracker.carry(boxes[a:b], ids[a:b])
+            before = a - (b - a) + easy[a:b]
+            if rows is None:
+                rows = tracker.rows_of(ids[a - (b - a):a])
+            ids[a:b], rows = ids[before], rows[easy[a:b]]
+            tracker.carry(boxes[a:b], rows)
             f += 1
             continue
-        if clean and b - a == len(tracker.ids):   # as many boxes as the tracker's, not easy: the solver's
-            done = 0
-        else:
-            size = max(1, min(window, int(_MOST_CELLS / (per_frame * max(len(tracker.ids), 1)))))
-            known = tracker.ids
-            done, track_of = _easy_prefix(tracker, boxes, starts[f:min(F, f + size) + 1])
+        rows = None
+        known, done, track_of = tracker.ids, 0, None
+        if not (clean and b - a == len(tracker.ids)):   # as many boxes as the tracker's, not easy: the solver's
+            most = int(np.searchsorted(starts, a + _MOST_CELLS // max(len(known), 1), side="right")) - 1
+            end = min(F, f + window, max(f + 1, most))   # at most _MOST_CELLS boxes x tracks, at least a frame
+            done, track_of = _easy_prefix(tracker, boxes, starts[f:end + 1])
         if done:
             ids[a:int(starts[f + done])] = known[track_of]
             f += done
