@@ -14,12 +14,11 @@ and broken documents).
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
-
-import math
 
 import numpy as np
 

@@ -85,7 +85,8 @@ def test_whole_number_boxes_with_ties_and_twins_give_the_frame_by_frame_ids(seed
     seen = rng.random((F, K)) > rng.choice([0.05, 0.3])
     rows, starts = [], [0]
     for f in range(F):
-        rows += [np.r_[centre[f, k] - size[k] / 2, centre[f, k] + size[k] / 2] for k in rng.permutation(K) if seen[f, k]]
+        rows += [np.r_[centre[f, k] - size[k] / 2, centre[f, k] + size[k] / 2]
+                 for k in rng.permutation(K) if seen[f, k]]
         starts.append(len(rows))
     boxes, starts = np.array(rows), np.array(starts)
     assert np.array_equal(track(boxes, starts), _sequential(boxes, starts))

@@ -40,7 +40,8 @@ def _shape(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centres(boxes), diagonals(boxes)
 
 
-def _cost_of(centre: np.ndarray, diagonal: np.ndarray, last_centre: np.ndarray, last_diagonal: np.ndarray) -> np.ndarray:
+def _cost_of(centre: np.ndarray, diagonal: np.ndarray, last_centre: np.ndarray,
+             last_diagonal: np.ndarray) -> np.ndarray:
     """``_cost`` from ``_shape``s (``[..., n, 2]``, ``[..., n]`` × ``[..., m, 2]``, ``[..., m]``): a
     window works out each state's once, not once for every box compared with it."""
     dx = centre[..., :, None, 0] - last_centre[..., None, :, 0]
