@@ -15,9 +15,11 @@ optimal assignment is known without solving it (``easy_matches`` says why).
 Frames with the same boxes as the frame before are decided for the whole clip
 in one numpy pass; a run of frames with a box missed here and there (a track's
 last box then comes from a few frames back) in one pass of numpy per window
-(``_easy_prefix``: 18,000 frames of 12 objects, 1.8 s frame by frame → 0.2 s).
-Only the rest (a box appears, or two are near each other) is solved. The ids
-are the same as frame-by-frame ``update`` (tests/test_import_fast.py).
+(``_easy_prefix``: 18,000 frames of 12 objects took 1.8 s with only the first,
+0.25 s with both). Only the rest (a box appears, or two are near each other) is
+solved, with the tracker's rows in ``update``'s order, since the solver breaks an
+exact tie by it. The ids are the same as frame-by-frame ``update``
+(tests/test_import_fast.py).
 """
 
 from __future__ import annotations
