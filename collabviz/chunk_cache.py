@@ -91,22 +91,16 @@ def cached_clip_chunks(content: Content) -> list:
         try:
             chunks = read_entry(entry, key)
         except Exception as exc:  # noqa: BLE001 - whatever a damaged file raises: build again
-            try:
-                entry.unlink(missing_ok=True)
-            except OSError:
-                pass   # a cache this process cannot change only costs speed
+            cachedirs.discard(entry)
             cachedirs.note(f"{entry}: damaged viewer cache entry ({type(exc).__name__}: {str(exc)[:80]}); "
                            "removed, building the boxes again")
         else:
-            try:
-                os.utime(entry)  # most recently used
-            except OSError:
-                pass
+            cachedirs.touch(entry)
             return embedded + chunks
     chunks = clip_chunks(content, embeds_input=False)
     try:
         write_entry(chunks, entry, key)
-        _evict(entry.parent)
+        cachedirs.keep_newest(entry.parent, "*.rrd", KEEP)
     except OSError:
         pass  # a read-only or full cache only costs speed
     return embedded + chunks
@@ -146,8 +140,3 @@ def read_entry(entry: Path, key: str) -> list:
         raise ValueError(f"it holds other chunks (recording {found[:1]}, not {key[:12]}…)")
     return chunks
 
-
-def _evict(directory: Path) -> None:
-    entries = sorted(directory.glob("*.rrd"), key=lambda p: p.stat().st_mtime, reverse=True)
-    for stale in entries[KEEP:]:
-        stale.unlink(missing_ok=True)

@@ -117,6 +117,33 @@ def note(line: str) -> None:
     print(f"note: {line}", file=sys.stderr, flush=True)
 
 
+
+def touch(entry: Path) -> None:
+    """Mark a cache entry most recently used; a cache this process cannot change only costs speed."""
+    try:
+        os.utime(entry)
+    except OSError:
+        pass
+
+
+def discard(entry: Path) -> None:
+    """Remove a cache entry if this process can."""
+    try:
+        entry.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def keep_newest(directory: Path, pattern: str, keep: int) -> None:
+    """Remove all but the ``keep`` most recently used entries matching ``pattern``."""
+    def used(entry: Path) -> float:
+        try:
+            return entry.stat().st_mtime
+        except OSError:
+            return 0.0   # gone meanwhile: the first to go
+    for stale in sorted(directory.glob(pattern), key=used, reverse=True)[keep:]:
+        discard(stale)
+
 @lru_cache(maxsize=1)
 def private_folder() -> Path:
     """``off``: a folder of this process only, removed at exit."""

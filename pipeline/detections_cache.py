@@ -73,16 +73,17 @@ def load_detections_cached(path: str | Path, directory: Path | None = None) -> D
     if entry.exists():
         try:
             det = read_entry(entry, source=str(path), key=key)
-            os.utime(entry)  # most recently used
-            return det
         except Exception as exc:  # noqa: BLE001 - whatever a damaged zip raises: rebuild
-            entry.unlink(missing_ok=True)
+            cachedirs.discard(entry)
             cachedirs.note(f"{entry}: damaged cache entry ({type(exc).__name__}: {str(exc)[:80]}); "
                            f"removed, validating {path} again")
+        else:
+            cachedirs.touch(entry)   # most recently used
+            return det
     det = detections_from_bytes(data, path)  # the bytes already read: a long file is read once
     try:
         write_entry(det, entry, key)
-        _evict(directory)
+        cachedirs.keep_newest(directory, "*.npz", KEEP)
     except OSError:
         pass  # a read-only or full cache only costs speed
     return det
@@ -133,8 +134,3 @@ def read_entry(entry: Path, source: str, key: str) -> Detections:
             values[f.name] = None if meta[f.name] is None else tuple(meta[f.name])
     return Detections(**values)
 
-
-def _evict(directory: Path) -> None:
-    entries = sorted(directory.glob("*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)
-    for stale in entries[KEEP:]:
-        stale.unlink(missing_ok=True)

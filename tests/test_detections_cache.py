@@ -283,3 +283,22 @@ def test_the_probe_decides_by_trying(tmp_path, monkeypatch):
     assert not cachedirs.takes_writes(tmp_path)
     monkeypatch.setenv(cachedirs.ENV, "auto")
     assert cachedirs.write_folder(tmp_path) == cachedirs.user_folder(tmp_path)
+
+
+def test_an_entry_this_process_cannot_touch_or_remove_is_still_read(tmp_path, monkeypatch, capsys):
+    """A read-only cache (another user's): marking a sound entry recently used fails, which
+    is no reason to call it damaged; failing to remove a damaged one is no traceback."""
+    import os
+    from pathlib import Path
+    cache, path = tmp_path / "cache", clip_file(tmp_path)
+    fresh = load_detections_cached(path, cache)
+
+    def refused(*a, **k):
+        raise PermissionError("read-only cache")
+    monkeypatch.setattr(os, "utime", refused)
+    monkeypatch.setattr(Path, "unlink", refused)
+    assert_same(fresh, load_detections_cached(path, cache))
+    assert "damaged" not in capsys.readouterr().err
+    entry, = cache.glob("*.npz")
+    entry.write_bytes(b"damaged")
+    assert_same(fresh, load_detections_cached(path, cache))
