@@ -85,7 +85,6 @@ class OpenClip:
     input: ClipInput
     runs: Incremental
     layers: list | None = None  # the clip layers as Rerun chunks, built on the first send
-    layers_bytes: int = 0       # their Arrow bytes (what a new recording is sent first)
     memo: ViewMemo = field(default_factory=ViewMemo)  # what the views built for its earlier runs
 
 
@@ -97,7 +96,6 @@ class LiveRecording:
     rec: rr.RecordingStream
     blueprints: BlueprintSender
     stream: RunStream               # what the runs' layers log into (counted, temporal)
-    clip_bytes: int = 0             # the clip's layers, sent when the recording started
     runs: int = 0
     sent: dict[tuple[str, object], str] = field(default_factory=dict)  # (layer, key) → its root
     fixed: dict[tuple[str, str], object] = field(default_factory=dict)  # (fixed root, layer) → the key it shows
@@ -105,11 +103,6 @@ class LiveRecording:
     previous: tuple[Content, Roots] | None = None  # the newest run sent, and where its layers are
     before: tuple[Content, Roots] | None = None    # the run before it (a tab of the layout)
     sweep: SweepBands | None = None                # the panel's sweep its top entities show
-
-    @property
-    def bytes(self) -> int:
-        """What this recording has been sent: the clip's layers and its runs' (Arrow bytes)."""
-        return self.clip_bytes + self.stream.bytes
 
     @property
     def runs_bytes(self) -> int:
@@ -380,11 +373,10 @@ class TuningSession:
         self._progress(f"opening {clip_name}: sending the video and boxes to the viewer…")
         if opened.layers is None:
             opened.layers = cached_clip_chunks(content)   # built once per detections and code, then read from disk
-            opened.layers_bytes = sum(chunk.to_record_batch().nbytes for chunk in opened.layers)
         rec = new_recording(f"{clip_name} (runs from #{generation})")
         self.connect(rec)
         rec.send_chunks(opened.layers)
-        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec), RunStream(rec), opened.layers_bytes)
+        self._live = LiveRecording(clip_name, rec, blueprint_sender(rec), RunStream(rec))
         return self._live
 
     def spend(self, what: str) -> None:

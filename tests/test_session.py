@@ -132,7 +132,8 @@ def test_a_clip_larger_than_the_budget_still_keeps_its_recording_between_runs(lo
     try:
         run(session, "long", Params(k1=2))
         first = session._live
-        session.recording_budget = max(1, first.clip_bytes // 2)   # the clip alone is over it
+        clip_bytes = sum(chunk.to_record_batch().nbytes for chunk in session._clips["long"].layers)
+        session.recording_budget = max(1, clip_bytes // 2)   # the clip alone is over it
         assert first.runs_bytes < session.recording_budget
         run(session, "long", Params(k1=3))
         assert session._live is first
