@@ -311,8 +311,11 @@ NOTEBOOK_TARGET = 1.1
 def notebook_cases(changes: int = 20) -> list[dict]:
     """``s.set(...)`` in a notebook session (``collabviz.notebook``, its viewer widget
     shown) on the 18,000-frame clip, beside its yardstick: the same changes as panel
-    changes (``TuningSession.request`` to views sent to a real viewer, as ``tune``
-    above), in the same run. The notebook adds nothing but its wrapper: target 1.1x.
+    changes (``TuningSession.request`` to a real viewer, as ``tune`` above), in the same
+    run, each timed as ``s.set`` is: from the call until the session is idle (the views
+    that follow a run's shown ones included; ``tune``'s latency stops before them, so
+    beside it the wrapper looked 20 % dearer than it is). The notebook adds nothing but
+    its wrapper: target 1.1x.
     With no frontend here the widget queues what it is sent (the kernel's comm send
     is not measured)."""
     import contextlib
@@ -339,10 +342,12 @@ def notebook_cases(changes: int = 20) -> list[dict]:
             try:
                 session.request("long", pipeline.Params())
                 session.wait_idle(300)
-                panel = []
-                for params in sequence:
+                panel, shown = [], []
+                for params in sequence:   # timed as s.set is: the call, until the session is idle
+                    t = time.perf_counter()
                     session.request("long", params)
-                    panel.append(session.wait_idle(60).latency_s)
+                    shown.append(session.wait_idle(60).latency_s)
+                    panel.append(time.perf_counter() - t)
             finally:
                 session.close()
         with cv.open(path) as s:
@@ -354,9 +359,9 @@ def notebook_cases(changes: int = 20) -> list[dict]:
                 s.set(**params.to_dict())
                 notebook.append(time.perf_counter() - t)
     median, yardstick = statistics.median(notebook), statistics.median(panel)
-    return [measured("notebook", median, "a panel change's median (TuningSession.request to views sent), "
-                     "this run", yardstick, NOTEBOOK_TARGET, frames=LONG_FRAMES, max_s=max(notebook),
-                     changes=len(notebook))]
+    return [measured("notebook", median, "a panel change's median (TuningSession.request until the session "
+                     "is idle, as s.set returns), this run", yardstick, NOTEBOOK_TARGET, frames=LONG_FRAMES,
+                     max_s=max(notebook), changes=len(notebook), panel_shown_s=statistics.median(shown))]
 
 
 HOUR_FRAMES = 108_000
