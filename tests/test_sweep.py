@@ -434,12 +434,15 @@ def _plain_verdicts(ev, params, name, values):
     return out
 
 
+EVERY_VALUE_CLIPS = (L, "i-handover-bowl-while-stirring")   # the clips with the most classes
+
+
 @pytest.mark.parametrize("base", [Params(), Params.preset("contact")], ids=["defaults", "contact"])
 def test_scores_along_a_slider_equal_a_plain_run_at_every_value(evaluators, base):
     """ClipEvaluator.along scores each class of values (pipeline.breakpoints) once: on the
     clips with the most classes, at every value of every slider, it equals a plain
     pipeline.run at that value."""
-    for ev in (e for e in evaluators if e.name in (L, "i-handover-bowl-while-stirring")):
+    for ev in (e for e in evaluators if e.name in EVERY_VALUE_CLIPS):
         fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
         for f in pipeline.params.fields():
             values = S.slider_values(f, ev.frames)
@@ -450,13 +453,15 @@ def test_scores_along_a_slider_equal_a_plain_run_at_every_value(evaluators, base
 
 @pytest.mark.slow
 def test_scores_along_every_slider_of_every_clip_equal_a_plain_run(evaluators):
-    """Every slider's values on every clip, from one of two bases in turn (every clip from
-    both took 2.5 minutes of plain runs, a quarter of the suite; the test above holds the
-    two clips with the most classes from the defaults and the contact preset)."""
+    """Every slider's values on every other clip, from one of two bases in turn (every clip
+    from both took 2.5 minutes of plain runs, a quarter of the suite; the test above holds
+    the two clips with the most classes from the defaults and the contact preset)."""
     bases = [Params(),  # and two more cues switched on, K and q off their defaults
              Params(k1=2, k2=12, q1=3, hand_object_threshold=0.06, tool_object_threshold=0.08,
                     min_hand_overlap=0.1, detector_contact="object", tool_min_motion=0.3)]
-    for n, ev in enumerate(evaluators):
+    others = [e for e in evaluators if e.name not in EVERY_VALUE_CLIPS]
+    assert len(others) == len(evaluators) - 2
+    for n, ev in enumerate(others):
         for base in bases[n % 2:n % 2 + 1]:
             fast = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
             for f in pipeline.params.fields():
@@ -473,6 +478,24 @@ def test_bands_run_each_stage_once_per_class_of_values(evaluators):
     ev = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
     S.clip_bands(ev, Params())
     assert ev.runs <= 100
+
+
+def test_the_class_holding_the_current_value_costs_no_run(evaluators):
+    """Once ``params`` itself has run, a slider's class that holds its current value is
+    scored from the memo: Alg. 1 runs once per other class (a sixth of the bands' runs)."""
+    ev = next(e for e in evaluators if e.name == L)
+    ev = S.ClipEvaluator(ev.name, ev.detections, ev.truth, ev.model)
+    params = Params()
+    base = pipeline.pairing.pair(ev.detections, params)
+    ev.score(params)
+    for name in ("k1", "hand_object_threshold", "min_object_score"):
+        f = next(f for f in pipeline.params.fields() if f.name == name)
+        values = S.slider_values(f, ev.frames)
+        assert getattr(params, name) in values
+        classes = len(set(pipeline.breakpoints.pairing_keys(ev.detections, params, base, name, values)))
+        runs = ev.runs
+        ev.along(params, name, values)
+        assert ev.runs - runs == classes - 1, name
 
 
 def test_a_method_of_the_pairing_keys_the_memo_on_the_fields_it_reads(evaluators):

@@ -50,7 +50,9 @@ class _Reads:
         if derived is not None:
             return derived(self)
         self._names.add(name)
-        return getattr(self._target, name)
+        value = getattr(self._target, name)
+        self.__dict__[name] = value   # recorded once: later reads skip this hook (a run reads a knob ~90 times)
+        return value
 
 
 @functools.cache
@@ -129,6 +131,17 @@ def _groups(keys) -> list[list[int]]:
     return list(groups.values())
 
 
+def _current_first(group: list[int], values: Sequence, current) -> list[int]:
+    """``group`` (indices into ``values`` of one class) with the index of ``current``
+    first when it holds it: any member scores the class, and the knob's current value
+    is the one ``params`` itself has already run (Alg. 1 and Alg. 2 both hit the memo;
+    every slider has one such class, a sixth of a panel's band runs)."""
+    for n, i in enumerate(group):
+        if values[i] == current:
+            return [i] + group[:n] + group[n + 1:] if n else group
+    return group
+
+
 @dataclass
 class ClipEvaluator:
     """One clip: its sentences, and its verdict when it has truth, at any
@@ -180,15 +193,18 @@ class ClipEvaluator:
         if keys is None:
             keys = range(len(values))
         out: list = [None] * len(values)
+        current = getattr(params, name)
         for group in _groups(keys):
             if cancelled():
                 raise Cancelled
+            group = _current_first(group, values, current)
             first = params.replace(**{name: values[group[0]]})
             if objective == SENTENCES and breakpoints.read_by_alg2(name):  # Alg. 2 compares it too
                 pairing = self._pairings.get(first, None, self._pair).value
                 sub = _groups(breakpoints.found_keys(self.detections, pairing, first, name,
                                                      [values[i] for i in group]) or range(len(group)))
                 for part in sub:
+                    part = _current_first(part, [values[group[i]] for i in range(len(group))], current)
                     score = scorer(first if part[0] == 0 else params.replace(**{name: values[group[part[0]]]}))
                     for i in part:
                         out[group[i]] = score
