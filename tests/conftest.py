@@ -10,6 +10,16 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 
 
+def pytest_collection_modifyitems(items):
+    """Test files with the most ``slow`` tests first, the rest in their order: the suite
+    runs on two workers a file each (``pyproject.toml``: ``-n 2 --dist loadfile``), and a
+    browser file started last kept one worker busy for minutes after the other was done."""
+    slow: dict[str, int] = {}
+    for item in items:
+        slow[item.path.name] = slow.get(item.path.name, 0) + (item.get_closest_marker("slow") is not None)
+    items.sort(key=lambda item: -slow[item.path.name])   # stable: within a file, and among equals, as collected
+
+
 def onehot(action: str) -> list[float]:
     return [1.0 if a == action else 0.0 for a in ACTIONS]
 

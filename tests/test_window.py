@@ -166,6 +166,7 @@ TREE_TAB = """async () => {   // the name of the tab in front in the viewer's tr
 }"""
 
 
+@pytest.mark.slow
 def test_clip_l_at_1280x800_follows_the_chosen_sentence_and_says_when_video_loads(running, page):
     """Choosing sentence 2 brings its tree to the front and link-change steps keep it chosen; a
     reload (a fresh load: the first screenshot shows video pixels or the 'loading video' note)
