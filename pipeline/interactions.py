@@ -104,59 +104,57 @@ class Found:
 
 def detect(det: Detections, pairing: Pairing, params: Params) -> Found:
     """Alg. 2's interactions, with the masks and runs that made them."""
-    out: list[Interaction] = []
-    together: dict[tuple[int, int], Together] = {}
     slots_by_person: dict[int, list[int]] = {}
     for i, hand in enumerate(det.hands):
         slots_by_person.setdefault(hand.person, []).append(i)
     persons = sorted(slots_by_person)
-
-    def between(ha: int, hb: int, q: int, two_persons: bool) -> None:
-        found, together[(ha, hb)] = _between(pairing, ha, hb, q, two_persons)
-        out.extend(found)
-    for pa, pb in combinations(persons, 2):  # lines 16-32, every pair of persons
-        for ha in slots_by_person[pa]:
-            for hb in slots_by_person[pb]:
-                between(ha, hb, params.q1, two_persons=True)
-    for p in persons:  # lines 34-43
-        hands = slots_by_person[p]
-        if len(hands) == 2:
-            between(hands[0], hands[1], params.q2, two_persons=False)
+    examined = [(ha, hb, True) for pa, pb in combinations(persons, 2)   # lines 16-32, every pair of persons
+                for ha in slots_by_person[pa] for hb in slots_by_person[pb]]
+    examined += [(*slots_by_person[p], False) for p in persons if len(slots_by_person[p]) == 2]  # lines 34-43
+    out, together = _between(pairing, examined, params.q1, params.q2)
     one_hand, free = _one_hand(pairing, params.k2)  # lines 45-51
     return Found(sorted(out + one_hand), together, free)
 
 
-def _between(pairing: Pairing, ha: int, hb: int, q: int, two_persons: bool) -> tuple[list[Interaction], Together]:
+def _between(pairing: Pairing, examined: list[tuple[int, int, bool]], q1: int,
+             q2: int) -> tuple[list[Interaction], dict[tuple[int, int], Together]]:
+    """Lines 16-43 for every examined pair of hands ``(a, b, two_persons)`` at once: one
+    ``[frame, pair]`` table per mask, one run count (a clip's pairs were a dozen numpy
+    passes each, most of a sweep's Alg. 2); the runs of each pair are its own column."""
+    if not examined:
+        return [], {}
+    ha, hb, two = (np.array(column) for column in zip(*examined))
     oa, ob = pairing.kept_object[:, ha], pairing.kept_object[:, hb]
     ta, tb = pairing.kept_target[:, ha], pairing.kept_target[:, hb]
     both = (oa != NONE) & (ob != NONE)
     same = both & (oa == ob)
     a_on_b = both & ~same & (ta == ob)
     b_on_a = both & ~same & (tb == oa)
-    if not two_persons:
-        same = np.zeros_like(same)  # one person's two hands on one object is no sentence
+    same &= two[None, :]  # one person's two hands on one object is no sentence
     active = same | a_on_b | b_on_a
     T = pairing.belief.shape[0]
     key = np.where(active, pair_code(oa, ob, T), NONE)
-    lengths = run_lengths(key[:, None])[:, 0]
-    decided = Together((ha, hb), two_persons, T, key, lengths)
-    qualifying = (key != NONE) & (lengths >= q)
-    out = []
-    for k in np.unique(key[qualifying]):
-        frames = np.flatnonzero(qualifying & (key == k))
-        o1, o2 = int(oa[frames[0]]), int(ob[frames[0]])
-        if o1 == o2:
-            order = handover_order(pairing.kept_object, ha, hb, o1)
-            if order is None:
-                continue
-            out.append(Interaction(KIND_ORDER[SentenceKind.HANDOVER], order, (o1, o1),
-                                   int(frames[0]), int(frames[-1]), len(frames)))
-        else:
-            kind = SentenceKind.HOLDING if two_persons else SentenceKind.TWO_HANDS
-            out.append(Interaction(KIND_ORDER[kind], (ha, hb), (o1, o2), int(frames[0]),
-                                   int(frames[-1]), len(frames),
-                                   int(a_on_b[frames].sum()), int(b_on_a[frames].sum())))
-    return out, decided
+    lengths = run_lengths(key)
+    qualifying = (key != NONE) & (lengths >= np.where(two, q1, q2)[None, :])
+    out, together = [], {}
+    for n, (a, b, two_persons) in enumerate(examined):
+        together[a, b] = Together((a, b), two_persons, T, np.ascontiguousarray(key[:, n]),
+                                  np.ascontiguousarray(lengths[:, n]))
+        for k in np.unique(key[qualifying[:, n], n]):
+            frames = np.flatnonzero(qualifying[:, n] & (key[:, n] == k))
+            o1, o2 = int(oa[frames[0], n]), int(ob[frames[0], n])
+            if o1 == o2:
+                order = handover_order(pairing.kept_object, a, b, o1)
+                if order is None:
+                    continue
+                out.append(Interaction(KIND_ORDER[SentenceKind.HANDOVER], order, (o1, o1),
+                                       int(frames[0]), int(frames[-1]), len(frames)))
+            else:
+                kind = SentenceKind.HOLDING if two_persons else SentenceKind.TWO_HANDS
+                out.append(Interaction(KIND_ORDER[kind], (a, b), (o1, o2), int(frames[0]),
+                                       int(frames[-1]), len(frames),
+                                       int(a_on_b[frames, n].sum()), int(b_on_a[frames, n].sum())))
+    return out, together
 
 
 def handover_order(kept_object: np.ndarray, ha: int, hb: int, obj: int) -> tuple[int, int] | None:

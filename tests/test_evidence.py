@@ -116,8 +116,12 @@ def _k_of_one(original, values, min_length, lengths=None):
     return original(values, 1, lengths)
 
 
-def _q_of_one(original, pairing_, ha, hb, q, two_persons):
-    return original(pairing_, ha, hb, 1, two_persons)
+def _q1_of_one(original, pairing_, examined, q1, q2):
+    return original(pairing_, examined, 1, q2)
+
+
+def _q2_of_one(original, pairing_, examined, q1, q2):
+    return original(pairing_, examined, q1, 1)
 
 
 def _free_run_of_one(original, pairing_, min_frames):
@@ -137,8 +141,8 @@ MUTATIONS = {   # stage -> ([(module, function, the change)], parameters under w
     "tool_object": (_distance(2), Params(tool_object_threshold=0.01)),
     "K1": ([(pairing, "keep_runs", _k_of_one)], Params(k1=30, k2=1)),
     "K2": ([(pairing, "keep_runs", _k_of_one)], Params(k1=1, k2=30)),
-    "q1": ([(interactions, "_between", _q_of_one)], Params(q1=60)),
-    "q2": ([(interactions, "_between", _q_of_one)], Params(q2=60)),
+    "q1": ([(interactions, "_between", _q1_of_one)], Params(q1=60)),
+    "q2": ([(interactions, "_between", _q2_of_one)], Params(q2=60)),
     "K2 (one hand)": ([(interactions, "_one_hand", _free_run_of_one)], Params(k1=1, k2=5)),
     "eq1": ([(sentences, "action_token", _second_best_action)], Params()),
 }
