@@ -75,7 +75,8 @@ def pipeline_cases(quick: bool = False) -> list[dict]:
         run(det, params, model)  # warm caches (aligned tables, nltk)
         fast, ref = interleaved(pipeline_run(det, params, model),
                                 lambda: run(det, params, model, pairer=reference.pair,
-                                            find=reference.find_interactions), 2 if frames > 1000 else 10)
+                                            find=reference.find_interactions),
+                                2 if frames > 1000 else 3 if quick else 10)
         cases.append(measured("pipeline", fast, "the literal reference loops (pipeline.reference) on the same clip",
                               ref, PIPELINE_TARGETS[frames], frames=frames))
     return cases
