@@ -116,13 +116,28 @@ def detect(det: Detections, pairing: Pairing, params: Params) -> Found:
     return Found(sorted(out + one_hand), together, free)
 
 
+#: cells of one ``[frame, pair]`` table ``_between`` decides at once (a crowded hour has
+#: thousands of pairs of hands: all at once would be gigabytes)
+PAIR_CELLS = 1 << 21
+
+
 def _between(pairing: Pairing, examined: list[tuple[int, int, bool]], q1: int,
              q2: int) -> tuple[list[Interaction], dict[tuple[int, int], Together]]:
-    """Lines 16-43 for every examined pair of hands ``(a, b, two_persons)`` at once: one
-    ``[frame, pair]`` table per mask, one run count (a clip's pairs were a dozen numpy
-    passes each, most of a sweep's Alg. 2); the runs of each pair are its own column."""
-    if not examined:
-        return [], {}
+    """Lines 16-43 for the examined pairs of hands ``(a, b, two_persons)``, as many at
+    once as ``PAIR_CELLS`` allows: one ``[frame, pair]`` table per mask, one run count (a
+    clip's pairs were a dozen numpy passes each, most of a sweep's Alg. 2); the runs of
+    each pair are its own column."""
+    out: list[Interaction] = []
+    together: dict[tuple[int, int], Together] = {}
+    step = max(1, PAIR_CELLS // max(pairing.kept_object.shape[0], 1))
+    for lo in range(0, len(examined), step):
+        _decide(pairing, examined[lo:lo + step], q1, q2, out, together)
+    return out, together
+
+
+def _decide(pairing: Pairing, examined: list[tuple[int, int, bool]], q1: int, q2: int,
+            out: list[Interaction], together: dict[tuple[int, int], Together]) -> None:
+    """``_between`` for one chunk of pairs, adding to ``out`` and ``together``."""
     ha, hb, two = (np.array(column) for column in zip(*examined))
     oa, ob = pairing.kept_object[:, ha], pairing.kept_object[:, hb]
     ta, tb = pairing.kept_target[:, ha], pairing.kept_target[:, hb]
@@ -136,7 +151,6 @@ def _between(pairing: Pairing, examined: list[tuple[int, int, bool]], q1: int,
     key = np.where(active, pair_code(oa, ob, T), NONE)
     lengths = run_lengths(key)
     qualifying = (key != NONE) & (lengths >= np.where(two, q1, q2)[None, :])
-    out, together = [], {}
     for n, (a, b, two_persons) in enumerate(examined):
         together[a, b] = Together((a, b), two_persons, T, np.ascontiguousarray(key[:, n]),
                                   np.ascontiguousarray(lengths[:, n]))
@@ -154,7 +168,6 @@ def _between(pairing: Pairing, examined: list[tuple[int, int, bool]], q1: int,
                 out.append(Interaction(KIND_ORDER[kind], (a, b), (o1, o2), int(frames[0]),
                                        int(frames[-1]), len(frames),
                                        int(a_on_b[frames, n].sum()), int(b_on_a[frames, n].sum())))
-    return out, together
 
 
 def handover_order(kept_object: np.ndarray, ha: int, hb: int, obj: int) -> tuple[int, int] | None:

@@ -1,6 +1,7 @@
 """The vectorised stages agree exactly with the literal per-frame loops, every cue included."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from pipeline import Params, cues, reference, run
@@ -78,3 +79,24 @@ def test_every_cue_changes_some_pairing_of_a_long_clip(tiny_model):
         field = "raw_target" if cues.BY_NAME[name].round == 2 else "raw_object"
         assert not np.array_equal(getattr(got, field), getattr(base, field)), name
         assert_same(det, params, tiny_model)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_pairs_of_hands_decided_in_chunks_equal_all_at_once(seed, monkeypatch):
+    """Alg. 2 decides as many pairs of hands at once as its cell budget allows (a crowded
+    hour would need gigabytes at once): one pair a chunk, or three, gives the same
+    interactions and the same per-pair records as every pair at once."""
+    from pipeline import interactions
+    from pipeline.pairing import pair
+    det = random_clip(400, persons=4, objects=6, seed=seed, dwell=(8, 80))
+    params = Params(q1=3, q2=3)
+    pairing = pair(det, params)
+    whole = interactions.detect(det, pairing, params)
+    assert whole.interactions and len(whole.together) == 6 * 4 + 4
+    for pairs_at_once in (1, 3):
+        monkeypatch.setattr(interactions, "PAIR_CELLS", det.num_frames * pairs_at_once)
+        chunked = interactions.detect(det, pairing, params)
+        assert chunked.interactions == whole.interactions
+        assert chunked.together.keys() == whole.together.keys()
+        for k, t in whole.together.items():
+            assert (chunked.together[k].key == t.key).all() and (chunked.together[k].run == t.run).all()
