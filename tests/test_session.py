@@ -274,7 +274,10 @@ def test_a_late_viewer_gets_the_current_run_whole_once_the_server_drops_old_data
         finally:
             session.close()
         late = subprocess.Popen([str(rerun_binary()), viewer.grpc_url, "--save", str(out), "--bind", "127.0.0.1",
-                                 "--port", str(free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 "--port", str(free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                # a background job's children inherit SIGINT ignored, and rerun keeps
+                                # it so: the SIGINT below never stopped it (a fresh clone's suite, once)
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             size, deadline = -1, time.monotonic() + 30
             while time.monotonic() < deadline and (size <= 0 or out.stat().st_size != size):
