@@ -314,11 +314,12 @@ def notebook_cases(changes: int = 20) -> list[dict]:
     shown) on the 18,000-frame clip, beside its yardstick: the same changes as panel
     changes (``TuningSession.request`` to a real viewer, as ``tune`` above), in the same
     run, each timed as ``s.set`` is: from the call until the session is idle (the views
-    that follow a run's shown ones included; ``tune``'s latency stops before them, so
-    beside it the wrapper looked 20 % dearer than it is). The notebook adds nothing but
-    its wrapper: target 1.1x.
-    With no frontend here the widget queues what it is sent (the kernel's comm send
-    is not measured)."""
+    that follow a run's shown ones included; ``panel_shown_s`` is ``tune``'s end point,
+    which came out the same). The notebook adds nothing but its wrapper: target 1.1x.
+    What it pays on top is the widget's transport: rerun-notebook hands each flushed
+    batch of bytes to a Python hook (``_flush_hook``) on the session's GIL, where the
+    panel's gRPC sink stays in Rust. With no frontend here the widget queues what it is
+    sent (the kernel's comm send is not measured)."""
     import contextlib
     import os
     import statistics
