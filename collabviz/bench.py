@@ -316,7 +316,7 @@ def notebook_cases(changes: int = 20) -> list[dict]:
     run, each timed as ``s.set`` is: from the call until the session is idle (the views
     that follow a run's shown ones included; ``panel_shown_s`` is ``tune``'s end point,
     which came out the same). The notebook adds nothing but its wrapper: target 1.1x.
-    What it pays on top is the widget's transport: rerun-notebook hands each flushed
+    What it pays on top is most likely the widget's transport (not profiled): rerun-notebook hands each flushed
     batch of bytes to a Python hook (``_flush_hook``) on the session's GIL, where the
     panel's gRPC sink stays in Rust. With no frontend here the widget queues what it is
     sent (the kernel's comm send is not measured)."""
