@@ -117,7 +117,6 @@ def note(line: str) -> None:
     print(f"note: {line}", file=sys.stderr, flush=True)
 
 
-
 def touch(entry: Path) -> None:
     """Mark a cache entry most recently used; a cache this process cannot change only costs speed."""
     try:
@@ -143,6 +142,7 @@ def keep_newest(directory: Path, pattern: str, keep: int) -> None:
             return 0.0   # gone meanwhile: the first to go
     for stale in sorted(directory.glob(pattern), key=used, reverse=True)[keep:]:
         discard(stale)
+
 
 @lru_cache(maxsize=1)
 def private_folder() -> Path:

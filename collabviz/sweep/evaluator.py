@@ -201,10 +201,11 @@ class ClipEvaluator:
             first = params.replace(**{name: values[group[0]]})
             if objective == SENTENCES and breakpoints.read_by_alg2(name):  # Alg. 2 compares it too
                 pairing = self._pairings.get(first, None, self._pair).value
-                sub = _groups(breakpoints.found_keys(self.detections, pairing, first, name,
-                                                     [values[i] for i in group]) or range(len(group)))
+                members = [values[i] for i in group]
+                sub = _groups(breakpoints.found_keys(self.detections, pairing, first, name, members)
+                              or range(len(group)))
                 for part in sub:
-                    part = _current_first(part, [values[group[i]] for i in range(len(group))], current)
+                    part = _current_first(part, members, current)
                     score = scorer(first if part[0] == 0 else params.replace(**{name: values[group[part[0]]]}))
                     for i in part:
                         out[group[i]] = score
