@@ -64,7 +64,6 @@ def test_the_whole_clip_tracker_gives_the_frame_by_frame_ids(seed, dropout):
     assert np.array_equal(boxes, given)                        # the caller's boxes untouched
 
 
-
 def test_an_exact_tie_is_broken_as_the_frame_by_frame_tracker_breaks_it():
     """M's centre is exactly between P's and Q's: the solver breaks the tie by the tracker's
     row order, so the whole-clip tracker must keep the rows where ``update`` keeps them
